@@ -5,9 +5,11 @@
 on the venv's PATH.
 """
 import os
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.dist import Distribution
 
 package_name = 'robot_dynamics'
 
@@ -32,7 +34,20 @@ CONSOLE_SCRIPTS = [
     'bag_player = robot_dynamics.nodes.bag_player:main',
 ]
 
+class ScriptsOnPathForWheels(Distribution):
+    """setup.cfg sends the scripts to lib/robot_dynamics for colcon (`setup.py develop/install`),
+    where `ros2 run` looks. A wheel (`pip install .`, `pip install -e .`) must put them in bin/,
+    on the venv's PATH, so for wheel builds those two options are dropped."""
+
+    def parse_config_files(self, *args, **kwargs):
+        super().parse_config_files(*args, **kwargs)
+        if any(cmd in sys.argv for cmd in ('bdist_wheel', 'editable_wheel')):
+            self.command_options.get('develop', {}).pop('script_dir', None)
+            self.command_options.get('install', {}).pop('install_scripts', None)
+
+
 setup(
+    distclass=ScriptsOnPathForWheels,
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),

@@ -1,0 +1,196 @@
+"""Helpers for topic-level tests against robot_dynamics nodes (used by this package's tests, and
+importable by users who test their own code against the nodes).
+
+* :func:`isolate_ros` sets this process up to keep DDS on loopback with a private domain id;
+* :class:`NodeProcess` starts a node's console script as its own process (own session, so it can
+  be signalled as a group), with a parameters file and remaps, and stops it;
+* :class:`RosProbe` is an in-process rclpy node on a private context with bounded spinning:
+  publishers, message collectors and ``wait_until(predicate, timeout)``.
+
+Nothing here sleeps a fixed time: every wait polls a condition under a deadline.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from robot_dynamics.ros_env import localhost_environment
+
+
+def isolate_ros(domain_id=None) -> dict:
+    """Put this process's environment on loopback DDS with a private ``ROS_DOMAIN_ID`` (kept if
+    one is already set by an outer fixture). Call before the first ``rclpy.init``."""
+    env = localhost_environment(domain_id=domain_id, keep_domain=domain_id is None)
+    os.environ.update(env)
+    return env
+
+
+def executable(name) -> str:
+    """Path of one of the package's console scripts, next to this Python."""
+    path = Path(sys.executable).parent / name
+    if not path.exists():
+        raise FileNotFoundError(f'{name} is not installed next to {sys.executable}; run `make venv`')
+    return str(path)
+
+
+def write_params_file(params: dict, directory=None, node_name='/**') -> str:
+    """A ROS 2 parameters YAML for ``params`` (all nodes match ``/**``)."""
+    fd, path = tempfile.mkstemp(prefix='params_', suffix='.yaml', dir=directory)
+    with os.fdopen(fd, 'w') as f:
+        yaml.safe_dump({node_name: {'ros__parameters': params}}, f)
+    return path
+
+
+class NodeProcess:
+    """A node's console script running as its own process.
+
+    Args:
+        name: the console script (``torque_controller``, ``simulated_plant``...).
+        params: parameters, written to a params file (floats stay floats).
+        remaps: {from: to} topic remaps.
+        args: extra arguments before ``--ros-args``.
+        env: environment (default: the current one, which :func:`isolate_ros` set up).
+        log_dir: where stdout/stderr go (``<log_dir>/<name>.log``).
+    """
+
+    def __init__(self, name, params=None, remaps=None, args=(), env=None, log_dir=None,
+                 node_name=None):
+        self.name = name
+        self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix='rd_node_'))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.log_path = self.log_dir / f'{node_name or name}.log'
+        cmd = [executable(name), *args, '--ros-args']
+        if params:
+            cmd += ['--params-file', write_params_file(params, self.log_dir)]
+        if node_name:
+            cmd += ['-r', f'__node:={node_name}']
+        for src, dst in (remaps or {}).items():
+            cmd += ['-r', f'{src}:={dst}']
+        self.cmd = cmd
+        self._log = open(self.log_path, 'wb')
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env=dict(os.environ if env is None else env),
+                                     start_new_session=True)
+
+    @property
+    def returncode(self):
+        return self.proc.poll()
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def wait_for_output(self, text, timeout=10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if self.proc.poll() is not None:
+                return text in self.output()
+            time.sleep(0.02)
+        return False
+
+    def stop(self, timeout=5.0) -> int:
+        """SIGINT to the process group, then SIGKILL after ``timeout``; returns the exit code."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout)
+        self._log.close()
+        return self.proc.returncode
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+class RosProbe:
+    """An in-process test node on its own rclpy context, spun only in bounded steps."""
+
+    def __init__(self, name='rd_probe', domain_id=None):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = Context()
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0')) if domain_id is None else domain_id
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received = {}
+
+    def publisher(self, msg_type, topic, qos=10):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def collect(self, msg_type, topic, qos=10):
+        """Subscribe and keep every message in ``self.received[topic]`` (a list)."""
+        bucket = self.received.setdefault(topic, [])
+        self.node.create_subscription(msg_type, topic, bucket.append, qos)
+        return bucket
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+
+    def wait_until(self, predicate, timeout=10.0) -> bool:
+        """Spin until ``predicate()`` is true or ``timeout`` passes; returns the last value."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return bool(predicate())
+
+    def wait_for_subscribers(self, publisher, count=1, timeout=10.0) -> bool:
+        return self.wait_until(lambda: publisher.get_subscription_count() >= count, timeout)
+
+    def wait_for_publishers(self, topic, count=1, timeout=10.0) -> bool:
+        return self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout)
+
+    def set_parameters(self, node_name, params: dict, timeout=10.0):
+        """Set parameters of another node through its ``set_parameters`` service; returns the
+        list of SetParametersResult (``successful``, ``reason``)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f'{node_name.rstrip("/")}/set_parameters')
+        try:
+            if not self.wait_until(client.service_is_ready, timeout):
+                raise TimeoutError(f'{node_name}/set_parameters is not available after {timeout} s')
+            req = SetParameters.Request()
+            req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+            future = client.call_async(req)
+            if not self.wait_until(future.done, timeout):
+                raise TimeoutError(f'{node_name}/set_parameters did not answer in {timeout} s')
+            return list(future.result().results)
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
