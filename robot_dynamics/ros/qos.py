@@ -1,0 +1,29 @@
+"""Topic names and QoS shared by the nodes, in one place. Topic names are relative, so a
+namespace (``-r __ns:=/arm``) or a remap (``-r effort_commands:=/effort_controller/commands``)
+moves them."""
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+JOINT_STATES = 'joint_states'          # sensor_msgs/JointState, measured (plant -> controller)
+SETPOINT = 'setpoint'                  # sensor_msgs/JointState, reference (generator -> controller)
+EFFORT_COMMANDS = 'effort_commands'    # std_msgs/Float64MultiArray, joint order of `joints`
+CONTROLLER_STATE = 'controller_state'  # sensor_msgs/JointState: q_d, qd_d, tau; stamp = answered state
+CONTROLLER_TERMS = 'controller_terms'  # sensor_msgs/JointState: name "<term>/<joint>", effort = value
+TRAJECTORY = 'trajectory'              # trajectory_msgs/JointTrajectory, the whole plan, once
+WRENCH = 'wrench'                      # geometry_msgs/WrenchStamped, tool wrench to exert
+DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
+CLOCK = '/clock'                       # rosgraph_msgs/Clock
+
+RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
+
+
+def qos_profile(reliability: str = 'reliable', depth: int = 10) -> QoSProfile:
+    """Keep-last QoS with the given reliability ('reliable' | 'best_effort') and depth."""
+    if reliability not in RELIABILITY:
+        raise ValueError(f"reliability must be one of {', '.join(RELIABILITY)}, got {reliability!r}")
+    if depth < 1:
+        raise ValueError(f'depth must be >= 1, got {depth}')
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth), reliability=RELIABILITY[reliability])
+
+
+# Default for the control loop topics: reliable (lockstep mode must not lose a message).
+DEFAULT_QOS = qos_profile('reliable', 10)
