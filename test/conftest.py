@@ -9,7 +9,11 @@ from robot_dynamics.testing import NodeProcess, RosProbe, isolate_ros
 
 ENV = isolate_ros()
 REPO = Path(__file__).resolve().parents[1]
-TEXTBOOK = Path(os.environ.get('ROBOT_DYNAMICS_TEXTBOOK', REPO.parent / 'shared' / 'textbook'))
+# The textbook reference cases: the project's own copy (test/data/textbook) if present, else
+# ../shared/textbook beside the checkout; ROBOT_DYNAMICS_TEXTBOOK overrides both.
+_TEXTBOOK_CANDIDATES = [Path(p) for p in [os.environ.get('ROBOT_DYNAMICS_TEXTBOOK')] if p] + [
+    REPO / 'test' / 'data' / 'textbook', REPO.parent / 'shared' / 'textbook']
+TEXTBOOK = next((p for p in _TEXTBOOK_CANDIDATES if (p / 'cases.json').exists()), _TEXTBOOK_CANDIDATES[-1])
 
 
 def pytest_report_header(config):
