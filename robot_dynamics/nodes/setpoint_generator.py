@@ -1,10 +1,265 @@
-"""The `setpoint_generator` node: not built yet (placeholder so the executable exists; see the issues)."""
+"""The `setpoint_generator` node: plays a trajectory as a stream of setpoints.
+
+Publishes ``setpoint`` (sensor_msgs/JointState: name, position q_d, velocity q̇_d, stamped with
+the time the trajectory was sampled) at ``rate_hz`` on the node's clock, and once, at the first
+tick, the whole plan as trajectory_msgs/JointTrajectory on ``trajectory`` (transient-local, so a
+tool that joins later still gets it; header.stamp = the time of the trajectory's t = 0; each point
+with positions, velocities, accelerations and time_from_start).
+
+The trajectory comes from a YAML file (``trajectory_file``: segments of hold, step, sine,
+trapezoid and quintic moves; format in ``robot_dynamics.trajectory.plan``) or from the flat
+parameters (``trajectory_type``, ``start``, ``waypoints``, ``times``...). It is checked against the
+joint limits of ``model``/``robot_description`` (if given) and of the file's ``limits:`` before
+anything is published: a waypoint outside the limits stops the node with a message naming the
+waypoint and the joint (exit status 1).
+
+With ``use_sim_time:=true`` the timer runs on ``/clock`` (e.g. the simulated plant in lockstep):
+nothing is published until the clock starts, and t = 0 is the first tick after that.
+"""
+from __future__ import annotations
+
+import math
 import sys
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.node_main import run_node
+from robot_dynamics.ros.params import (ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
+                                       non_negative, one_of, positive)
+from robot_dynamics.trajectory import (SEGMENT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
+                                       spec_from_parameters)
+
+NAME = 'setpoint_generator'
+
+SPECS = [
+    ParamSpec('model', Type.STRING, '',
+              'robot model whose joint limits the trajectory must respect: bundled name (ur5e, '
+              'planar_2r, ...), DH YAML or URDF path, or URDF XML; empty: no model (limits from the '
+              "trajectory file's `limits:` only)", read_only=True),
+    ParamSpec('robot_description', Type.STRING, '',
+              'URDF XML (the ROS convention); used when model is empty', read_only=True),
+    ParamSpec('joints', Type.STRING_ARRAY, [],
+              "joint names of the setpoint, in order; empty: the trajectory file's `joints`, else the "
+              "model's joints", read_only=True),
+    ParamSpec('trajectory_file', Type.STRING, '',
+              'YAML trajectory (segments: hold, step, sine, trapezoid, quintic); empty: use the flat '
+              'parameters trajectory_type, start, waypoints, times, ...', read_only=True),
+    ParamSpec('trajectory_type', Type.STRING, 'hold',
+              f'flat form: one of {", ".join(SEGMENT_TYPES)}', read_only=True,
+              validate=one_of(*SEGMENT_TYPES, 'trapezoidal')),
+    ParamSpec('start', Type.DOUBLE_ARRAY, [],
+              'flat form: waypoint 0, rad (m), one per joint; empty: all zero', read_only=True,
+              validate=finite_list()),
+    ParamSpec('waypoints', Type.DOUBLE_ARRAY, [],
+              'flat form: the waypoints row after row (n values each), rad (m)', read_only=True,
+              validate=finite_list()),
+    ParamSpec('times', Type.DOUBLE_ARRAY, [],
+              'flat form: arrival time of each waypoint (step: time of each jump), s since t = 0; '
+              'empty: as fast as max_velocity/max_acceleration allow', read_only=True,
+              validate=finite_list(min_value=0.0)),
+    ParamSpec('max_velocity', Type.DOUBLE_ARRAY, [],
+              'flat form: rad/s per joint (one value: all); empty: the joint velocity limits',
+              read_only=True, validate=finite_list(min_value=0.0)),
+    ParamSpec('max_acceleration', Type.DOUBLE_ARRAY, [],
+              'flat form: rad/s^2 per joint (one value: all)', read_only=True,
+              validate=finite_list(min_value=0.0)),
+    ParamSpec('amplitude', Type.DOUBLE_ARRAY, [], 'flat form, sine: rad per joint (one value: all)',
+              read_only=True, validate=finite_list()),
+    ParamSpec('frequency', Type.DOUBLE_ARRAY, [], 'flat form, sine: Hz per joint (one value: all)',
+              read_only=True, validate=finite_list(min_value=0.0)),
+    ParamSpec('phase', Type.DOUBLE_ARRAY, [], 'flat form, sine: rad per joint (one value: all)',
+              read_only=True, validate=finite_list()),
+    ParamSpec('duration', Type.DOUBLE, 0.0,
+              'flat form: s; hold and sine: their length; step and moves: rest after the last waypoint',
+              read_only=True, validate=non_negative),
+    ParamSpec('rate_hz', Type.DOUBLE, 100.0, 'setpoint publishing rate on the node clock, Hz',
+              read_only=True, validate=positive),
+    ParamSpec('start_delay', Type.DOUBLE, 0.0,
+              's on the node clock between the first tick and t = 0 (rests at the start meanwhile)',
+              read_only=True, validate=non_negative),
+    ParamSpec('loop', Type.BOOL, False,
+              'play the trajectory again and again (its end must equal its start)', read_only=True),
+    ParamSpec('plan_period', Type.DOUBLE, 0.01,
+              's between the points of the JointTrajectory published on `trajectory` (segment '
+              'boundaries are always included)', read_only=True, validate=positive),
+    ParamSpec('qos_reliability', Type.STRING, 'reliable', 'setpoint QoS: reliable | best_effort',
+              read_only=True, validate=one_of('reliable', 'best_effort')),
+    ParamSpec('qos_depth', Type.INTEGER, 10, 'setpoint QoS history depth', read_only=True,
+              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+]
+
+TOPICS = [
+    f'{topics.SETPOINT} (out, sensor_msgs/JointState): position and velocity, stamped, at rate_hz',
+    f'{topics.TRAJECTORY} (out, trajectory_msgs/JointTrajectory, transient_local): the whole plan, once',
+]
+
+# the plan topic: late joiners get the last message
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def declare_all(node, specs) -> dict:
+    """:func:`robot_dynamics.ros.params.declare`, except that an empty-list default is declared
+    by its type (rclpy infers BYTE_ARRAY from ``[]`` and would then refuse a DOUBLE_ARRAY from a
+    parameters file); not overridden, such a parameter reads as ``[]``."""
+    from rclpy.exceptions import ParameterUninitializedException
+
+    from robot_dynamics.ros.params import ParameterError
+
+    plain = [s for s in specs if not (isinstance(s.default, list) and not s.default)]
+    values = declare(node, plain)
+    for spec in specs:
+        if spec in plain:
+            continue
+        try:
+            node.declare_parameter(spec.name, spec.type, spec.descriptor())
+        except Exception as exc:
+            raise ParameterError(f'parameter {spec.name!r}: {exc} (expected {spec.type.name}: '
+                                 f'{spec.description})') from exc
+        try:
+            value = list(node.get_parameter(spec.name).value)
+        except ParameterUninitializedException:
+            value = []
+        if spec.validate is not None:
+            reason = spec.validate(value)
+            if reason:
+                raise ParameterError(f'parameter {spec.name!r} {reason} ({spec.description})')
+        values[spec.name] = value
+    return {s.name: values[s.name] for s in specs}
+
+
+def _stamp(msg_time, nanoseconds: int):
+    msg_time.sec, msg_time.nanosec = divmod(int(nanoseconds), 1_000_000_000)
+
+
+def _duration(msg_dur, seconds: float):
+    ns = int(round(seconds * 1e9))
+    msg_dur.sec, msg_dur.nanosec = divmod(ns, 1_000_000_000)
+
+
+def load_plan(values: dict):
+    """The :class:`~robot_dynamics.trajectory.Trajectory` the parameters describe (no ROS needed:
+    also used by the demo and the tests). Raises TrajectoryError / ModelLoadError."""
+    model = None
+    source = values.get('model') or values.get('robot_description')
+    if source:
+        from robot_dynamics import load_model
+        model = load_model(source)
+    joints = list(values.get('joints') or []) or None
+    if values.get('trajectory_file'):
+        traj = load_trajectory(values['trajectory_file'], joint_names=joints, model=model)
+    else:
+        names = joints or (list(model.joint_names) if model is not None else None)
+        if not names:
+            raise TrajectoryError('parameters: set `joints` (or `model`) so the setpoint has joint names')
+        traj = build_trajectory(spec_from_parameters(values, names), joint_names=names, model=model,
+                                source='parameters')
+    if values.get('loop') and not np.allclose(traj.start, traj.end, atol=1e-9):
+        raise TrajectoryError(f'{traj.source}: loop is set but the trajectory ends at {traj.end.tolist()}, '
+                              f'not at its start {traj.start.tolist()}: end it where it starts')
+    return traj
+
+
+class SetpointGenerator(Node):
+    """Samples the trajectory on a timer and publishes it; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NAME, **kwargs)
+        self.values = declare_all(self, SPECS)
+        self.table = ParameterTable(self, SPECS, self.values)
+        self.trajectory = load_plan(self.values)
+        v = self.values
+        self._names = list(self.trajectory.joint_names)
+        self._period = 1.0 / v['rate_hz']
+        self._delay = v['start_delay']
+        self._loop = v['loop']
+        self._t0_ns = None          # node-clock time of the first tick
+        self._finished = False
+        self.ticks = 0
+        self.pub = self.create_publisher(JointState, topics.SETPOINT,
+                                         topics.qos_profile(v['qos_reliability'], v['qos_depth']))
+        self.plan_pub = self.create_publisher(JointTrajectory, topics.TRAJECTORY, PLAN_QOS)
+        self._msg = JointState()
+        self._msg.name = self._names
+        self.timer = self.create_timer(self._period, self._tick)
+        sim = self.get_parameter('use_sim_time').value
+        self.get_logger().info(
+            f'{len(self.trajectory.segments)} segments, {self.trajectory.duration:.3f} s, joints '
+            f'{", ".join(self._names)}; {v["rate_hz"]:g} Hz on the {"/clock (sim)" if sim else "system"} '
+            f'clock{", looping" if self._loop else ""}\n{self.trajectory.table()}')
+
+    # t = 0 of the trajectory on the node clock, ns
+    @property
+    def origin_ns(self):
+        return None if self._t0_ns is None else self._t0_ns + int(round(self._delay * 1e9))
+
+    def _tick(self):
+        now = self.get_clock().now().nanoseconds
+        if now == 0:          # sim time, and /clock has not started yet
+            return
+        if self._t0_ns is None:
+            self._t0_ns = now
+            self._publish_plan()
+        t = (now - self.origin_ns) * 1e-9
+        if self._loop and t > 0:
+            t = math.fmod(t, self.trajectory.duration) if self.trajectory.duration > 0 else 0.0
+        q, qd, _ = self.trajectory.sample(t)
+        msg = self._msg
+        _stamp(msg.header.stamp, now)
+        msg.position = q.tolist()
+        msg.velocity = qd.tolist()
+        self.pub.publish(msg)
+        self.ticks += 1
+        if not self._loop and not self._finished and t >= self.trajectory.duration:
+            self._finished = True
+            self.get_logger().info(f'trajectory finished at t = {t:.3f} s; holding its last position')
+
+    def _publish_plan(self):
+        traj = self.trajectory
+        msg = JointTrajectory()
+        _stamp(msg.header.stamp, self.origin_ns)
+        msg.joint_names = self._names
+        times = traj.plan_times(self.values['plan_period'])
+        q, qd, qdd = traj.sample_many(times)
+        # a step jumps: its point at the jump time carries the new position
+        for i, t in enumerate(times):
+            p = JointTrajectoryPoint()
+            p.positions = q[i].tolist()
+            p.velocities = qd[i].tolist()
+            p.accelerations = qdd[i].tolist()
+            _duration(p.time_from_start, float(t))
+            msg.points.append(p)
+        self.plan_pub.publish(msg)
+
+
+def make_node():
+    return SetpointGenerator()
+
+
+def node_help() -> str:
+    return help_text(
+        'setpoint_generator: plays a trajectory as stamped setpoints (robot_dynamics)',
+        __doc__.split('\n', 2)[2] + '\nTrajectory file example (rad, s):\n'
+        '  joints: [shoulder_pan_joint, ...]    # optional with a model\n'
+        '  start: [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]\n'
+        '  max_velocity: 1.0                      # rad/s, one or per joint\n'
+        '  max_acceleration: 3.0                  # rad/s^2\n'
+        '  segments:\n'
+        '    - {type: hold, duration: 0.5}\n'
+        '    - {type: trapezoid, to: [0.5, -1.2, 1.2, -1.5, -1.57, 0.0]}   # fastest within limits\n'
+        '    - {type: quintic, to: {shoulder_pan_joint: -0.5}, time: 4.0}  # arrive at t = 4 s\n'
+        '    - {type: sine, amplitude: 0.1, frequency: 0.5, duration: 2.0}\n'
+        '    - {type: step, to: [...], duration: 1.0}\n',
+        SPECS, TOPICS)
 
 
 def main(argv=None) -> int:
-    print('setpoint_generator: not built yet', file=sys.stderr)
-    return 1
+    return run_node(make_node, argv, node_help, NAME)
 
 
 if __name__ == '__main__':
