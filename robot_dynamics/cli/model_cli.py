@@ -333,11 +333,12 @@ def _explain_text(model, q, qd, qdd, ex, prec):
     terms, D, c = ex['terms'], ex['D'], ex['c']
     damping, friction = model.damping, model.friction
     _, _, eff, _ = _joint_units(model)
+    scale = float(np.max(np.abs(ex['tau'])))     # products below 1e-12 of this are round-off
     lines = ['', "Textbook terms (Euler-Lagrange, computed without Pinocchio; Spong's notation):",
              '  tau_k = sum_j d_kj(q) qdd_j + sum_i sum_j c_ijk(q) qd_i qd_j + g_k(q)'
              ' + b_k qd_k + f_k sign(qd_k)',
              '  d_kj = D[k, j]; c_ijk = 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k); g_k = dP/dq_k;',
-             '  b_k = damping, f_k = Coulomb friction; (terms below 1e-12 of the largest are not listed)']
+             '  b_k = damping, f_k = Coulomb friction; products below 1e-12 of the largest |tau_k| are not listed']
     for k, name in enumerate(model.joint_names):
         K = _sub(k)
         inertial = [(f'd_{K}{_sub(j)} qdd_{_sub(j)}', D[k, j] * qdd[j]) for j in range(n) if qdd[j] != 0.0]
@@ -361,7 +362,7 @@ def _explain_text(model, q, qd, qdd, ex, prec):
         width = w1 + w2 + 2
         for label, formula, value, parts in rows:
             lines.append(f'  {label.ljust(w1)}  {formula.ljust(w2)} = {_f(value, prec)}')
-            big = max((abs(v) for _, v in parts), default=0.0)
+            big = max([abs(v) for _, v in parts] + [scale])
             shown = [(lb, v) for lb, v in parts if v != 0.0 and abs(v) >= 1e-12 * big]
             if len(shown) > 1 or (shown and label in ('inertial', 'Coriolis/centrifugal')):
                 lines.append('      = ' + ' + '.join(f'({lb} = {_f(v, prec)})' for lb, v in shown))

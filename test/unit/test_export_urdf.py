@@ -1,0 +1,195 @@
+r"""DH model -> URDF (robot_dynamics.model.urdf_export) -> load_model: the same dynamics.
+
+For every bundled DH model, every textbook model and synthetic models covering what the bundled
+ones do not (modified DH, prismatic joints with a twist, theta/d offsets, damping and Coulomb
+friction, a rotated tool, unbounded limits), the reloaded URDF model must give, at random states:
+
+* D(q) + diag(armature) = the DH model's D(q) (armature has no URDF field: the one documented loss),
+* C(q, q̇), g(q), C q̇, and τ + armature · q̈ = the DH model's τ,
+* the pose and the Jacobian of every DH link frame (by name: the URDF link frames are the DH
+  frames) and of the tool frame,
+* joint names and order, limits, damping and friction,
+
+to 1e-12 relative to the size of the quantity. Gravity is not a URDF property, so the URDF model is
+loaded with ``gravity=`` the DH model's (also documented).
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import robot_dynamics as rd
+from robot_dynamics.model import dh as dhmod
+from robot_dynamics.model.urdf_export import dh_to_urdf, model_to_urdf, rotation_to_rpy
+
+BUNDLED_DH = sorted(n for n, p in rd.bundled_models().items() if p.suffix in ('.yaml', '.yml'))
+TOL = 1e-12
+
+
+def _inertial(mass, com, diag):
+    return dict(mass=mass, com=list(com),
+                inertia={'ixx': diag[0], 'iyy': diag[1], 'izz': diag[2], 'ixy': 0.0, 'ixz': 0.0, 'iyz': 0.0})
+
+
+def synthetic_models():
+    """DH mappings that exercise every export path."""
+    modified = {
+        'name': 'modified_rrpr', 'convention': 'modified', 'gravity': [0.0, 0.0, -9.81],
+        'tool': {'position': [0.01, -0.02, 0.15], 'rpy': [0.3, -0.2, 1.1]},
+        'links': [
+            dict(name='l1', joint='revolute', theta=0.2, d=0.3, a=0.0, alpha=0.0, damping=0.5, friction=0.1,
+                 armature=0.05, **_inertial(2.0, [0.01, 0.02, -0.1], [0.03, 0.04, 0.02])),
+            dict(name='l2', joint='revolute', theta=-0.4, d=0.05, a=0.1, alpha=-math.pi / 2, armature=0.02,
+                 limits={'lower': -2.0, 'upper': 2.5, 'velocity': 3.0, 'effort': 40.0},
+                 **_inertial(1.5, [0.2, 0.0, 0.01], [0.01, 0.05, 0.05])),
+            dict(name='l3', joint='prismatic', theta=0.7, d=0.1, a=0.4, alpha=math.pi / 3, damping=2.0,
+                 limits={'lower': -0.2, 'upper': 0.3},
+                 **_inertial(0.8, [0.0, 0.03, -0.05], [0.004, 0.004, 0.001])),
+            dict(name='l4', joint='revolute', theta=0.0, d=0.2, a=0.05, alpha=0.9, friction=0.3,
+                 **_inertial(0.3, [0.0, 0.0, 0.02], [0.0005, 0.0005, 0.0002])),
+        ]}
+    standard = {
+        'name': 'standard_mixed', 'convention': 'standard', 'gravity': [1.0, -2.0, -9.0],
+        'tool': {'position': [0.0, 0.05, 0.1], 'rpy': [0.0, math.pi / 2, 0.4]},   # gimbal-lock rpy
+        'links': [
+            dict(name='base_rot', joint='revolute', theta=0.1, d=0.4, a=0.0, alpha=math.pi / 2, damping=0.2,
+                 **_inertial(3.0, [0.0, -0.1, 0.0], [0.05, 0.06, 0.05])),
+            dict(name='slider', joint='prismatic', theta=-math.pi / 2, d=0.2, a=0.15, alpha=-math.pi / 2,
+                 friction=1.5, armature=0.3, **_inertial(2.0, [0.0, 0.0, -0.2], [0.02, 0.02, 0.005])),
+            dict(name='elbow', joint='revolute', theta=0.3, d=0.05, a=0.35, alpha=0.4, armature=0.1,
+                 **_inertial(1.2, [-0.17, 0.0, 0.01], [0.002, 0.012, 0.012])),
+        ]}
+    return {'modified_rrpr': modified, 'standard_mixed': standard}
+
+
+def _roundtrip(model):
+    text = dh_to_urdf(model.dh)
+    return text, rd.load_model(text, gravity=model.gravity)
+
+
+def _close(a, b, what):
+    a, b = np.asarray(a), np.asarray(b)
+    scale = 1.0 + float(np.max(np.abs(b))) if b.size else 1.0
+    err = float(np.max(np.abs(a - b))) if b.size else 0.0
+    assert err <= TOL * scale, f'{what}: max |difference| {err:.3g} > {TOL * scale:.3g}'
+
+
+def check_same_dynamics(model, reloaded, states=4, seed=11):
+    assert reloaded.joint_names == model.joint_names
+    arm = model.armature
+    np.testing.assert_allclose(reloaded.armature, 0.0)
+    np.testing.assert_allclose(reloaded.damping, model.damping, rtol=0, atol=0)
+    np.testing.assert_allclose(reloaded.friction, model.friction, rtol=0, atol=0)
+    for field in ('lower', 'upper', 'velocity', 'effort'):
+        np.testing.assert_array_equal(getattr(reloaded.limits, field), getattr(model.limits, field), err_msg=field)
+    rng = np.random.default_rng(seed)
+    lo = np.clip(model.limits.lower, -2.0, 2.0)
+    hi = np.clip(model.limits.upper, -2.0, 2.0)
+    frames = list(model.link_names) + [None]
+    for _ in range(states):
+        q = rng.uniform(lo, hi)
+        qd, qdd = rng.uniform(-2, 2, (2, model.dof))
+        _close(reloaded.mass_matrix(q) + np.diag(arm), model.mass_matrix(q), 'D')
+        _close(reloaded.coriolis_matrix(q, qd), model.coriolis_matrix(q, qd), 'C')
+        _close(reloaded.coriolis_torque(q, qd), model.coriolis_torque(q, qd), 'C qd')
+        _close(reloaded.gravity_torque(q), model.gravity_torque(q), 'g')
+        _close(reloaded.inverse_dynamics(q, qd, qdd) + arm * qdd, model.inverse_dynamics(q, qd, qdd), 'tau')
+        for link in frames:
+            _close(reloaded.link_pose(q, link), model.link_pose(q, link), f'pose of {link}')
+            _close(reloaded.jacobian(q, link), model.jacobian(q, link), f'Jacobian of {link}')
+        lk = model.link_names[-1]
+        _close(reloaded.jacobian(q, lk, point=[0.1, -0.2, 0.3]), model.jacobian(q, lk, point=[0.1, -0.2, 0.3]),
+               'Jacobian of a point')
+
+
+@pytest.mark.parametrize('name', BUNDLED_DH)
+def test_bundled_dh_models_roundtrip(name):
+    model = rd.load_model(name)
+    _, reloaded = _roundtrip(model)
+    check_same_dynamics(model, reloaded)
+
+
+def test_textbook_models_roundtrip(textbook_dir):
+    files = sorted((Path(textbook_dir) / 'models').glob('*.yaml'))
+    assert files, f'no textbook models under {textbook_dir}'
+    for path in files:
+        model = rd.load_model(path)
+        _, reloaded = _roundtrip(model)
+        check_same_dynamics(model, reloaded, states=2)
+
+
+@pytest.mark.parametrize('name', sorted(synthetic_models()))
+def test_synthetic_models_roundtrip(name):
+    model = rd.load_model(synthetic_models()[name])
+    text, reloaded = _roundtrip(model)
+    check_same_dynamics(model, reloaded, states=6)
+
+
+def test_without_gravity_override_urdf_gravity_is_the_default():
+    model = rd.load_model('planar_2r')       # gravity along -y0
+    reloaded = rd.load_model(dh_to_urdf(model.dh))
+    np.testing.assert_array_equal(reloaded.gravity, [0.0, 0.0, -9.81])
+
+
+def test_urdf_structure_puma():
+    model = rd.load_model('puma560')
+    text = model_to_urdf(model)
+    root = ET.fromstring(text)
+    links = {lk.get('name'): lk for lk in root.findall('link')}
+    # every DH link is a URDF link carrying its DH inertial data unchanged
+    for lk in model.dh.links:
+        inertial = links[lk.name].find('inertial')
+        assert float(inertial.find('mass').get('value')) == lk.mass
+        np.testing.assert_array_equal([float(x) for x in inertial.find('origin').get('xyz').split()], lk.com)
+        assert inertial.find('origin').get('rpy') == '0 0 0'
+        I = inertial.find('inertia')
+        assert [float(I.get(k)) for k in ('ixx', 'iyy', 'izz')] == list(np.diag(lk.inertia))
+    # revolute rows with a != 0 get a massless joint-frame link; the others do not
+    assert {n for n in links if n.endswith('_axis')} == {'link2_axis', 'link3_axis'}
+    assert links['link2_axis'].find('inertial') is None
+    assert 'tool' in links and 'base' in links
+    joints = {j.get('name'): j for j in root.findall('joint')}
+    assert [joints[n].get('type') for n in model.joint_names] == ['revolute'] * 6
+    # armature: not in any URDF field, but recorded in the extension element and a comment
+    ext = root.find('robot_dynamics')
+    assert [float(j.get('armature')) for j in ext.findall('joint')] == list(model.armature)
+    assert 'armature' in text.split('<robot ')[0]
+
+
+def test_unbounded_revolute_is_continuous_and_prismatic_gets_big_limits():
+    raw = {'name': 'free', 'convention': 'standard', 'gravity': [0, 0, -9.81], 'links': [
+        dict(name='r', joint='revolute', theta=0, d=0, a=0.5, alpha=0, **_inertial(1.0, [-0.25, 0, 0], [0.01, 0.02, 0.02])),
+        dict(name='p', joint='prismatic', theta=0, d=0, a=0, alpha=0, **_inertial(1.0, [0, 0, 0], [0.01, 0.01, 0.01]))]}
+    model = rd.load_model(raw)
+    root = ET.fromstring(dh_to_urdf(model.dh))
+    joints = {j.get('name'): j for j in root.findall('joint')}
+    assert joints['r_joint'].get('type') == 'continuous'
+    assert joints['r_joint'].find('limit').get('lower') is None
+    assert float(joints['p_joint'].find('limit').get('upper')) >= 1e9
+    reloaded = rd.load_model(dh_to_urdf(model.dh))
+    assert np.all(np.isinf(reloaded.limits.lower)) and np.all(np.isinf(reloaded.limits.effort))
+    check_same_dynamics(model, reloaded)
+
+
+@pytest.mark.parametrize('rpy', [(0.3, -0.2, 1.1), (-3.0, 1.2, 2.9), (0.0, math.pi / 2, 0.4),
+                                 (0.5, -math.pi / 2, -0.7), (math.pi, 0.0, 0.0)])
+def test_rotation_to_rpy_roundtrip(rpy):
+    R = dhmod.rpy_matrix(rpy)
+    back = rotation_to_rpy(R)
+    np.testing.assert_allclose(dhmod.rpy_matrix(back), R, rtol=0, atol=1e-15)
+
+
+def test_model_to_urdf_of_a_urdf_model_is_its_text():
+    urdf = rd.load_model(dh_to_urdf(rd.load_model('planar_2r').dh))
+    assert model_to_urdf(urdf) == urdf.urdf_xml
+
+
+def test_dh_to_urdf_refuses_a_link_named_base():
+    raw = {'name': 'b', 'convention': 'standard', 'gravity': [0, 0, -9.81], 'links': [
+        dict(name='base', joint='revolute', theta=0, d=0, a=0, alpha=0, **_inertial(1.0, [0, 0, 0], [0.01, 0.01, 0.01]))]}
+    with pytest.raises(rd.ModelLoadError, match="'base'"):
+        dh_to_urdf(rd.load_model(raw).dh)
