@@ -95,7 +95,10 @@ class RobotModel:
 
     @gravity.setter
     def gravity(self, value):
-        g = np.asarray(value, dtype=float)
+        try:
+            g = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            g = np.full(1, np.nan)
         if g.shape != (3,) or not np.isfinite(g).all():
             raise ValueError(f'gravity: expected 3 finite numbers (m/s^2, base frame), got {value!r}')
         self.model.gravity = pin.Motion(g, np.zeros(3))
@@ -151,7 +154,10 @@ class RobotModel:
         return ValueError(f'{name}: values too large to compute with: {a.tolist()}')
 
     def _vec(self, x, name='q'):
-        a = np.asarray(x, dtype=np.float64)
+        try:
+            a = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self._bad(name, x) from None
         if a.shape != self._shape or not math.isfinite(sum(a.tolist())):
             raise self._bad(name, x)
         return a

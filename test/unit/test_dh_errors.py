@@ -209,12 +209,7 @@ BAD_INPUTS = {
     'text': (['a', 'b'], r'expected 2 numbers'),
     'none': (None, r'expected'),
 }
-# Known defect (reported to the model's owner): RobotModel._vec converts with np.asarray(x, float)
-# outside its try, so non-numeric input raises numpy's bare "could not convert string to float"
-# instead of the message naming the argument and what was expected.
-TEXT_BUG = pytest.mark.xfail(strict=True, reason='RobotModel._vec lets numpy\'s conversion error '
-                             'escape for non-numeric input (reported)')
-ARG_CASES = [pytest.param(meth, i, bad, marks=[TEXT_BUG] if bad == 'text' else [],
+ARG_CASES = [pytest.param(meth, i, bad,
                           id=f'{meth}-{args[i][0]}-{bad}')
              for meth, (args, _) in METHODS.items() for i in range(len(args)) for bad in BAD_INPUTS]
 
@@ -345,9 +340,7 @@ def test_link_by_name_index_and_tool(model):
 
 
 @pytest.mark.parametrize('value', [[0.0, -9.81], [0.0, float('nan'), 0.0], np.zeros((3, 1)),
-                                   pytest.param('down', marks=pytest.mark.xfail(
-                                       strict=True, reason='gravity setter lets numpy\'s conversion '
-                                       'error escape for non-numeric input (reported)'))])
+                                   'down'])
 def test_bad_gravity(model, value):
     m = model.copy()
     with pytest.raises(ValueError, match='gravity: expected 3 finite numbers'):
