@@ -28,6 +28,7 @@ import ast
 import json
 import math
 import operator
+import os
 import re
 import sys
 import xml.etree.ElementTree as ET
@@ -71,6 +72,13 @@ def _run(command, body, argv) -> int:
         return exc.status
     except SystemExit as exc:          # argparse --help
         return exc.code if isinstance(exc.code, int) else 0
+    except BrokenPipeError:            # `... | head`: the reader has what it wanted
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())   # no second error when Python flushes at exit
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 0
 
 
 def _join_negative_values(argv):
@@ -182,12 +190,26 @@ def _table(rows, header=None, indent='  ', left=(0,)):
     return lines
 
 
+# in the human-readable tables, entries below this fraction of the table's largest are round-off
+# and shown as 0 (``--json`` keeps every value as computed)
+DISPLAY_ZERO = 1e-13
+
+
+def _denoise(rows):
+    a = np.asarray(rows, dtype=float)
+    big = float(np.max(np.abs(a))) if a.size else 0.0
+    return np.where(np.abs(a) < DISPLAY_ZERO * big, 0.0, a)
+
+
 def _matrix_lines(M, names, prec):
+    M = _denoise(M)
     return _table([[n] + [_f(v, prec) for v in row] for n, row in zip(names, M)], [''] + list(names))
 
 
 def _vector_rows(named, names, prec):
-    return _table([[label] + [_f(v, prec) for v in vec] for label, vec in named], [''] + list(names))
+    values = _denoise([vec for _, vec in named])
+    return _table([[label] + [_f(v, prec) for v in vec] for (label, _), vec in zip(named, values)],
+                  [''] + list(names))
 
 
 def _joint_units(model):
@@ -308,7 +330,8 @@ def _terms_text(model, r, prec):
                            ('friction', r['friction_torque']),
                            ('tau', r['inverse_dynamics'])], names, prec)
     lines += ['  (tau = D qdd + C qd + g + damping qd + friction sign(qd) = inverse_dynamics, RNEA;',
-              '   g = the torque that holds the arm at rest)',
+              '   g = the torque that holds the arm at rest; entries below 1e-13 of the largest in a',
+              '   table are round-off, shown as 0: --json gives every value as computed)',
               f'kinetic energy {_f(r["kinetic_energy"], prec)} J, potential energy '
               f'{_f(r["potential_energy"], prec)} J (zero with every COM at the base origin)']
     return lines
