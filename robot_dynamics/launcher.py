@@ -580,7 +580,7 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_intermixed_args(sys.argv[1:] if argv is None else argv)
     try:
         spec = load_launch_file(args.file, _parse_arguments(args.arguments))
     except LaunchError as exc:

@@ -303,12 +303,16 @@ def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
 
 def test_print_shows_the_command_lines_and_the_environment(tmp_path, capsys):
     path = tmp_path / 'l.yaml'
-    path.write_text(yaml.safe_dump({'nodes': [{'name': 'gen', 'executable': 'setpoint_generator',
-                                               'parameters': {'rate_hz': 5.0}, 'remaps': {'setpoint': 'x'}}]}))
-    assert launcher.main([str(path), '--print', '--domain-id', '42']) == 0
+    path.write_text(yaml.safe_dump({'arguments': {'rate': 1.0},
+                                    'nodes': [{'name': 'gen', 'executable': 'setpoint_generator',
+                                               'parameters': {'rate_hz': '$(var rate)'}, 'remaps': {'setpoint': 'x'}}]}))
+    # NAME:=VALUE may come after the options too
+    assert launcher.main([str(path), '--print', '--domain-id', '42', 'rate:=7.5']) == 0
     out = capsys.readouterr().out
     assert 'gen: ' in out and '-r __node:=gen' in out and '-r setpoint:=x' in out
     assert 'ROS_DOMAIN_ID=42' in out and 'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST' in out
+    params_file = re.search(r'--params-file (\S+)', out).group(1)
+    assert yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters'] == {'rate_hz': 7.5}
 
 
 def test_shipped_launch_files_parse():
