@@ -1,0 +1,333 @@
+"""Write rosbag2-compatible bags: a folder ``NAME/`` with ``NAME_0.mcap`` and ``metadata.yaml``.
+
+What goes in, exactly as ``ros2 bag record -s mcap`` (Jazzy) writes it:
+
+* MCAP header profile ``ros2``; one Schema per message type, named ``pkg/msg/Type``, encoding
+  ``ros2msg``, data = the complete concatenated definition (:mod:`robot_dynamics.bag.msgdefs`);
+* one Channel per topic (absolute name), ``message_encoding: cdr``, metadata
+  ``offered_qos_profiles`` (YAML string, :mod:`robot_dynamics.bag.qos`) and ``topic_type_hash``
+  (``RIHS01_...``);
+* Message records holding the CDR bytes exactly as rclpy / the middleware serialised them,
+  ``log_time`` = receive time, ``publish_time`` = send time (ns since the epoch, or simulated time);
+* chunked (default 1 MiB, or at most ``chunk_interval`` seconds of log time per chunk) and
+  compressed (``zstd`` or ``lz4``) with chunk CRCs, message indexes after every chunk, a data
+  section CRC, and a summary with schemas, channels, Statistics, chunk and metadata indexes;
+* a Metadata record ``rosbag2`` with ``serialized_metadata`` (the bag metadata as YAML) written at
+  close, and ``metadata.yaml`` (root ``rosbag2_bagfile_information``, version 9) beside the file.
+
+Chunk compression is internal to MCAP, so ``metadata.yaml`` says ``compression_format: ''`` and
+``compression_mode: ''`` (those fields mean rosbag2's own file/message compression, which a reader
+would otherwise try to undo).
+
+Every record the MCAP writer emits goes straight to the kernel (no user-space buffer): if the
+process is killed, every complete chunk is on disk and readable (see :mod:`robot_dynamics.bag.reader`).
+No rclpy here (serialising a message object imports ``rclpy.serialization`` on demand).
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from mcap.writer import CompressionType, IndexType, Writer
+
+from robot_dynamics.bag import msgdefs, qos as qosmod
+from robot_dynamics.bag.errors import BagError
+
+METADATA_VERSION = 9
+ROS_DISTRO = os.environ.get('ROS_DISTRO') or 'jazzy'
+COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
+ROBOT_DYNAMICS_RECORD = 'robot_dynamics'     # our own MCAP metadata record (model source, etc.)
+
+
+class _DirectFile:
+    """A write-only file without a user-space buffer: each ``write`` is an ``os.write``."""
+
+    def __init__(self, path):
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self.pos = 0
+        self.writes = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            view = view[n:]
+            self.pos += n
+        self.writes += 1
+        return len(data)
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self):
+        pass
+
+    def close(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+@dataclass
+class TopicRecord:
+    """A topic as written: name, type, channel id, offered QoS, hash, counts and times (ns)."""
+
+    name: str
+    type: str
+    channel_id: int
+    qos_profiles: list
+    type_hash: str
+    message_count: int = 0
+
+
+@dataclass
+class WrittenBag:
+    """What :meth:`BagWriter.close` wrote."""
+
+    path: Path
+    mcap_path: Path
+    message_count: int
+    start_ns: int
+    end_ns: int
+    topics: dict = field(default_factory=dict)     # name -> message count
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9 if self.message_count else 0.0
+
+
+def bag_metadata(*, relative_path: str, topics, message_count: int, start_ns: int, end_ns: int,
+                 custom_data=None, ros_distro: str = ROS_DISTRO) -> dict:
+    """The ``rosbag2_bagfile_information`` mapping (version 9) for one MCAP file.
+
+    Args:
+        topics: iterable of (name, type, qos_profiles, type_hash, message_count).
+    """
+    duration = max(0, end_ns - start_ns) if message_count else 0
+    start = start_ns if message_count else 0
+    return {
+        'version': METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': int(duration)},
+        'starting_time': {'nanoseconds_since_epoch': int(start)},
+        'message_count': int(message_count),
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': name, 'type': type_, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': [qosmod.profile_dict(p) for p in profiles],
+                                'type_description_hash': type_hash},
+             'message_count': int(count)}
+            for name, type_, profiles, type_hash, count in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [relative_path],
+        'files': [{'path': relative_path, 'starting_time': {'nanoseconds_since_epoch': int(start)},
+                   'duration': {'nanoseconds': int(duration)}, 'message_count': int(message_count)}],
+        'custom_data': dict(custom_data or {}),
+        'ros_distro': ros_distro,
+    }
+
+
+def dump_yaml(data) -> str:
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=False, allow_unicode=True)
+
+
+def absolute_topic(name: str) -> str:
+    """Bags store absolute topic names; a relative name is taken in the root namespace."""
+    if not name:
+        raise BagError('empty topic name')
+    return name if name.startswith('/') else '/' + name
+
+
+class BagWriter:
+    """Writes one rosbag2 MCAP bag. Use as a context manager, or call :meth:`close`.
+
+    Args:
+        path: the bag folder to create (``runs/pd`` -> ``runs/pd/pd_0.mcap`` + ``metadata.yaml``).
+        compression: ``'zstd'`` (default), ``'lz4'`` or ``'none'`` (chunk compression).
+        chunk_size: uncompressed bytes after which a chunk is closed (default 1 MiB).
+        chunk_interval: a chunk spans less than this many seconds of log time (default 1 s;
+            0 = by size only). Bounds what a crash can lose.
+        overwrite: replace an existing bag folder (only its ``*.mcap`` and ``metadata.yaml``).
+        custom_data: ``custom_data`` of ``metadata.yaml`` (str -> str).
+    """
+
+    def __init__(self, path, *, compression='zstd', chunk_size=1 << 20, chunk_interval=1.0,
+                 overwrite=False, custom_data=None, library=None):
+        if compression not in COMPRESSION:
+            raise BagError(f'compression must be one of {", ".join(COMPRESSION)}, got {compression!r}')
+        if not chunk_size > 0:
+            raise BagError(f'chunk_size must be > 0 bytes, got {chunk_size!r}')
+        self.path = Path(path)
+        if self.path.suffix == '.mcap':
+            raise BagError(f'{self.path}: give the bag folder name (NAME, not NAME.mcap): a rosbag2 bag '
+                           f'is a folder NAME/ holding NAME_0.mcap and metadata.yaml')
+        self._prepare_folder(overwrite)
+        self.mcap_path = self.path / f'{self.path.name}_0.mcap'
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self._stream = _DirectFile(self.mcap_path)
+        self._writer = Writer(self._stream, chunk_size=int(chunk_size), compression=COMPRESSION[compression],
+                              index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
+                              use_chunking=True, use_statistics=True, use_summary_offsets=True,
+                              enable_crcs=True, enable_data_crcs=True)
+        from robot_dynamics import __version__
+        import mcap
+        self._writer.start(profile='ros2', library=library or
+                           f'robot_dynamics {__version__}; mcap python {mcap.__version__}')
+        self.compression = compression
+        self.chunk_interval_ns = int(round(float(chunk_interval) * 1e9))
+        self.topics: dict = {}
+        self._schemas: dict = {}
+        self._count = 0
+        self._start = None
+        self._end = None
+        self._chunk_first = None
+        self._closed = False
+
+    def _prepare_folder(self, overwrite):
+        p = self.path
+        if p.exists():
+            if not p.is_dir():
+                raise BagError(f'{p} exists and is not a folder; choose another bag name')
+            content = list(p.iterdir())
+            if content and not overwrite:
+                raise BagError(f'{p} already exists and is not empty; choose another bag name or '
+                               f'allow overwriting')
+            for c in content:
+                if c.suffix == '.mcap' or c.name == 'metadata.yaml':
+                    c.unlink()
+        p.mkdir(parents=True, exist_ok=True)
+
+    # --- topics ---------------------------------------------------------------------------
+
+    def add_topic(self, name, msg_type, *, qos_profiles=(), type_hash=None, definition=None) -> int:
+        """Register a topic (once) and return its channel id.
+
+        Args:
+            name: topic name (absolute; a relative name gets a leading ``/``).
+            msg_type: ``pkg/msg/Type`` (or ``pkg/Type``).
+            qos_profiles: the QoS profiles offered by its publishers (rclpy profiles or mappings).
+            type_hash: ``RIHS01_...``; default: from the installed type description.
+            definition: the complete ``ros2msg`` text; default: built from the installed files.
+        """
+        self._check_open()
+        name = absolute_topic(name)
+        full = msgdefs.normalize_type(msg_type)
+        if name in self.topics:
+            t = self.topics[name]
+            if t.type != full:
+                raise BagError(f'topic {name} was added as {t.type}, now as {full}')
+            return t.channel_id
+        if full not in self._schemas:
+            text = definition if definition is not None else msgdefs.message_definition(full)
+            self._schemas[full] = self._writer.register_schema(full, 'ros2msg', text.encode('utf-8'))
+        profiles = [qosmod.profile_dict(p) for p in qos_profiles]
+        thash = type_hash or msgdefs.type_hash(full)
+        cid = self._writer.register_channel(name, 'cdr', self._schemas[full], {
+            'offered_qos_profiles': qosmod.dump_profiles(profiles), 'topic_type_hash': thash})
+        self.topics[name] = TopicRecord(name, full, cid, profiles, thash)
+        return cid
+
+    # --- messages -------------------------------------------------------------------------
+
+    def write(self, topic, data, log_time: int, publish_time=None, sequence: int = 0):
+        """Append one serialised message (CDR bytes) to a registered topic; times in ns."""
+        t = self.topics.get(topic) or self.topics.get(absolute_topic(topic))
+        if t is None:
+            raise BagError(f'topic {topic!r} was not added to {self.path} (add_topic first)')
+        self.write_channel(t, data, log_time, publish_time, sequence)
+
+    def write_channel(self, t: TopicRecord, data, log_time: int, publish_time=None, sequence: int = 0):
+        """:meth:`write` for a TopicRecord already looked up (the recorder's hot path)."""
+        log_time = int(log_time)
+        if (self._chunk_first is not None and self.chunk_interval_ns
+                and log_time - self._chunk_first >= self.chunk_interval_ns):
+            self.flush()                           # this message would make the chunk too long
+        writes = self._stream.writes
+        self._writer.add_message(t.channel_id, log_time, data,
+                                 log_time if publish_time is None else int(publish_time),
+                                 int(sequence) & 0xFFFFFFFF)
+        t.message_count += 1
+        self._count += 1
+        if self._start is None or log_time < self._start:
+            self._start = log_time
+        if self._end is None or log_time > self._end:
+            self._end = log_time
+        if self._stream.writes != writes:          # the writer closed a chunk (size) with this message
+            self._chunk_first = None
+        elif self._chunk_first is None:
+            self._chunk_first = log_time
+
+    def write_message(self, topic, msg, log_time: int, publish_time=None, sequence: int = 0):
+        """Serialise a message object with rclpy and :meth:`write` it (the topic is added with no
+        QoS offers if it is new)."""
+        from rclpy.serialization import serialize_message
+        name = absolute_topic(topic)
+        if name not in self.topics:
+            self.add_topic(name, msgdefs.type_name_of(msg))
+        self.write(name, serialize_message(msg), log_time, publish_time, sequence)
+
+    def flush(self):
+        """Close the chunk in progress (if any) and hand it to the kernel."""
+        self._check_open()
+        self._writer.flush()
+        self._chunk_first = None
+
+    def flush_if_older(self, now_ns: int):
+        """Close the chunk in progress if its first message is ``chunk_interval`` old at
+        ``now_ns`` (call from a timer so a quiet topic does not keep a chunk open)."""
+        if (self._chunk_first is not None and self.chunk_interval_ns
+                and now_ns - self._chunk_first >= self.chunk_interval_ns):
+            self.flush()
+
+    def add_metadata(self, name: str, data: dict):
+        """Write an MCAP Metadata record (str -> str), e.g. the model a run used."""
+        self._check_open()
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
+    # --- closing --------------------------------------------------------------------------
+
+    @property
+    def message_count(self) -> int:
+        return self._count
+
+    def metadata(self) -> dict:
+        """The ``rosbag2_bagfile_information`` mapping for what was written so far."""
+        return bag_metadata(
+            relative_path=self.mcap_path.name,
+            topics=[(t.name, t.type, t.qos_profiles, t.type_hash, t.message_count) for t in self.topics.values()],
+            message_count=self._count, start_ns=self._start or 0, end_ns=self._end or 0,
+            custom_data=self.custom_data)
+
+    def close(self) -> WrittenBag:
+        """Finalise the MCAP (rosbag2 record, summary, footer) and write ``metadata.yaml``."""
+        if self._closed:
+            return self._written
+        meta = self.metadata()
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(meta)})
+        self._writer.finish()
+        self._stream.close()
+        tmp = self.path / 'metadata.yaml.tmp'
+        tmp.write_text(dump_yaml({'rosbag2_bagfile_information': meta}), encoding='utf-8')
+        os.replace(tmp, self.path / 'metadata.yaml')
+        self._closed = True
+        self._written = WrittenBag(self.path, self.mcap_path, self._count, self._start or 0, self._end or 0,
+                                   {t.name: t.message_count for t in self.topics.values()})
+        return self._written
+
+    def _check_open(self):
+        if self._closed:
+            raise BagError(f'{self.path} is already closed')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def now_ns() -> int:
+    """Wall-clock time in ns since the epoch (the default log time)."""
+    return time.time_ns()
