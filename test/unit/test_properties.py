@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+import yaml
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import robot_dynamics as rd
@@ -53,11 +54,23 @@ EXTERNAL = {
     'panda': ('panda_description/urdf/panda.urdf', PANDA_JOINTS),
     'ur5': ('ur_description/urdf/ur5_robot.urdf', None),
 }
-MODEL_IDS = sorted(rd.bundled_models()) + sorted(EXTERNAL)
+# planar_2r with viscous damping, Coulomb friction and armature on both joints: the bundled and
+# example-robot-data arms have little or none of these, and every law must hold with them
+LOSSY = 'planar_2r_lossy'
+MODEL_IDS = sorted(rd.bundled_models()) + sorted(EXTERNAL) + [LOSSY]
+
+
+def lossy_planar():
+    raw = yaml.safe_load(Path(rd.bundled_models()['planar_2r']).read_text())
+    for link, (damping, friction, armature) in zip(raw['links'], [(0.3, 0.2, 0.05), (0.1, 0.4, 0.02)]):
+        link.update(damping=damping, friction=friction, armature=armature)
+    return rd.load_model(raw)
 
 
 @functools.lru_cache(maxsize=None)
 def get_model(name):
+    if name == LOSSY:
+        return lossy_planar()
     if name in EXTERNAL:
         if ERD is None:
             pytest.skip('example-robot-data is not installed (pip install -r requirements.txt)')
@@ -73,6 +86,8 @@ def test_model_set():
     assert ERD is not None, 'example-robot-data is missing: it is pinned in requirements.txt'
     assert get_model('panda').dof == 7
     assert get_model('ur5').dof == 6
+    lossy = get_model(LOSSY)
+    assert np.all(lossy.damping > 0) and np.all(lossy.friction > 0) and np.all(lossy.armature > 0)
 
 
 # --- strategies ---------------------------------------------------------------------------------
@@ -273,7 +288,9 @@ def test_kinetic_energy(name, data):
 
 def rk4_energy_balance(m, q0, qd0, amplitude, omega, phase, T=0.2, h=1e-3):
     """Integrate q̈ = FD(q, q̇, τ(t)), τ(t) = g(q0) + diag D(q0) · a sin(ωt + φ), together with
-    W = ∫ q̇ᵀ (τ − damping q̇ − friction sign q̇) dt. Returns (E(T) − E(0), W(T))."""
+    W = ∫ q̇ᵀ (τ − damping q̇ − friction sign q̇) dt. Returns (E(T) − E(0), W(T), crossings):
+    crossings counts the sign changes of the velocity of a joint with Coulomb friction (at a
+    step's end or at one of its RK4 stages)."""
     n = m.dof
     d0 = np.diag(m.mass_matrix(q0)).copy()
     g0 = m.gravity_torque(q0).copy()
@@ -286,14 +303,22 @@ def rk4_energy_balance(m, q0, qd0, amplitude, omega, phase, T=0.2, h=1e-3):
 
     x = np.concatenate([q0, qd0, [0.0]])
     t = 0.0
+    crossings = 0
+    rubbing = m.friction != 0.0
     for _ in range(int(round(T / h))):
         k1 = f(t, x)
         k2 = f(t + h / 2, x + h / 2 * k1)
         k3 = f(t + h / 2, x + h / 2 * k2)
         k4 = f(t + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        new = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # a sign change at the step's end or at any RK4 stage (velocities sticking near zero
+        # chatter inside a step without changing sign at its end)
+        start = np.sign(x[n:2 * n])
+        for stage in (x + h / 2 * k1, x + h / 2 * k2, x + h * k3, new):
+            crossings += int(np.sum(rubbing & (np.sign(stage[n:2 * n]) != start)))
+        x = new
         t += h
-    return m.total_energy(x[:n], x[n:2 * n]) - m.total_energy(q0, qd0), float(x[-1])
+    return m.total_energy(x[:n], x[n:2 * n]) - m.total_energy(q0, qd0), float(x[-1]), crossings
 
 
 @models
@@ -306,6 +331,11 @@ def test_energy_balance_along_integration(name, data):
     method's O(h⁴) global error (measured ≤ 1e-9 of the energy scale on Panda); the bound 1e-6
     of that scale leaves margin while a missing damping term (Panda: 0.003 N m s/rad, about
     1e-3 J over 0.2 s at 1 rad/s) or a wrong sign of g breaks it by orders of magnitude.
+
+    The O(h⁴) bound needs a smooth right-hand side: Coulomb friction's sign(q̇) jumps where a
+    joint's velocity crosses zero (an O(h²) local error at that step), so for models with
+    friction such trajectories are rejected (hypothesis ``assume``); frictionless models reject
+    nothing.
     """
     m = get_model(name)
     q0, qd0, _ = data.draw(states(m))
@@ -313,7 +343,8 @@ def test_energy_balance_along_integration(name, data):
     amplitude = np.array(data.draw(st.lists(unit_floats(3.0), min_size=m.dof, max_size=m.dof)))
     omega = data.draw(st.floats(1.0, 10.0))
     phase = data.draw(st.floats(0.0, 2 * math.pi))
-    dE, W = rk4_energy_balance(m, q0, qd0, amplitude, omega, phase)
+    dE, W, crossings = rk4_energy_balance(m, q0, qd0, amplitude, omega, phase)
+    assume(crossings == 0)
     scale = abs(W) + abs(dE) + m.kinetic_energy(q0, qd0) + 1e-3
     assert abs(dE - W) <= 1e-6 * scale, f'E(T)-E(0) = {dE!r}, work = {W!r}, diff {dE - W:.3e}'
 
