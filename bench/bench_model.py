@@ -173,7 +173,7 @@ def table(rows, repeats, batch) -> str:
     lines = [f'Panda 7-DOF, µs per call (thread CPU time): median of {repeats} interleaved repeats × '
              f'{batch} calls (p10–p90 in brackets); last column: the same ratio in wall time', '',
              f'{"function":22} {"API":>17} {"raw Pinocchio":>17} {"raw + damping":>17} {"API/raw":>8} '
-             f'{"bar ≤2×":>8} {"wall":>6}']
+             f'{"bar ≤2×":>8} {"wall":>6} {"API/(raw+damping)":>18}']
 
     def cell(r):
         return f'{r["median_us"]:6.2f} [{r["p10_us"]:.2f}–{r["p90_us"]:.2f}]' if r else ''
@@ -184,8 +184,9 @@ def table(rows, repeats, batch) -> str:
         ratio = f'{r["ratio_api_raw"]:.2f}' if 'ratio_api_raw' in r else ''
         bar = {True: 'yes', False: 'NO'}.get(r.get('meets_bar'), '-')
         wall = f'{r["ratio_api_raw_wall"]:.2f}' if 'ratio_api_raw_wall' in r else ''
+        damped = f'{r["ratio_api_raw_damping"]:.2f}' if 'ratio_api_raw_damping' in r else ''
         lines.append(f'{fn:22} {cell(r.get("api")):>17} {cell(r.get("raw")):>17} '
-                     f'{cell(r.get("raw+damping")):>17} {ratio:>8} {bar:>8} {wall:>6}')
+                     f'{cell(r.get("raw+damping")):>17} {ratio:>8} {bar:>8} {wall:>6} {damped:>18}')
     empty = rows.get('(empty call, 3 args)', {}).get('harness')
     if empty:
         lines += ['', f'timing harness (empty Python call with 3 arguments): {empty["median_us"]:.3f} µs/call, '

@@ -79,7 +79,8 @@ def colcon_install(tmp_path_factory):
     proc = run([str(colcon), '--log-base', str(root / 'log'), 'build', '--base-paths', str(root / 'src'),
                 '--build-base', str(root / 'build'), '--install-base', str(root / 'install'),
                 '--event-handlers', 'console_direct-'], env, root, timeout=600)
-    assert proc.returncode == 0, f'colcon build failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}'
+    assert proc.returncode == 0, (f'colcon build failed ({proc.returncode}):\n'
+                                  f'{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}')
     assert {d for d in outputs if (REPO / d).exists()} == before, 'the build wrote into the checkout'
     return root / 'install'
 

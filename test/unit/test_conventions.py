@@ -6,12 +6,11 @@ physical consequence (a released arm falls, a pushed wall needs the stated torqu
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import erd_models
 import robot_dynamics as rd
 
 G = 9.81
@@ -46,14 +45,6 @@ def close(actual, expected, tol=1e-12):
     np.testing.assert_allclose(np.asarray(actual, float), np.asarray(expected, float), rtol=tol, atol=tol)
 
 
-def example_robot_data():
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix' / 'share' / 'example-robot-data' / 'robots'
-        if p.is_dir():
-            return p
-    pytest.skip('example-robot-data is not installed')
-
-
 # --- gravity -------------------------------------------------------------------------------------
 
 def test_gravity_sign():
@@ -70,8 +61,7 @@ def test_gravity_sign():
     assert p.forward_dynamics([-math.pi / 2 + 0.1], [0.0], [0.0])[0] < 0.0
     assert p.forward_dynamics([-math.pi / 2 - 0.1], [0.0], [0.0])[0] > 0.0
     # g(q) holds every arm at rest: forward_dynamics(q, 0, g(q)) = 0
-    panda = rd.load_model(example_robot_data() / 'panda_description/urdf/panda.urdf',
-                          joints=[f'panda_joint{i}' for i in range(1, 8)])
+    panda = erd_models.load_panda()
     rng = np.random.default_rng(1)
     for model in (p, rd.load_model('planar_2r'), panda):
         for _ in range(5):
@@ -244,7 +234,7 @@ def test_jacobian_row_order_and_frame():
           [[-l1 / 2 * s1, 0], [l1 / 2 * c1, 0], [0, 0], [0, 0], [0, 0], [1, 0]], 1e-14)
 
     # a spatial arm: base-frame axes (not the link frame's), by finite differences
-    ur5 = rd.load_model(example_robot_data() / 'ur_description/urdf/ur5_robot.urdf')
+    ur5 = erd_models.load_ur5()
     rng = np.random.default_rng(3)
     q, qd = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6)
     J = ur5.jacobian(q)

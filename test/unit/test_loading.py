@@ -3,31 +3,24 @@ and the errors for sources it cannot use."""
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+import erd_models
 import robot_dynamics as rd
 from robot_dynamics import ModelLoadError
 
-PANDA_ARM = [f'panda_joint{i}' for i in range(1, 8)]
+PANDA_ARM = erd_models.PANDA_JOINTS
 Q7 = np.array([0.1, -0.5, 0.3, -2.0, 0.2, 1.4, -0.6])
-
-
-def erd():
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix' / 'share' / 'example-robot-data' / 'robots'
-        if p.is_dir():
-            return p
-    pytest.skip('example-robot-data is not installed (pip install -r requirements.txt)')
+erd = erd_models.require_robots_dir
 
 
 @pytest.fixture(scope='module')
 def panda_urdf():
-    return erd() / 'panda_description' / 'urdf' / 'panda.urdf'
+    return erd() / erd_models.PANDA_URDF
 
 
 def same_dynamics(a, b, q, qd, qdd, tol=1e-12):
@@ -209,7 +202,7 @@ def test_joint_list_errors(panda_urdf):
 def test_tool_frame_choice_and_override(panda_urdf):
     arm = rd.load_model(panda_urdf, joints=PANDA_ARM)
     assert arm.tool_frame == 'panda_hand_tcp'
-    ur5 = rd.load_model(erd() / 'ur_description' / 'urdf' / 'ur5_robot.urdf')
+    ur5 = erd_models.load_ur5()
     assert ur5.tool_frame == 'tool0'
     p2 = rd.load_model('planar_2r')
     assert p2.tool_frame == 'tool'

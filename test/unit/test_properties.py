@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,29 +30,14 @@ import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import erd_models
 import robot_dynamics as rd
 
 PROPS = settings(derandomize=True, database=None, deadline=None, max_examples=25,
                  suppress_health_check=[HealthCheck.too_slow])
 SLOW = settings(PROPS, max_examples=6)   # the integration and the textbook C (complex step)
 
-PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
-
-
-def example_robot_data():
-    """example-robot-data's robots/ folder (a cmeel data package, no Python module), or None."""
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix' / 'share' / 'example-robot-data' / 'robots'
-        if p.is_dir():
-            return p
-    return None
-
-
-ERD = example_robot_data()
-EXTERNAL = {
-    'panda': ('panda_description/urdf/panda.urdf', PANDA_JOINTS),
-    'ur5': ('ur_description/urdf/ur5_robot.urdf', None),
-}
+EXTERNAL = {'panda': erd_models.load_panda, 'ur5': erd_models.load_ur5}
 # planar_2r with viscous damping, Coulomb friction and armature on both joints: the bundled and
 # example-robot-data arms have little or none of these, and every law must hold with them
 LOSSY = 'planar_2r_lossy'
@@ -72,10 +56,7 @@ def get_model(name):
     if name == LOSSY:
         return lossy_planar()
     if name in EXTERNAL:
-        if ERD is None:
-            pytest.skip('example-robot-data is not installed (pip install -r requirements.txt)')
-        rel, joints = EXTERNAL[name]
-        return rd.load_model(ERD / rel, joints=joints)
+        return EXTERNAL[name]()
     return rd.load_model(name)
 
 
@@ -83,7 +64,7 @@ def test_model_set():
     """The property tests cover every bundled model and the two example-robot-data arms."""
     assert 'planar_2r' in MODEL_IDS
     assert set(rd.bundled_models()) <= set(MODEL_IDS)
-    assert ERD is not None, 'example-robot-data is missing: it is pinned in requirements.txt'
+    assert erd_models.robots_dir() is not None, 'example-robot-data is missing: it is pinned in requirements.txt'
     assert get_model('panda').dof == 7
     assert get_model('ur5').dof == 6
     lossy = get_model(LOSSY)
