@@ -4,6 +4,7 @@ The schema (see ``doc/conventions.md`` and the bundled files under ``config/robo
 
     name: planar_elbow
     description: one line                # optional
+    parameters: {m1: 1.0, l1: 1.0}       # optional: named parameters (name -> nominal value)
     convention: standard                 # standard: A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha)
                                          # modified (Craig): A_i = Rx(alpha) Tx(a) Rz(theta) Tz(d)
     gravity: [0.0, -9.81, 0.0]           # m/s^2, gravitational acceleration in the base frame
@@ -24,6 +25,14 @@ The schema (see ``doc/conventions.md`` and the bundled files under ``config/robo
         damping: 0.0                     # optional, N m s/rad (N s/m): tau = damping * qd
         friction: 0.0                    # optional, Coulomb: tau = friction * sign(qd)
         armature: 0.0                    # optional, reflected rotor inertia r^2 J_m (kg m^2)
+
+Any numeric field may instead be a string expression over the named ``parameters``, the constant
+``pi`` and the functions sin cos tan asin acos atan atan2 sqrt exp log, e.g. ``a: l1``,
+``com: ["-l1/2", 0, 0]``, ``alpha: "pi/2"``, ``gravity: [0, "-g", 0]``. Numeric loading uses the
+nominal values (the ``DHModel`` holds floats, as for a plain file); the parsed expressions are kept
+in ``DHModel.expressions`` (keyed by link index and field, see :meth:`DHParser.number`) for the
+symbolic derivation (``robot-dynamics derive``). Expressions are parsed safely by
+:mod:`robot_dynamics.symbolic.expressions` (an AST whitelist, then SymPy's parser; never ``eval``).
 
 Frame i is the DH frame that link i is attached to: in the standard convention it sits at the
 link's distal end (at joint i+1), in the modified convention at its proximal end (at joint i).
@@ -88,6 +97,12 @@ class DHModel:
     description: str = ''
     tool: np.ndarray = field(default_factory=lambda: np.eye(4))   # tool frame in the last link frame
     source: str = '<dict>'
+    # named parameters of the file (name -> nominal value), in file order
+    parameters: dict = field(default_factory=dict)
+    # SymPy expressions of the fields the file gave as strings: (link index 0..n-1, or None for a
+    # top-level field such as gravity; field name as in error messages, e.g. 'a', 'com[0]',
+    # 'inertia.izz', 'inertia[0][1]', 'gravity[1]') -> sympy.Expr over the parameter symbols
+    expressions: dict = field(default_factory=dict)
 
     @property
     def dof(self) -> int:
@@ -158,23 +173,67 @@ def dh_transform(link: DHLink, convention: str, q):
 class DHParser:
     """Reads a DH model mapping into a :class:`DHModel`, naming file, link and field on error.
 
-    ``number`` is the one place a scalar is read, so that an extension (expressions over
-    named parameters) has a single hook.
+    ``number`` is the one place a scalar is read: a number, or a string expression over the
+    file's ``parameters`` (read first by :meth:`model`), which yields its nominal value and is
+    recorded in ``self.expressions``.
     """
 
     def __init__(self, source: str = '<dict>'):
         self.source = source
+        self.parameters = {}       # name -> nominal value
+        self.expressions = {}      # (link index or None, field name) -> sympy.Expr
+        self._link_index = None    # index of the link being read (None: a top-level field)
 
     def error(self, message, link=None, field_name=None):
         return InvalidDHTable(message, source=self.source, link=link, field=field_name)
 
     def number(self, value, link=None, field_name=None) -> float:
+        if isinstance(value, str):
+            return self.expression(value, link, field_name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f'expected a number, got {value!r}', link, field_name)
         value = float(value)
         if not math.isfinite(value):
             raise self.error(f'expected a finite number, got {value!r}', link, field_name)
         return value
+
+    def expression(self, text, link=None, field_name=None) -> float:
+        """Parse a string field as an expression over the parameters; record it and return its
+        nominal value."""
+        from robot_dynamics.symbolic.expressions import ExpressionError, nominal_value, parse_expression
+        try:
+            expr = parse_expression(text, self.parameters)
+            value = nominal_value(expr, self.parameters)
+        except ExpressionError as exc:
+            raise self.error(f'expression {text!r}: {exc}', link, field_name) from None
+        self.expressions[(self._link_index, field_name)] = expr
+        return value
+
+    def named_parameters(self, raw) -> dict:
+        """The top-level ``parameters:`` map: identifier -> nominal value (a number, or a
+        constant expression such as "pi/2")."""
+        from robot_dynamics.symbolic.expressions import ExpressionError, check_parameter_name, \
+            nominal_value, parse_expression
+        if raw is None:
+            return {}
+        if not isinstance(raw, dict):
+            raise self.error('expected a mapping of parameter names to nominal values, e.g. '
+                             '{m1: 1.0, l1: 0.5}', field_name='parameters')
+        values = {}
+        for name, value in raw.items():
+            where = f'parameters.{name}'
+            reason = check_parameter_name(name)
+            if reason:
+                raise self.error(reason, field_name=where)
+            if isinstance(value, str):
+                try:
+                    values[name] = nominal_value(parse_expression(value, ()), {})
+                except ExpressionError as exc:
+                    raise self.error(f'expression {value!r}: {exc} (a nominal value is a number or an '
+                                     'expression of constants only)', field_name=where) from None
+            else:
+                values[name] = self.number(value, None, where)
+        return values
 
     def vector(self, value, n, link=None, field_name=None) -> np.ndarray:
         if not isinstance(value, (list, tuple)) or len(value) != n:
@@ -203,6 +262,13 @@ class DHParser:
         return I
 
     def link(self, raw, index) -> DHLink:
+        self._link_index = index
+        try:
+            return self._link(raw, index)
+        finally:
+            self._link_index = None
+
+    def _link(self, raw, index) -> DHLink:
         label = raw.get('name', f'#{index + 1}') if isinstance(raw, dict) else f'#{index + 1}'
         if not isinstance(raw, dict):
             raise self.error('expected a mapping of link fields', label)
@@ -268,6 +334,8 @@ class DHParser:
                              'modified (Craig)', field_name='convention')
         if not isinstance(raw['links'], list) or not raw['links']:
             raise self.error('expected a non-empty list of links', field_name='links')
+        self.parameters = self.named_parameters(raw.get('parameters'))
+        self.expressions = {}
         links = tuple(self.link(r, i) for i, r in enumerate(raw['links']))
         names = [lk.name for lk in links] + [lk.joint_name for lk in links]
         dupes = sorted({n for n in names if names.count(n) > 1})
@@ -280,10 +348,11 @@ class DHParser:
                 raise self.error('expected {position: [x, y, z], rpy: [r, p, y]}', field_name='tool')
             tool[:3, 3] = self.vector(t.get('position', [0.0, 0.0, 0.0]), 3, None, 'tool.position')
             tool[:3, :3] = rpy_matrix(self.vector(t.get('rpy', [0.0, 0.0, 0.0]), 3, None, 'tool.rpy'))
+        gravity = self.vector(raw['gravity'], 3, None, 'gravity')
         return DHModel(
-            name=str(raw['name']), convention=convention,
-            gravity=self.vector(raw['gravity'], 3, None, 'gravity'), links=links,
-            description=str(raw.get('description', '') or ''), tool=tool, source=self.source)
+            name=str(raw['name']), convention=convention, gravity=gravity, links=links,
+            description=str(raw.get('description', '') or ''), tool=tool, source=self.source,
+            parameters=dict(self.parameters), expressions=dict(self.expressions))
 
 
 def default_joint_name(link_name: str) -> str:

@@ -1,0 +1,360 @@
+r"""Symbolic equations of motion of a DH model, derived the way the lecture notes do it.
+
+For a chain of n links with DH transforms A_i(q_i) (``doc/conventions.md``):
+
+1. **Forward kinematics.** T_i = A_1 ⋯ A_i gives the rotation R_i and origin o_i of DH frame i;
+   the centre of mass of link i is p_ci = R_i r_ci + o_i (``com`` r_ci is given in frame i).
+2. **COM Jacobians.** Joint j (axis z, through point o: z_{j−1}, o_{j−1} for standard DH, z_j, o_j
+   for modified DH) contributes column j ≤ i of
+   J_vci: z × (p_ci − o) (revolute) or z (prismatic), and of J_ωi: z (revolute) or 0 (prismatic).
+3. **Inertia matrix.** D(q) = Σ_i m_i J_vciᵀ J_vci + J_ωiᵀ R_i I_i R_iᵀ J_ωi (+ armature r²J_m on
+   the diagonal), I_i about the COM in frame-i axes. The products are formed with the Jacobians
+   in frame-i coordinates, RᵢᵀJ_vci and RᵢᵀJ_ωi (the same numbers: a rotation changes neither
+   J_vᵀJ_v nor J_ωᵀ R I Rᵀ J_ω), which keeps the expressions short.
+4. **Christoffel symbols.** c_ijk = ½(∂d_kj/∂q_i + ∂d_ki/∂q_j − ∂d_ij/∂q_k); C_kj = Σ_i c_ijk q̇_i.
+5. **Potential energy and gravity.** P = −Σ_i m_i gravityᵀ p_ci, g_k = ∂P/∂q_k (the torque that
+   holds the arm at rest).
+6. **Equations of motion.** τ_k = Σ_j d_kj q̈_j + Σ_ij c_ijk q̇_i q̇_j + g_k (+ damping_k q̇_k
+   + friction_k sign q̇_k).
+
+Symbols: joint variables ``q1..qn``, velocities ``qd1..qdn``, accelerations ``qdd1..qddn`` and the
+file's parameter names (all real). Numbers of the file enter exactly (see
+:func:`robot_dynamics.symbolic.simplify.exact`). With ``simplify=True`` every intermediate and
+every printed entry is put in the compact textbook form (:func:`~robot_dynamics.symbolic.simplify.tidy`:
+sin² + cos² = 1, sums of angles, common factors); without it each is put in the canonical expanded
+form (:func:`~robot_dynamics.symbolic.simplify.trig_normal_form`: products of sin q_k, cos q_k of
+single angles, sin q_k at most to the first power), which is cheaper and exact but longer.
+
+Pure (SymPy); no rclpy, no Pinocchio.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import sympy as sp
+
+from robot_dynamics.exceptions import ModelLoadError
+from robot_dynamics.symbolic.expressions import parameter_symbol
+from robot_dynamics.symbolic.simplify import exact, is_zero, rationalize, tidy, trig_normal_form
+
+INERTIA_INDEX = {'ixx': (0, 0), 'iyy': (1, 1), 'izz': (2, 2), 'ixy': (0, 1), 'ixz': (0, 2), 'iyz': (1, 2)}
+
+
+def joint_symbols(n: int):
+    """(q, qd, qdd): tuples of the real symbols q1..qn, qd1..qdn, qdd1..qddn."""
+    q = tuple(sp.Symbol(f'q{i}', real=True) for i in range(1, n + 1))
+    qd = tuple(sp.Symbol(f'qd{i}', real=True) for i in range(1, n + 1))
+    qdd = tuple(sp.Symbol(f'qdd{i}', real=True) for i in range(1, n + 1))
+    return q, qd, qdd
+
+
+@dataclass(frozen=True)
+class SymbolicLink:
+    """One DH row with its inertial data, every field a SymPy expression."""
+
+    name: str
+    joint_name: str
+    joint: str              # 'revolute' | 'prismatic'
+    theta: sp.Expr
+    d: sp.Expr
+    a: sp.Expr
+    alpha: sp.Expr
+    mass: sp.Expr
+    com: sp.Matrix          # 3 x 1, frame i
+    inertia: sp.Matrix      # 3 x 3 about the COM, frame-i axes
+    damping: sp.Expr
+    friction: sp.Expr
+    armature: sp.Expr
+
+
+@dataclass(frozen=True)
+class SymbolicDH:
+    """A DH model with symbolic fields: the file's expressions where it gave strings, exact
+    numbers elsewhere. ``parameters`` maps each parameter name to its nominal value."""
+
+    name: str
+    convention: str
+    gravity: sp.Matrix      # 3 x 1, base frame
+    links: tuple
+    parameters: dict
+    source: str = '<dict>'
+
+    @property
+    def dof(self) -> int:
+        return len(self.links)
+
+    def parameter_symbols(self) -> dict:
+        """name -> SymPy symbol, in file order."""
+        return {n: parameter_symbol(n) for n in self.parameters}
+
+
+def symbolic_dh(dh) -> SymbolicDH:
+    """The symbolic view of a parsed :class:`~robot_dynamics.model.dh.DHModel`."""
+    exprs = dh.expressions
+
+    def value(index, name, number, angle=False):
+        e = exprs.get((index, name))
+        return rationalize(e) if e is not None else exact(number, angle)
+
+    links = []
+    for i, lk in enumerate(dh.links):
+        com = sp.Matrix([value(i, f'com[{k}]', lk.com[k]) for k in range(3)])
+        I = sp.zeros(3, 3)
+        for r in range(3):
+            for c in range(3):
+                I[r, c] = exact(lk.inertia[r, c])
+        for key, (r, c) in INERTIA_INDEX.items():          # dict form: ixy fills both entries
+            e = exprs.get((i, f'inertia.{key}'))
+            if e is not None:
+                I[r, c] = I[c, r] = rationalize(e)
+        for r in range(3):                                  # 3x3 list form
+            for c in range(3):
+                e = exprs.get((i, f'inertia[{r}][{c}]'))
+                if e is not None:
+                    I[r, c] = rationalize(e)
+        if any(sp.simplify(I[r, c] - I[c, r]) != 0 for r in range(3) for c in range(r + 1, 3)):
+            raise ModelLoadError('the inertia tensor\'s expressions are not symmetric '
+                                 f'({I.tolist()}); give ixy, ixz, iyz once (dict form)',
+                                 source=dh.source, link=lk.name, field='inertia')
+        links.append(SymbolicLink(
+            name=lk.name, joint_name=lk.joint_name, joint=lk.joint,
+            theta=value(i, 'theta', lk.theta, angle=True), d=value(i, 'd', lk.d),
+            a=value(i, 'a', lk.a), alpha=value(i, 'alpha', lk.alpha, angle=True),
+            mass=value(i, 'mass', lk.mass), com=com, inertia=I,
+            damping=value(i, 'damping', lk.damping), friction=value(i, 'friction', lk.friction),
+            armature=value(i, 'armature', lk.armature)))
+    gravity = sp.Matrix([value(None, f'gravity[{k}]', dh.gravity[k]) for k in range(3)])
+    return SymbolicDH(name=dh.name, convention=dh.convention, gravity=gravity, links=tuple(links),
+                      parameters=dict(dh.parameters), source=dh.source)
+
+
+def load_symbolic(source) -> SymbolicDH:
+    """A :class:`SymbolicDH` from a DH file path, a bundled model name, a DH mapping, a
+    ``DHModel``, a ``RobotModel`` built from a DH table, or a ``SymbolicDH``.
+
+    Raises:
+        ModelLoadError: for a URDF model (it has no DH table) or an unknown source.
+    """
+    from robot_dynamics.model import dh as dhmod
+    if isinstance(source, SymbolicDH):
+        return source
+    if isinstance(source, dhmod.DHModel):
+        return symbolic_dh(source)
+    if isinstance(source, dict):
+        return symbolic_dh(dhmod.parse_dh(source))
+    if hasattr(source, 'dh') and hasattr(source, 'joint_names'):          # a RobotModel
+        if source.dh is None:
+            raise ModelLoadError('derive needs a DH model; this one was built from a URDF '
+                                 '(give the DH YAML file instead)', source=source.source)
+        return symbolic_dh(source.dh)
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        if not path.is_file():
+            from robot_dynamics.model.loader import bundled_models
+            bundled = bundled_models()
+            if str(source) not in bundled:
+                raise ModelLoadError('no such file and not a bundled model name; bundled models: '
+                                     + ', '.join(bundled), source=str(source))
+            path = bundled[str(source)]
+        if path.suffix not in ('.yaml', '.yml'):
+            raise ModelLoadError('derive needs a DH model file (.yaml); URDF models have no DH '
+                                 'table', source=str(path))
+        return symbolic_dh(dhmod.load_dh_file(path))
+    raise ModelLoadError(f'expected a DH file, a bundled model name or a DH mapping, got '
+                         f'{type(source).__name__}')
+
+
+# --- the symbolic DH transforms -----------------------------------------------------------
+
+def _rot_z(t):
+    c, s = sp.cos(t), sp.sin(t)
+    return sp.Matrix([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+
+
+def _rot_x(t):
+    c, s = sp.cos(t), sp.sin(t)
+    return sp.Matrix([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
+
+
+def _trans(x, y, z):
+    T = sp.eye(4)
+    T[0, 3], T[1, 3], T[2, 3] = x, y, z
+    return T
+
+
+def dh_transform(link: SymbolicLink, convention: str, q) -> sp.Matrix:
+    """A_i(q): standard Rz(θ) Tz(d) Tx(a) Rx(α); modified Rx(α) Tx(a) Rz(θ) Tz(d), with q added
+    to θ (revolute) or d (prismatic)."""
+    theta = link.theta + q if link.joint == 'revolute' else link.theta
+    d = link.d + q if link.joint == 'prismatic' else link.d
+    if convention == 'standard':
+        return _rot_z(theta) * _trans(0, 0, d) * _trans(link.a, 0, 0) * _rot_x(link.alpha)
+    return _rot_x(link.alpha) * _trans(link.a, 0, 0) * _rot_z(theta) * _trans(0, 0, d)
+
+
+# --- the derivation -------------------------------------------------------------------------
+
+@dataclass
+class Derivation:
+    """Everything the derivation produced. Indices are 0-based here (q[0] is q1);
+    ``christoffel[i][j][k]`` is c_(i+1)(j+1)(k+1)."""
+
+    model: SymbolicDH
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    simplified: bool
+    transforms: list = field(default_factory=list)       # T_i (4 x 4), i = 1..n
+    com_positions: list = field(default_factory=list)    # p_ci (3 x 1), base frame
+    com_jacobians: list = field(default_factory=list)    # (J_vci, J_ωi), 3 x n each, base axes
+    mass_matrix: sp.Matrix = None                         # D(q), n x n
+    christoffel: list = None                              # n x n x n nested lists
+    coriolis_matrix: sp.Matrix = None                     # C(q, q̇), n x n
+    potential_energy: sp.Expr = None                      # P(q)
+    gravity_torque: sp.Matrix = None                      # g(q), n x 1
+    inverse_dynamics: sp.Matrix = None                    # τ(q, q̇, q̈), n x 1
+    timings: dict = field(default_factory=dict)           # step -> seconds
+
+    @property
+    def dof(self) -> int:
+        return len(self.q)
+
+    def nonzero_christoffel(self):
+        """[((i, j, k) 1-based, c_ijk)] of every non-zero symbol, in i, j, k order."""
+        n = self.dof
+        return [((i + 1, j + 1, k + 1), self.christoffel[i][j][k])
+                for i in range(n) for j in range(n) for k in range(n) if self.christoffel[i][j][k] != 0]
+
+    def parameter_symbols(self) -> dict:
+        return self.model.parameter_symbols()
+
+
+def derive(source, simplify: bool = False, progress=None) -> Derivation:
+    """Derive D(q), the Christoffel symbols, C(q, q̇), P(q), g(q) and τ of a DH model
+    symbolically (module docstring). ``source``: see :func:`load_symbolic`. ``progress``: an
+    optional callable taking one message string, called before each step."""
+    model = load_symbolic(source)
+    say = progress or (lambda message: None)
+    n = model.dof
+    q, qd, qdd = joint_symbols(n)
+    # A numeric DH angle whose sine SymPy cannot evaluate (theta = 0.3, alpha = 1.0) is derived
+    # as a symbol and substituted back at the end, so sin² + cos² = 1 holds for it exactly.
+    constant_angles = {}
+
+    def angle(value):
+        if value.free_symbols or sp.sin(value).func is not sp.sin:
+            return value
+        if value not in constant_angles:
+            constant_angles[value] = sp.Dummy(f'angle{len(constant_angles) + 1}', real=True)
+        return constant_angles[value]
+
+    links = [replace(lk, theta=angle(lk.theta), alpha=angle(lk.alpha)) for lk in model.links]
+    back = {sym: value for value, sym in constant_angles.items()}
+    angles = list(q) + list(model.parameter_symbols().values()) + list(back)
+    if simplify:
+        clean = tidy
+    else:
+        def clean(e):
+            return trig_normal_form(e, angles)
+    result = Derivation(model=model, q=q, qd=qd, qdd=qdd, simplified=simplify)
+    clock = time.perf_counter()
+
+    def step(name):
+        nonlocal clock
+        now = time.perf_counter()
+        result.timings[name] = now - clock
+        clock = now
+
+    say(f'forward kinematics: T_1 .. T_{n} ({model.convention} DH)')
+    T = [sp.eye(4)]
+    for link, qi in zip(links, q):
+        T.append((T[-1] * dh_transform(link, model.convention, qi)).applyfunc(clean))
+    result.transforms = T[1:]
+    step('kinematics')
+
+    say(f'COM Jacobians J_vc, J_w of {n} link(s)')
+    D = sp.diag(*[lk.armature for lk in links])
+    for i, link in enumerate(links):
+        Ti = T[i + 1]
+        R, o_i = Ti[:3, :3], Ti[:3, 3]
+        pc = (R * link.com + o_i).applyfunc(clean)
+        Jv, Jw = sp.zeros(3, n), sp.zeros(3, n)
+        for j in range(i + 1):
+            axis_frame = T[j] if model.convention == 'standard' else T[j + 1]
+            z, o = axis_frame[:3, 2], axis_frame[:3, 3]
+            if links[j].joint == 'revolute':
+                Jv[:, j] = z.cross(pc - o)
+                Jw[:, j] = z
+            else:
+                Jv[:, j] = z
+        Jv, Jw = Jv.applyfunc(clean), Jw.applyfunc(clean)
+        result.com_positions.append(pc)
+        result.com_jacobians.append((Jv, Jw))
+        # D_i = m J_vᵀ J_v + J_ωᵀ R I Rᵀ J_ω, formed in frame-i coordinates (module docstring)
+        Jv_i, Jw_i = (R.T * Jv).applyfunc(clean), (R.T * Jw).applyfunc(clean)
+        D = D + link.mass * (Jv_i.T * Jv_i) + Jw_i.T * link.inertia * Jw_i
+    step('jacobians')
+
+    say(f'inertia matrix D(q): {n * (n + 1) // 2} entries')
+    for r in range(n):
+        for c in range(r, n):
+            D[r, c] = clean(D[r, c])
+            D[c, r] = D[r, c]
+    result.mass_matrix = D
+    step('mass_matrix')
+
+    say(f'Christoffel symbols c_ijk: {n * n * (n + 1) // 2} distinct')
+    c = [[[sp.Integer(0)] * n for _ in range(n)] for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            for k in range(n):
+                e = sp.Rational(1, 2) * (sp.diff(D[k, j], q[i]) + sp.diff(D[k, i], q[j])
+                                         - sp.diff(D[i, j], q[k]))
+                e = sp.Integer(0) if is_zero(e, angles) else clean(e)
+                c[i][j][k] = c[j][i][k] = e
+    result.christoffel = c
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = clean(sp.Add(*[c[i][j][k] * qd[i] for i in range(n)]))
+    result.coriolis_matrix = C
+    step('christoffel')
+
+    say('potential energy P(q) and gravity torque g(q)')
+    P = -sp.Add(*[lk.mass * (model.gravity.T * pc)[0, 0]
+                  for lk, pc in zip(links, result.com_positions)])
+    result.potential_energy = clean(P)
+    result.gravity_torque = sp.Matrix([clean(sp.diff(P, qk)) for qk in q])
+    step('gravity')
+
+    say('equations of motion tau_k')
+    velocity_products = [qd[i] * qd[j] for i in range(n) for j in range(i, n)]
+    tau = []
+    for k, link in enumerate(links):
+        e = (sp.Add(*[D[k, j] * qdd[j] for j in range(n)]) + sp.Add(*[C[k, j] * qd[j] for j in range(n)])
+             + result.gravity_torque[k] + link.damping * qd[k] + link.friction * sp.sign(qd[k]))
+        e = sp.collect(sp.expand(e), list(qdd) + velocity_products + list(qd),
+                       func=tidy if simplify else None)
+        tau.append(e)
+    result.inverse_dynamics = sp.Matrix(tau)
+    step('inverse_dynamics')
+    if back:
+        _substitute(result, back)
+    return result
+
+
+def _substitute(result: Derivation, values: dict) -> None:
+    """Put the numeric values of the constant angles back into every result."""
+    def sub(e):
+        return e.xreplace(values)
+    result.transforms = [sub(T) for T in result.transforms]
+    result.com_positions = [sub(p) for p in result.com_positions]
+    result.com_jacobians = [(sub(Jv), sub(Jw)) for Jv, Jw in result.com_jacobians]
+    result.mass_matrix = sub(result.mass_matrix)
+    result.christoffel = [[[sub(e) for e in row] for row in plane] for plane in result.christoffel]
+    result.coriolis_matrix = sub(result.coriolis_matrix)
+    result.potential_energy = sub(result.potential_energy)
+    result.gravity_torque = sub(result.gravity_torque)
+    result.inverse_dynamics = sub(result.inverse_dynamics)
