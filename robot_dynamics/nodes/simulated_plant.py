@@ -1,10 +1,490 @@
-"""The `simulated_plant` node: not built yet (placeholder so the executable exists; see the issues)."""
+"""The `simulated_plant` node: the robot, simulated, so the control loop runs without hardware.
+
+Subscribes ``effort_commands`` (std_msgs/Float64MultiArray, the order of ``joints``), steps the
+:class:`robot_dynamics.sim.Simulator`, publishes ``joint_states`` (sensor_msgs/JointState: name,
+position, velocity, effort = the torque actually applied, after the effort limits) stamped in
+simulated time (t = steps × dt from 0), ``/clock`` (rosgraph_msgs/Clock, the same time) and
+``/diagnostics``. The service ``~/reset`` (std_srvs/Trigger) puts the plant back at its initial
+state; simulated time runs on (a clock that jumps back confuses every ``use_sim_time`` node).
+
+Modes (``mode``):
+
+* ``realtime``: a steady wall timer steps every ``dt`` and publishes every
+  ``1/(dt·publish_rate)`` steps; the last good command is applied for at most
+  ``command_timeout`` wall seconds, then zero torque. With ``start_on_first_command`` (default)
+  the plant holds still (publishing its state) until the first good command arrives.
+* ``lockstep``: publish state k, wait for the command that answers it, step, publish k+1:
+  deterministic and as fast as the controller answers. The protocol (startup, republication
+  after ``lockstep_timeout``, draining of duplicate answers) is
+  :mod:`robot_dynamics.sim.lockstep`. ``command_timeout`` counts simulated time here.
+
+The physics, the checks and the protocol are in :mod:`robot_dynamics.sim` (no rclpy); this
+module declares the parameters and wires the topics.
+"""
+from __future__ import annotations
+
+import math
 import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robot_dynamics import load_model
+from robot_dynamics.exceptions import JointMismatch, RobotDynamicsError
+from robot_dynamics.nodes.setpoint_generator import declare_all
+from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.node_main import run_node
+from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, finite_list, help_text,
+                                       non_negative, one_of, positive)
+from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
+from robot_dynamics.sim.command import TIMED_OUT, CommandInput
+from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
+from robot_dynamics.sim.stats import LoopStats
+
+NAME = 'simulated_plant'
+MODES = ('realtime', 'lockstep')
+MIN_DT, MAX_DT = 1e-5, 0.1
+
+
+def _dt(value):
+    if not (math.isfinite(value) and MIN_DT <= value <= MAX_DT):
+        return f'must be a step in seconds between {MIN_DT:g} and {MAX_DT:g}, got {value}'
+    return None
+
+
+def _three_or_empty(value):
+    reason = finite_list()(value)
+    if reason:
+        return reason
+    return None if len(value) in (0, 3) else f'must be empty or 3 numbers, got {list(value)}'
+
+
+SPECS = [
+    ParamSpec('model', Type.STRING, 'planar_2r',
+              'plant model: bundled name (planar_2r, ur5e, puma560), DH YAML or URDF path, or URDF XML; '
+              'used when robot_description is empty', read_only=True),
+    ParamSpec('robot_description', Type.STRING, '',
+              'URDF XML (the ROS convention); overrides model when set', read_only=True),
+    ParamSpec('joints', Type.STRING_ARRAY, [],
+              "joint order of effort_commands and joint_states; empty: the model's order. For a URDF, "
+              'joints not listed are locked at zero (e.g. Panda fingers); for a DH model, list every '
+              'joint once', read_only=True),
+    ParamSpec('dt', Type.DOUBLE, 0.001, 'integration step, s (rounded to whole ns); realtime: the timer '
+              'period', read_only=True, validate=_dt),
+    ParamSpec('integrator', Type.STRING, 'semi_implicit_euler', f'one of {", ".join(INTEGRATORS)}',
+              read_only=True, validate=one_of(*INTEGRATORS)),
+    ParamSpec('mode', Type.STRING, 'realtime', 'realtime (wall timer) | lockstep (step on each answer)',
+              read_only=True, validate=one_of(*MODES)),
+    ParamSpec('publish_rate', Type.DOUBLE, 1000.0,
+              'joint_states rate, Hz, at most 1/dt: every round(1/(dt*rate)) steps (lockstep: each '
+              'published state is answered once and its command held for those steps)',
+              read_only=True, validate=positive),
+    ParamSpec('initial_positions', Type.DOUBLE_ARRAY, [],
+              "rad (m), in joints order; empty: zeros (clamped into the limits). A change applies at "
+              'the next reset', validate=finite_list()),
+    ParamSpec('initial_velocities', Type.DOUBLE_ARRAY, [],
+              'rad/s (m/s), in joints order; empty: zeros. A change applies at the next reset',
+              validate=finite_list()),
+    ParamSpec('payload_mass', Type.DOUBLE, 0.0,
+              'kg, point mass added at payload_com in the tool frame (deliberate model mismatch)',
+              read_only=True, validate=non_negative),
+    ParamSpec('payload_com', Type.DOUBLE_ARRAY, [0.0, 0.0, 0.0], 'm, payload position in the tool frame',
+              read_only=True, validate=_three_or_empty),
+    ParamSpec('mass_scale', Type.DOUBLE, 1.0,
+              'factor on every link mass and inertia (deliberate model mismatch; 1.1 = 10 % heavier)',
+              read_only=True, validate=positive),
+    ParamSpec('gravity', Type.DOUBLE_ARRAY, [], "m/s^2 in the base frame; empty: the model's",
+              read_only=True, validate=_three_or_empty),
+    ParamSpec('command_timeout', Type.DOUBLE, 0.1,
+              's a good command keeps being applied (realtime: wall time; lockstep: simulated time); '
+              'then zero torque, said once', validate=positive),
+    ParamSpec('start_on_first_command', Type.BOOL, True,
+              'realtime: hold still (time stopped, state published) until the first good command',
+              read_only=True),
+    ParamSpec('publish_clock', Type.BOOL, True, 'publish /clock (simulated time) with each joint_states',
+              read_only=True),
+    ParamSpec('lockstep_timeout', Type.DOUBLE, 0.5,
+              'lockstep: wall s without an answer before the state is published again; also the quiet '
+              'period that ends a drain of duplicate answers', validate=positive),
+    ParamSpec('joint_limits', Type.BOOL, True, 'apply the joint position stops', read_only=True),
+    ParamSpec('stop_tolerance', Type.DOUBLE, DEFAULT_STOP_TOLERANCE,
+              'rad (m): largest penetration past a position limit', read_only=True, validate=positive),
+    ParamSpec('stop_frequency', Type.DOUBLE, DEFAULT_STOP_FREQUENCY,
+              'rad/s: natural frequency of the critically damped stop spring', read_only=True,
+              validate=positive),
+    ParamSpec('velocity_bound', Type.DOUBLE_ARRAY, [],
+              'rad/s (m/s) per joint (one value: all) above which the plant faults; empty: '
+              'max(10 x velocity limit, 100)', read_only=True, validate=finite_list(min_value=0.0)),
+    ParamSpec('qos_reliability', Type.STRING, 'reliable',
+              'effort_commands/joint_states QoS: reliable | best_effort (lockstep needs reliable)',
+              read_only=True, validate=one_of('reliable', 'best_effort')),
+    ParamSpec('qos_depth', Type.INTEGER, 10, 'QoS history depth', read_only=True,
+              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+    ParamSpec('diagnostics_period', Type.DOUBLE, 1.0, '/diagnostics period, wall s', read_only=True,
+              validate=positive),
+]
+
+TOPICS = [
+    f'{topics.EFFORT_COMMANDS} (in, std_msgs/Float64MultiArray): torque per joint, joints order',
+    f'{topics.JOINT_STATES} (out, sensor_msgs/JointState): position, velocity, effort = applied torque; '
+    'stamp = simulated time',
+    f'{topics.CLOCK} (out, rosgraph_msgs/Clock): simulated time (publish_clock)',
+    f'{topics.DIAGNOSTICS} (out, diagnostic_msgs/DiagnosticArray): counters, loop statistics, faults',
+    '~/reset (service, std_srvs/Trigger): back to the initial state (simulated time runs on)',
+]
+
+DESCRIPTION = __doc__.split('\n\n', 1)[1].split('The physics,')[0]
+
+
+def build_model(values):
+    """The plant's RobotModel from the parameters (model mismatch applied) and the index of
+    each `joints` entry in the model. Raises RobotDynamicsError naming the problem."""
+    source = values['robot_description'] or values['model']
+    if not source:
+        raise ParameterError('set `model` (bundled name or path) or `robot_description` (URDF XML)')
+    joints = list(values['joints'])
+    model = load_model(source)
+    if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
+        model = load_model(source, joints=joints)
+    gravity = list(values['gravity'])
+    if gravity:
+        model.gravity = gravity
+    if values['mass_scale'] != 1.0 or values['payload_mass'] != 0.0:
+        com = list(values['payload_com']) or [0.0, 0.0, 0.0]
+        model = model.scaled(values['mass_scale'], values['payload_mass'], com)
+    names = list(model.joint_names)
+    if not joints:
+        return model, list(range(model.dof)), names
+    dupes = sorted({j for j in joints if joints.count(j) > 1})
+    unknown = [j for j in joints if j not in names]
+    missing = [j for j in names if j not in joints]
+    if dupes or unknown or missing:
+        parts = []
+        if dupes:
+            parts.append(f'duplicated: {", ".join(dupes)}')
+        if unknown:
+            parts.append(f'not in the model: {", ".join(unknown)}')
+        if missing:
+            parts.append(f'missing: {", ".join(missing)}')
+        raise JointMismatch(f'parameter joints {joints} must list every joint of the model {names} once '
+                            f'({"; ".join(parts)})')
+    return model, [names.index(j) for j in joints], joints
+
+
+class SimulatedPlant(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NAME, **kwargs)
+        self.values = v = declare_all(self, SPECS)
+        self.model, self.order, self.joint_names = build_model(v)
+        n = self.model.dof
+        self.n = n
+        self.dt_ns = int(round(v['dt'] * 1e9))
+        self.lockstep = v['mode'] == 'lockstep'
+        if self.lockstep and v['qos_reliability'] != 'reliable':
+            raise ParameterError('mode lockstep needs qos_reliability reliable (a lost message would stall '
+                                 'or desynchronise the loop)')
+        rate_max = 1e9 / self.dt_ns
+        if v['publish_rate'] > rate_max * (1.0 + 1e-9):
+            raise ParameterError(f'parameter publish_rate {v["publish_rate"]:g} Hz is above 1/dt = '
+                                 f'{rate_max:g} Hz')
+        self.steps_per_publish = max(1, int(round(rate_max / v['publish_rate'])))
+        bound = list(v['velocity_bound'])
+        try:
+            self.sim = Simulator(self.model, dt=self.dt_ns * 1e-9, integrator=v['integrator'],
+                                 joint_limits=v['joint_limits'], stop_tolerance=v['stop_tolerance'],
+                                 stop_frequency=v['stop_frequency'],
+                                 velocity_bound=(self._to_model(bound) if len(bound) == n else bound[0])
+                                 if bound else None)
+            self.sim.set_initial_state(*self._initial_state(v))
+        except ValueError as exc:
+            raise ParameterError(f'{NAME}: {exc}') from exc
+        self.sim.reset()
+        self._perm = None if self.order == list(range(n)) else np.asarray(self.order)
+        self.commands = CommandInput(n, v['command_timeout'], self.order)
+        self.sync = LockstepSync(v['lockstep_timeout'])
+        self.loop_stats = LoopStats(self.dt_ns * 1e-9)
+        self._reset_requested = False
+        self._fault_reported = False
+        self._held_ticks = 0
+        self._started = not v['start_on_first_command'] or self.lockstep
+        self._publish_clock = v['publish_clock']
+        self._wall_start = time.monotonic()
+        self._last_diag = (self._wall_start, 0)
+        self.table = ParameterTable(self, SPECS, v, cross_check=self._cross_check, apply=self._apply)
+
+        qos = topics.qos_profile(v['qos_reliability'], v['qos_depth'])
+        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
+        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, 10) if self._publish_clock else None
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
+                                                    self._on_command, qos)
+        self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
+        self._state_msg = JointState()
+        self._state_msg.name = list(self.joint_names)
+        self._clock_msg = ClockMsg()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.lockstep:
+            self._tick_timer = self.create_timer(min(0.05, v['lockstep_timeout'] / 5.0), self._lockstep_tick,
+                                                 clock=steady)
+        else:
+            self._tick_timer = self.create_timer(self.dt_ns * 1e-9, self._realtime_tick, clock=steady)
+        self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f'{self.model.name} ({n} joints: {", ".join(self.joint_names)}), {v["mode"]}, '
+            f'{v["integrator"]} at dt = {self.dt_ns * 1e-6:g} ms, joint_states every '
+            f'{self.steps_per_publish} step(s)'
+            + (f', mass_scale {v["mass_scale"]:g}' if v['mass_scale'] != 1.0 else '')
+            + (f', payload {v["payload_mass"]:g} kg' if v['payload_mass'] else '')
+            + ('; waiting for a joint_states subscriber and an effort_commands publisher' if self.lockstep
+               else ('; holding still until the first command' if not self._started else '')))
+
+    # --- parameters --------------------------------------------------------------------------
+
+    def _to_model(self, values):
+        out = np.empty(self.n)
+        out[self.order] = np.asarray(values, dtype=float)
+        return out
+
+    def _initial_state(self, v):
+        q0, qd0 = list(v['initial_positions']), list(v['initial_velocities'])
+        for name, a in (('initial_positions', q0), ('initial_velocities', qd0)):
+            if a and len(a) != self.n:
+                raise ValueError(f'parameter {name}: expected {self.n} values in the order '
+                                 f'{self.joint_names}, got {a}')
+        return (self._to_model(q0) if q0 else None), (self._to_model(qd0) if qd0 else None)
+
+    def _cross_check(self, candidate):
+        try:
+            self.sim.checked_initial_state(*self._initial_state(candidate))
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    def _apply(self, candidate, changed):
+        self.values = candidate
+        if 'command_timeout' in changed:
+            self.commands.timeout = candidate['command_timeout']
+        if 'lockstep_timeout' in changed:
+            self.sync.timeout = candidate['lockstep_timeout']
+        if {'initial_positions', 'initial_velocities'} & set(changed):
+            self.sim.set_initial_state(*self._initial_state(candidate))
+
+    # --- publishing ----------------------------------------------------------------------------
+
+    def _stamp(self) -> Time:
+        sec, nsec = divmod(self.sim.steps * self.dt_ns, 1_000_000_000)
+        return Time(sec=sec, nanosec=nsec)
+
+    def _publish_state(self):
+        stamp = self._stamp()
+        if self.clock_pub is not None:
+            self._clock_msg.clock = stamp
+            self.clock_pub.publish(self._clock_msg)
+        x = self.sim._x
+        n, p = self.n, self._perm
+        msg = self._state_msg
+        msg.header.stamp = stamp
+        if p is None:
+            msg.position = x[:n].tolist()
+            msg.velocity = x[n:].tolist()
+            msg.effort = self.sim.applied_torque.tolist()
+        else:
+            msg.position = x[:n][p].tolist()
+            msg.velocity = x[n:][p].tolist()
+            msg.effort = self.sim.applied_torque[p].tolist()
+        self.state_pub.publish(msg)
+
+    def _report_commands(self):
+        for kind, age in self.commands.events:
+            if kind == 'timed_out':
+                unit = 'simulated s' if self.lockstep else 's'
+                self.get_logger().warn(f'no good effort command for {age:.3g} {unit} (command_timeout '
+                                       f'{self.commands.timeout:g}): applying zero torque')
+            else:
+                self.get_logger().info('effort commands resumed')
+        self.commands.events.clear()
+
+    def _step(self, tau) -> bool:
+        for _ in range(self.steps_per_publish):
+            if not self.sim.step(tau):
+                self._report_fault()
+                return False
+        return True
+
+    def _report_fault(self):
+        if not self._fault_reported:
+            self._fault_reported = True
+            self.get_logger().error(f'plant fault, integration stopped (call ~/reset to restart): '
+                                    f'{self.sim.fault}')
+
+    # --- inputs ----------------------------------------------------------------------------------
+
+    def _on_command(self, msg):
+        now = time.monotonic()
+        tau = self.commands.check(msg.data)
+        if isinstance(tau, str):
+            self.get_logger().warn(f'{topics.EFFORT_COMMANDS} rejected: {tau} (joints: '
+                                   f'{", ".join(self.joint_names)})', throttle_duration_sec=1.0)
+            tau = None
+        if self.lockstep:
+            action = self.sync.on_answer(tau, now)
+            if action is not None:
+                self._advance(action)
+            return
+        if tau is not None:
+            self.commands.accept(tau, now)
+            self.loop_stats.command_arrived()
+            if not self._started:
+                self._started = True
+                self.get_logger().info('first command: the plant is running')
+
+    def _on_reset(self, request, response):
+        if self.lockstep and (self.sim.fault is not None or self.sync.phase in (WAITING_FOR_PEERS, HALTED)):
+            # no exchange under way: reset now (and restart the exchange if it had stopped)
+            restart = self.sync.phase == HALTED
+            self._do_reset()
+            if restart:
+                self._publish_and_wait()
+            response.message = f'reset to the initial state at t = {self.sim.t:.6f} s'
+        else:
+            self._reset_requested = True
+            response.message = ('reset requested: applied at the next step boundary (lockstep: when the '
+                                'current state is answered or published again)' if self.lockstep else
+                                'reset requested: applied before the next step')
+        response.success = True
+        return response
+
+    def _do_reset(self):
+        self._reset_requested = False
+        self._fault_reported = False
+        self.sim.reset(keep_time=True)
+        self.commands.clear()
+        if not self.lockstep:
+            self.loop_stats.restart()
+            self._started = not self.values['start_on_first_command']
+        self.get_logger().info(f'reset to the initial state at t = {self.sim.t:.6f} s')
+
+    # --- lockstep ---------------------------------------------------------------------------------
+
+    def _publish_and_wait(self):
+        self._publish_state()
+        self.sync.published(time.monotonic())
+
+    def _advance(self, action: Advance):
+        if self._reset_requested:
+            self._do_reset()
+            self._publish_and_wait()
+            return
+        if action.command is not None:
+            self.commands.accept(action.command, self.sim.t)
+        tau = self.commands.torque(self.sim.t)
+        if self.commands.events:
+            self._report_commands()
+        if not self._step(tau):
+            self.sync.halt()
+            self._publish_state()      # the state it stopped at
+            return
+        self._publish_and_wait()
+
+    def _lockstep_tick(self):
+        now = time.monotonic()
+        if self.sync.phase == WAITING_FOR_PEERS:
+            if self.state_pub.get_subscription_count() >= 1 and self.command_sub.get_publisher_count() >= 1:
+                self.get_logger().info('lockstep: controller matched, publishing the first state')
+                self._publish_and_wait()
+            return
+        action = self.sync.on_tick(now)
+        if action == REPUBLISH:
+            if self._reset_requested:
+                self._do_reset()     # a copy of the reset state; the drain keeps old answers out
+            self.get_logger().warn(f'lockstep: no answer to the state at t = {self.sim.t:.6f} s within '
+                                   f'{self.sync.timeout:g} s, publishing it again', throttle_duration_sec=5.0)
+            self._publish_and_wait()
+        elif isinstance(action, Advance):
+            self._advance(action)
+
+    # --- realtime ---------------------------------------------------------------------------------
+
+    def _realtime_tick(self):
+        now = time.monotonic()
+        if self._reset_requested:
+            self._do_reset()
+        if self.sim.fault is not None:
+            return
+        if not self._started:
+            self._held_ticks += 1
+            if self._held_ticks % self.steps_per_publish == 0:
+                self._publish_state()
+            return
+        self.loop_stats.tick(now)
+        tau = self.commands.torque(now)
+        if self.commands.events:
+            self._report_commands()
+        if not self.sim.step(tau):
+            self._report_fault()
+            self._publish_state()      # the state it stopped at
+            return
+        if self.sim.steps % self.steps_per_publish == 0:
+            self._publish_state()
+            self.loop_stats.state_published()
+
+    # --- diagnostics -------------------------------------------------------------------------------
+
+    def diagnostics(self) -> dict:
+        """Everything the plant counts, as one flat dict (also published on /diagnostics)."""
+        now = time.monotonic()
+        wall0, steps0 = self._last_diag
+        self._last_diag = (now, self.sim.steps)
+        rtf = (self.sim.steps - steps0) * self.dt_ns * 1e-9 / max(now - wall0, 1e-9)
+        d = {'mode': self.values['mode'], 'integrator': self.sim.integrator, 'dt': self.dt_ns * 1e-9,
+             'sim_time': self.sim.t, 'steps': self.sim.steps, 'real_time_factor': rtf,
+             'running': self._started and self.sim.fault is None,
+             'zero_torque': self.commands.status != 'fresh',
+             'fault': str(self.sim.fault) if self.sim.fault else ''}
+        d.update({f'commands_{k}': c for k, c in self.commands.counters.items()})
+        d.update(self.sim.counters)
+        if self.lockstep:
+            d['lockstep_phase'] = self.sync.phase
+            d.update({f'lockstep_{k}': c for k, c in self.sync.counters.items()})
+        else:
+            d.update({f'loop_{k}': c for k, c in self.loop_stats.summary().items()})
+        return d
+
+    def _publish_diagnostics(self):
+        d = self.diagnostics()
+        status = DiagnosticStatus(name=f'{self.get_name()}: simulated plant', hardware_id=self.model.name)
+        if self.sim.fault is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, f'fault: {self.sim.fault}'
+        elif self.commands.status == TIMED_OUT:
+            status.level, status.message = DiagnosticStatus.WARN, 'no command: zero torque'
+        elif not self._started or (self.lockstep and self.sync.phase == WAITING_FOR_PEERS):
+            status.level, status.message = DiagnosticStatus.OK, 'waiting for the controller'
+        else:
+            status.level, status.message = DiagnosticStatus.OK, f'running, t = {self.sim.t:.3f} s'
+        status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                         for k, v in d.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+
+def make_node():
+    return SimulatedPlant()
 
 
 def main(argv=None) -> int:
-    print('simulated_plant: not built yet', file=sys.stderr)
-    return 1
+    return run_node(make_node, argv, lambda: help_text(f'{NAME}: the robot, simulated', DESCRIPTION, SPECS,
+                                                       TOPICS), NAME)
 
 
 if __name__ == '__main__':

@@ -158,7 +158,12 @@ class Simulator:
 
     def set_initial_state(self, q0=None, qd0=None):
         """Set the state :meth:`reset` returns to (validated: finite, inside the limits and the
-        velocity bound)."""
+        velocity bound; ValueError naming the joint otherwise)."""
+        self.q0, self.qd0 = self.checked_initial_state(q0, qd0)
+
+    def checked_initial_state(self, q0=None, qd0=None):
+        """(q0, qd0) as arrays after the checks of :meth:`set_initial_state`, without setting
+        them."""
         n = self.n
         if q0 is None:
             q0 = np.clip(np.zeros(n), self.lower, self.upper)
@@ -178,7 +183,7 @@ class Simulator:
                 for i in range(n) if abs(qd0[i]) > self.velocity_bound[i]]
         if fast:
             raise ValueError(f'initial velocities above the velocity bound: {"; ".join(fast)}')
-        self.q0, self.qd0 = q0, qd0
+        return q0, qd0
 
     def reset(self, keep_time=False):
         """Back to the initial state; clears a fault. ``keep_time`` keeps the step count and

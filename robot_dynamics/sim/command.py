@@ -1,0 +1,87 @@
+"""Torque commands as the plant receives them: checked, counted, held for a bounded time.
+
+A command is ``n`` finite numbers in the order of the plant's ``joints`` parameter (the layout of
+ros2_control's JointGroupEffortController). A bad one (wrong length, NaN/Inf, or values whose
+sum overflows) is rejected and counted by cause; the last good command keeps being applied for
+at most ``timeout`` seconds after it arrived, then the plant applies zero torque, and reports
+that once per episode (:attr:`CommandInput.events`) until a good command arrives again. The
+clock is the caller's: wall time in real-time mode, simulated time in lock-step mode.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+NEVER = 'never'          # no good command yet
+FRESH = 'fresh'          # a good command within the timeout
+TIMED_OUT = 'timed_out'  # the last good command is older than the timeout: zero torque
+
+
+class CommandInput:
+    """Args:
+        n: number of joints.
+        timeout: seconds a good command is applied after it arrived (> 0).
+        order: model index of each entry of a command (None: the model's own order).
+    """
+
+    def __init__(self, n: int, timeout: float, order=None):
+        self.n = n
+        self.timeout = float(timeout)
+        self.order = None if order is None or list(order) == list(range(n)) else np.asarray(order)
+        self.zero = np.zeros(n)
+        self.last = None
+        self.last_time = None
+        self.status = NEVER
+        self.events = []          # ('timed_out', age) / ('resumed', None): say-once messages
+        self.counters = {'received': 0, 'accepted': 0, 'wrong_length': 0, 'non_finite': 0,
+                         'timeouts': 0}
+
+    def check(self, data):
+        """A command in model order (n,) ndarray, or a reason string (counted)."""
+        self.counters['received'] += 1
+        if len(data) != self.n:
+            self.counters['wrong_length'] += 1
+            return f'wrong length: {len(data)} values, expected {self.n}'
+        if not math.isfinite(sum(data)):
+            self.counters['non_finite'] += 1
+            return 'non-finite value (NaN/Inf) or values too large'
+        tau = np.array(data, dtype=float)
+        if self.order is not None:
+            out = np.empty(self.n)
+            out[self.order] = tau
+            tau = out
+        self.counters['accepted'] += 1
+        return tau
+
+    def accept(self, tau, now: float) -> None:
+        """A checked command (from :meth:`check`) arrived at ``now``."""
+        self.last = tau
+        self.last_time = now
+        if self.status == TIMED_OUT:
+            self.events.append(('resumed', None))
+        self.status = FRESH
+
+    def offer(self, data, now: float):
+        """Check and accept in one go; returns None if accepted, else the reason."""
+        tau = self.check(data)
+        if isinstance(tau, str):
+            return tau
+        self.accept(tau, now)
+        return None
+
+    def torque(self, now: float) -> np.ndarray:
+        """The torque to apply at ``now`` (model order): the last good command while it is
+        younger than the timeout, else zero."""
+        if self.status == FRESH:
+            if now - self.last_time <= self.timeout + 1e-9:   # 1 ns slack: t = k·dt rounding
+                return self.last
+            self.status = TIMED_OUT
+            self.counters['timeouts'] += 1
+            self.events.append(('timed_out', now - self.last_time))
+        return self.zero
+
+    def clear(self) -> None:
+        """Forget the last command (after a reset): zero torque until the next one."""
+        self.last = self.last_time = None
+        self.status = NEVER
