@@ -1,10 +1,448 @@
-"""The `mcap_recorder` node: not built yet (placeholder so the executable exists; see the issues)."""
+"""The `mcap_recorder` node (also ``robot-dynamics record``): records topics into a rosbag2 bag.
+
+Writes a folder ``NAME/`` with ``NAME_0.mcap`` and ``metadata.yaml`` exactly as
+``ros2 bag record -s mcap`` (Jazzy) does (see :mod:`robot_dynamics.bag.writer`), from the bytes
+the middleware delivers (raw subscriptions: nothing is deserialised or re-serialised).
+
+* Topics: ``topics`` (default ``joint_states``, ``setpoint``, ``effort_commands``,
+  ``controller_state``, ``controller_terms``; relative names resolve in the node's namespace and
+  follow remaps) or every topic (``all_topics``). The graph is checked every ``discovery_period``:
+  a topic is subscribed as soon as a publisher shows up, with its type from the graph, and the QoS
+  rosbag2 would request (reliable only if every publisher offers reliable, transient-local only if
+  every one does; keep-last ``queue_depth``). The publishers' offered QoS profiles are recorded.
+* Times: ``log_time`` = the time the message was received (the middleware's receive timestamp,
+  ns since the epoch; with ``use_sim_time:=true`` the node clock when the callback runs),
+  ``publish_time`` = the publisher's source timestamp, ``sequence`` = its publication number.
+* The callbacks only queue the bytes; a writer thread appends them to the MCAP (zstd or lz4 chunks
+  of at most ``chunk_size`` bytes or ``chunk_interval`` seconds, each handed to the kernel as it is
+  closed). SIGINT/SIGTERM (or ``max_duration``) finalise the file (summary, indexes, rosbag2
+  record) and write ``metadata.yaml``; after a SIGKILL every complete chunk is still readable
+  (``robot-dynamics bag repair`` makes it a closed bag again).
+* ``model`` (and ``model_joints``) name the robot model of the run; they go into a Metadata record
+  ``robot_dynamics`` (with the model file's text), where ``robot-dynamics analyze`` finds them.
+
+In another program's process: :class:`Recorder` (own rclpy context and thread; ``start()``,
+``wait_for_topics()``, ``stop()``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import queue
 import sys
+import threading
+import time
+from pathlib import Path
+
+from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.ros import qos as topics_mod
+
+NAME = 'mcap_recorder'
+DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFORT_COMMANDS,
+                  topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
+HIDDEN = {'/rosout', '/parameter_events'}
+METADATA_RECORD = 'robot_dynamics'
+_ADD = object()
+
+
+def _specs():
+    from robot_dynamics.ros.params import ParamSpec, Type, non_negative, one_of, positive
+
+    def at_least_one(v):
+        return None if v >= 1 else f'must be >= 1, got {v}'
+
+    return [
+        ParamSpec('output', Type.STRING, '', 'bag folder to create (NAME/NAME_0.mcap + metadata.yaml); '
+                  'empty: rd_YYYYMMDD_HHMMSS in the working directory', read_only=True),
+        ParamSpec('topics', Type.STRING_ARRAY, list(DEFAULT_TOPICS),
+                  'topics to record (relative names resolve in the node namespace and follow remaps)',
+                  read_only=True),
+        ParamSpec('all_topics', Type.BOOL, False,
+                  'record every topic of the graph (except /rosout and /parameter_events)', read_only=True),
+        ParamSpec('compression', Type.STRING, 'zstd', 'chunk compression: zstd | lz4 | none', read_only=True,
+                  validate=one_of('zstd', 'lz4', 'none')),
+        ParamSpec('chunk_size', Type.INTEGER, 1 << 20, 'uncompressed bytes per chunk', read_only=True,
+                  validate=at_least_one),
+        ParamSpec('chunk_interval', Type.DOUBLE, 1.0,
+                  's: a chunk holds less than this much log time (bounds what a crash loses); 0: by size only',
+                  read_only=True, validate=non_negative),
+        ParamSpec('queue_depth', Type.INTEGER, 1000,
+                  'subscription history depth per topic, messages (absorbs stalls of this process)',
+                  read_only=True, validate=at_least_one),
+        ParamSpec('discovery_period', Type.DOUBLE, 0.1, 's between looks at the graph for the topics',
+                  read_only=True, validate=positive),
+        ParamSpec('model', Type.STRING, '',
+                  'robot model of the run (bundled name, DH YAML or URDF path), stored in the bag for '
+                  '`robot-dynamics analyze`', read_only=True),
+        ParamSpec('model_joints', Type.STRING_ARRAY, None,
+                  'URDF models: the joints of the model (the others locked), stored with `model`',
+                  read_only=True),
+        ParamSpec('overwrite', Type.BOOL, False, 'replace an existing bag folder of that name', read_only=True),
+        ParamSpec('max_duration', Type.DOUBLE, 0.0, 's after the start: stop and close the bag (0: run '
+                  'until SIGINT/SIGTERM)', read_only=True, validate=non_negative),
+    ]
+
+
+TOPICS_HELP = ['<topics> (in, any type): recorded as they are published']
+
+
+def model_record(model: str, joints=()) -> dict:
+    """The ``robot_dynamics`` metadata record for a model source: the source string, the joints,
+    and the text of the file it names (a path, or a bundled model's file) so the bag stays
+    analysable where the file is not."""
+    rec = {'model': model, 'model_joints': json.dumps(list(joints or []))}
+    if not model:
+        return rec
+    path = Path(model).expanduser()
+    if not path.is_file():
+        try:
+            from robot_dynamics.paths import robots_dir
+            candidates = [p for p in robots_dir().iterdir() if p.stem == model]
+        except (OSError, FileNotFoundError):
+            candidates = []
+        path = candidates[0] if candidates else None
+    if path is not None and path.is_file():
+        rec['model_file'] = str(path.resolve())
+        rec['model_format'] = 'dh_yaml' if path.suffix in ('.yaml', '.yml') else 'urdf'
+        rec['model_text'] = path.read_text(encoding='utf-8', errors='replace')
+    return rec
+
+
+def make_recorder_node(**kwargs):
+    """Create the rclpy node (import deferred so ``--help`` does not need rclpy)."""
+    from rclpy.exceptions import ParameterUninitializedException
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from robot_dynamics.bag import msgdefs, qos as qosmod
+    from robot_dynamics.bag.errors import BagError, UnknownMessageType
+    from robot_dynamics.exceptions import RobotDynamicsError
+    from robot_dynamics.ros.params import ParameterError, declare
+
+    class McapRecorder(Node):
+        """Records topics into a rosbag2 MCAP bag (see the module docstring)."""
+
+        def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
+            super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
+                             namespace=namespace)
+            specs = _specs()
+            plain = [s for s in specs if s.default is not None]
+            self.params = declare(self, plain)
+            for spec in specs:         # empty-list defaults are declared by type (rclpy infers [] as bytes)
+                if spec.default is None:
+                    self.declare_parameter(spec.name, spec.type, spec.descriptor())
+                    try:
+                        self.params[spec.name] = list(self.get_parameter(spec.name).value or [])
+                    except ParameterUninitializedException:
+                        self.params[spec.name] = []
+            p = self.params
+            out = p['output'] or time.strftime('rd_%Y%m%d_%H%M%S')
+            try:
+                self.writer = BagWriter(out, compression=p['compression'], chunk_size=p['chunk_size'],
+                                        chunk_interval=p['chunk_interval'], overwrite=p['overwrite'])
+            except BagError as exc:
+                raise ParameterError(f'output {out!r}: {exc}') from exc
+            if p['model']:
+                self.writer.add_metadata(METADATA_RECORD, model_record(p['model'], p['model_joints']))
+            self.use_sim_time = bool(self.get_parameter('use_sim_time').value)
+            self.wanted = None if p['all_topics'] else [self.resolve_topic_name(t) for t in p['topics']]
+            self.subscribed = {}            # topic -> type
+            self.refused = {}               # topic -> reason (logged once)
+            self.gaps = {}                  # topic -> publication sequence numbers never received
+            self._single_publisher = set()
+            self._queue = queue.SimpleQueue()
+            self._error = None
+            self._closed = False
+            self._started = time.monotonic()
+            self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
+            self._thread.start()
+            self.create_timer(p['discovery_period'], self._discover)
+            if p['max_duration'] > 0:
+                self.create_timer(p['max_duration'], self._time_up)
+            self._discover()
+            self.get_logger().info(f'recording to {self.writer.path} '
+                                   f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
+
+        # --- graph ----------------------------------------------------------------------
+
+        def _discover(self):
+            if self.wanted is not None and all(t in self.subscribed or t in self.refused for t in self.wanted):
+                return
+            graph = dict(self.get_topic_names_and_types())
+            names = [t for t in graph if t not in HIDDEN] if self.wanted is None else self.wanted
+            for name in names:
+                if name in self.subscribed or name in self.refused or name not in graph:
+                    continue
+                infos = self.get_publishers_info_by_topic(name)
+                if not infos:
+                    continue
+                types = graph[name]
+                if len(types) > 1:
+                    self.get_logger().warn(f'{name} has several types {types}; recording {types[0]}')
+                self._subscribe(name, types[0], infos)
+
+        def _subscribe(self, name, type_name, infos):
+            try:
+                cls = msgdefs.message_class(type_name)
+                definition = msgdefs.message_definition(type_name)
+            except UnknownMessageType as exc:
+                self.refused[name] = str(exc)
+                self.get_logger().error(f'not recording {name}: {exc}')
+                return
+            offered = [i.qos_profile for i in infos]
+            thash = next((str(i.topic_type_hash) for i in infos
+                          if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS01_')), None)
+            req = qosmod.adapted_request(offered)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params['queue_depth'],
+                             reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
+                             else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
+                             else DurabilityPolicy.VOLATILE)
+            self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
+            if len(infos) == 1:
+                self._single_publisher.add(name)
+            self.create_subscription(cls, name, self._callback(name), qos, raw=True)
+            self.subscribed[name] = type_name
+            self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
+                                   f'{req["reliability"]})')
+
+        def _callback(self, name):
+            put = self._queue.put
+            if self.use_sim_time:
+                clock = self.get_clock()
+
+                def on_message(data, info):
+                    put((name, data, clock.now().nanoseconds, info.get('source_timestamp') or 0,
+                         info.get('publication_sequence_number') or 0))
+            else:
+                def on_message(data, info):
+                    put((name, data, info.get('received_timestamp') or time.time_ns(),
+                         info.get('source_timestamp') or 0, info.get('publication_sequence_number') or 0))
+            return on_message
+
+        def _time_up(self):
+            self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
+            self.context.try_shutdown()
+
+        # --- writing --------------------------------------------------------------------
+
+        def _now(self):
+            return self.get_clock().now().nanoseconds if self.use_sim_time else time.time_ns()
+
+        def _drain(self):
+            q, w = self._queue, self.writer
+            topics = w.topics
+            last_seq = {}
+            try:
+                while True:
+                    try:
+                        item = q.get(timeout=0.1)
+                    except queue.Empty:
+                        w.flush_if_older(self._now())
+                        continue
+                    if item is None:
+                        break
+                    name = item[0]
+                    if name is _ADD:
+                        _, tname, ttype, profiles, thash, definition = item
+                        w.add_topic(tname, ttype, qos_profiles=profiles, type_hash=thash, definition=definition)
+                        continue
+                    _, data, lt, pt, seq = item
+                    w.write_channel(topics[name], data, lt, pt, seq)
+                    if seq and name in self._single_publisher:
+                        prev = last_seq.get(name)
+                        if prev is not None and seq > prev + 1:
+                            self.gaps[name] = self.gaps.get(name, 0) + seq - prev - 1
+                        last_seq[name] = seq
+            except Exception as exc:          # disk full, ...: stop recording, say why
+                self._error = exc
+                try:
+                    self.get_logger().error(f'writing {w.path} failed: {exc}; stopping')
+                    self.context.try_shutdown()
+                except Exception:
+                    pass
+
+        def close(self):
+            """Stop recording: write what is queued, finalise the MCAP, write metadata.yaml."""
+            if self._closed:
+                return self.written
+            self._closed = True
+            self._queue.put(None)
+            self._thread.join()
+            self.written = self.writer.close()
+            counts = ', '.join(f'{k} {v}' for k, v in self.written.topics.items()) or 'no topics'
+            missing = [t for t in (self.wanted or []) if t not in self.subscribed]
+            line = (f'{NAME}: wrote {self.written.path}: {self.written.message_count} messages, '
+                    f'{self.written.duration_s:.3f} s ({counts})')
+            if missing:
+                line += f'; never published: {", ".join(missing)}'
+            if self.gaps:
+                line += f'; publisher sequence gaps (messages lost before reaching the recorder): ' \
+                        + ', '.join(f'{k} {v}' for k, v in self.gaps.items())
+            if self._error is not None:
+                line += f'; ERROR: {self._error}'
+            print(line, file=sys.stderr, flush=True)
+            return self.written
+
+    try:
+        return McapRecorder(**kwargs)
+    except RobotDynamicsError:
+        raise
+    except OSError as exc:
+        raise ParameterError(f'cannot create the bag: {exc}') from exc
+
+
+class Recorder:
+    """Record topics from inside another program (the demo): own rclpy context, own thread.
+
+    Args:
+        output: bag folder to create.
+        topics: topics to record (default: :data:`DEFAULT_TOPICS`); ``None`` with
+            ``all_topics=True`` records everything.
+        model, model_joints: the run's model, stored in the bag for the analysis.
+        domain_id: ROS domain (default: ``$ROS_DOMAIN_ID``).
+        **params: any other recorder parameter (``compression``, ``queue_depth``, ...).
+
+    ``start()`` returns once the node exists; ``wait_for_topics()`` until it has subscribed;
+    ``stop()`` closes the bag and returns :class:`robot_dynamics.bag.writer.WrittenBag`.
+    """
+
+    def __init__(self, output, topics=None, *, model='', model_joints=(), domain_id=None, namespace=None,
+                 **params):
+        self.params = {'output': str(output), 'model': model or '', **params}
+        if topics is not None:
+            self.params['topics'] = list(topics)
+        if model_joints:
+            self.params['model_joints'] = list(model_joints)
+        self.domain_id = domain_id
+        self.namespace = namespace
+        self.node = None
+        self.written = None
+
+    def start(self):
+        import os
+
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+
+        self.context = Context()
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0')) if self.domain_id is None else self.domain_id
+        rclpy.init(context=self.context, domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        overrides = [Parameter(k, value=v) for k, v in self.params.items()]
+        try:
+            self.node = make_recorder_node(context=self.context, parameter_overrides=overrides,
+                                           namespace=self.namespace)
+        except Exception:
+            rclpy.try_shutdown(context=self.context)
+            raise
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name='recorder', daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self):
+        from rclpy.executors import ExternalShutdownException
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass
+        except Exception as exc:          # the context went away under us: stop quietly
+            if self.context.ok():
+                raise exc
+
+    def wait_for_topics(self, topics=None, timeout=10.0) -> bool:
+        """Wait until the given topics (default: all requested) are subscribed."""
+        wanted = self.node.wanted if topics is None else [self.node.resolve_topic_name(t) for t in topics]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(t in self.node.subscribed for t in wanted or []):
+                return True
+            time.sleep(0.02)
+        return all(t in self.node.subscribed for t in wanted or [])
+
+    @property
+    def message_count(self) -> int:
+        return self.node.writer.message_count if self.node is not None else 0
+
+    def stop(self):
+        import rclpy
+        if self.node is None:
+            return self.written
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(10.0)
+        self.executor.shutdown()
+        self.written = self.node.close()
+        self.node.destroy_node()
+        self.node = None
+        return self.written
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def _argparser():
+    p = argparse.ArgumentParser(
+        prog='robot-dynamics record', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Record topics into a rosbag2 MCAP bag (folder NAME/ with NAME_0.mcap and '
+                    'metadata.yaml). Stop with Ctrl-C or SIGTERM; the bag is then closed.',
+        epilog='The options set the node parameters below (also settable as --ros-args -p name:=value).\n\n'
+               + _param_help())
+    p.add_argument('topics', nargs='*', help=f'topics to record (default: {" ".join(DEFAULT_TOPICS)})')
+    p.add_argument('-o', '--output', help='bag folder to create (default: rd_YYYYMMDD_HHMMSS)')
+    p.add_argument('-a', '--all', action='store_true', help='record every topic of the graph')
+    p.add_argument('--model', help='model of the run, stored in the bag for `analyze`')
+    p.add_argument('--model-joints', nargs='+', metavar='JOINT', help='URDF: joints of the model')
+    p.add_argument('--compression', choices=['zstd', 'lz4', 'none'])
+    p.add_argument('--chunk-size', type=int, metavar='BYTES')
+    p.add_argument('--chunk-interval', type=float, metavar='S')
+    p.add_argument('--queue-depth', type=int, metavar='N')
+    p.add_argument('--max-duration', type=float, metavar='S', help='stop after S seconds')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing bag folder')
+    return p
+
+
+def _param_help() -> str:
+    lines = ['Parameters:']
+    for s in _specs():
+        lines.append(f'  {s.name} ({s.type.name.lower()}, default {s.default!r})')
+        lines.append(f'      {s.description}')
+    return '\n'.join(lines)
 
 
 def main(argv=None) -> int:
-    print('mcap_recorder: not built yet', file=sys.stderr)
-    return 1
+    """``mcap_recorder`` / ``robot-dynamics record``: options, then ``--ros-args ...``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    own, ros = argv[:cut], argv[cut:]
+    args = _argparser().parse_args(own)
+    overrides = {}
+    for key, value in (('output', args.output), ('model', args.model), ('compression', args.compression),
+                       ('chunk_size', args.chunk_size), ('chunk_interval', args.chunk_interval),
+                       ('queue_depth', args.queue_depth), ('max_duration', args.max_duration)):
+        if value is not None:
+            overrides[key] = value
+    if args.topics:
+        overrides['topics'] = list(args.topics)
+    if args.model_joints:
+        overrides['model_joints'] = list(args.model_joints)
+    if args.all:
+        overrides['all_topics'] = True
+    if args.overwrite:
+        overrides['overwrite'] = True
+
+    def make():
+        from rclpy.parameter import Parameter
+        return make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+
+    from robot_dynamics.ros.node_main import run_node
+    return run_node(make, [NAME] + ros, _param_help, NAME)
 
 
 if __name__ == '__main__':

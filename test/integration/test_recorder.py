@@ -1,0 +1,206 @@
+"""The mcap_recorder node as a process, fed by plain publishers: what it records reads back message
+for message (own reader, rosbags, mcap CRC validation, bag check), SIGINT and SIGTERM close the bag,
+and after SIGKILL every message but those of the last, unfinished chunk is readable.
+
+rosbags 0.11.9 refuses JointState with an empty float64[] as Fast CDR writes it: every array is
+filled here (ros-environment.md, "Bags"). Messages are compared decoded, never as bytes."""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from robot_dynamics.bag.check import check_bag
+from robot_dynamics.bag.errors import BagError
+from robot_dynamics.bag.reader import open_bag
+
+JOINTS = [f'j{i}' for i in range(1, 8)]
+# deep publisher queues: a burst must not overwrite samples the recorder has not acknowledged yet
+BURST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def joint_state(k, frame=''):
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+    m.header.frame_id = frame
+    m.name = JOINTS
+    m.position = [k + 0.1 * i for i in range(7)]
+    m.velocity = [-k + 0.2 * i for i in range(7)]
+    m.effort = [0.5 * k + i for i in range(7)]
+    return m
+
+
+def command(k):
+    return Float64MultiArray(data=[k * 0.25 + i for i in range(7)])
+
+
+def wrench(k):
+    m = WrenchStamped()
+    m.header.frame_id = 'tool0'
+    m.wrench.force.x = float(k)
+    m.wrench.torque.z = -float(k)
+    return m
+
+
+def readable_count(path):
+    """Messages in the complete chunks of a bag being written (0 while there is no file yet)."""
+    try:
+        with open_bag(path) as b:
+            return b.message_count
+    except BagError:
+        return 0
+
+
+def start_recorder(launch, out, *args):
+    return launch('mcap_recorder', args=['-o', str(out), *args])
+
+
+def publish_all(probe, recorder, pubs, n):
+    for pub in pubs.values():
+        assert probe.wait_for_subscribers(pub[0], timeout=30), recorder.output()
+    sent = {topic: [] for topic in pubs}
+    for k in range(n):
+        for topic, (pub, make, every) in pubs.items():
+            if k % every == 0:
+                msg = make(k)
+                pub.publish(msg)
+                sent[topic].append(msg)
+    for pub, _make, _every in pubs.values():
+        assert pub.wait_for_all_acked(timeout=pytest_timeout(20))
+    return sent
+
+
+def pytest_timeout(seconds):
+    from rclpy.duration import Duration
+    return Duration(seconds=seconds)
+
+
+def wait_readable(probe, path, count, timeout=30.0):
+    return probe.wait_until(lambda: readable_count(path) >= count, timeout)
+
+
+def test_recorded_messages_read_back_equal(launch, probe, tmp_path):
+    out = tmp_path / 'run'
+    rec = start_recorder(launch, out, 'joint_states', 'effort_commands', 'controller_state', 'tool/wrench',
+                         '--chunk-interval', '0.2', '--model', 'planar_2r')
+    pubs = {'/joint_states': (probe.publisher(JointState, 'joint_states', BURST_QOS), joint_state, 1),
+            '/effort_commands': (probe.publisher(Float64MultiArray, 'effort_commands', BURST_QOS), command, 1),
+            '/controller_state': (probe.publisher(JointState, 'controller_state', BURST_QOS),
+                                  lambda k: joint_state(k, 'base'), 2),
+            '/tool/wrench': (probe.publisher(WrenchStamped, 'tool/wrench', BURST_QOS), wrench, 5)}
+    sent = publish_all(probe, rec, pubs, 400)
+    total = sum(len(v) for v in sent.values())
+    assert wait_readable(probe, out, total), (readable_count(out), total, rec.output())
+    assert rec.stop(timeout=20) == 0
+    assert f'wrote {out}: {total} messages' in rec.log_path.read_text()   # output() is closed after stop()
+
+    assert check_bag(out) == []
+    with open_bag(out) as bag:
+        assert bag.closed
+        got = {t: [] for t in sent}
+        for m, msg in bag.decoded():
+            got[m.topic].append(msg)
+        assert {t: i.type for t, i in bag.topics.items()} == {
+            '/joint_states': 'sensor_msgs/msg/JointState', '/effort_commands': 'std_msgs/msg/Float64MultiArray',
+            '/controller_state': 'sensor_msgs/msg/JointState', '/tool/wrench': 'geometry_msgs/msg/WrenchStamped'}
+        js = bag.topic('/joint_states')
+        assert js.qos_profiles[0]['reliability'] == 'reliable' and js.type_hash.startswith('RIHS01_')
+        record = bag.metadata_record('robot_dynamics')
+        assert record['model'] == 'planar_2r' and 'link1' in record['model_text']
+        times = [m.log_time for m in bag.messages('/joint_states')]
+        assert times == sorted(times) and abs(times[0] / 1e9 - time.time()) < 600   # receive time, epoch ns
+    for topic in sent:
+        assert got[topic] == sent[topic], topic
+
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    seen = {t: [] for t in sent}
+    with Reader(out) as r:
+        for conn, _t, raw in r.messages():
+            seen[conn.topic].append(store.deserialize_cdr(raw, conn.msgtype))
+    for a, b in zip(seen['/joint_states'], sent['/joint_states']):
+        assert list(a.name) == b.name
+        np.testing.assert_array_equal(a.position, b.position)
+        np.testing.assert_array_equal(a.effort, b.effort)
+    for a, b in zip(seen['/effort_commands'], sent['/effort_commands']):
+        np.testing.assert_array_equal(a.data, b.data)
+    assert [a.wrench.force.x for a in seen['/tool/wrench']] == [b.wrench.force.x for b in sent['/tool/wrench']]
+    assert {t: len(v) for t, v in seen.items()} == {t: len(v) for t, v in sent.items()}
+
+    with open(out / 'run_0.mcap', 'rb') as f:
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == total
+
+
+def test_sigterm_closes_the_bag(launch, probe, tmp_path):
+    out = tmp_path / 'term'
+    rec = start_recorder(launch, out, 'joint_states', '--chunk-interval', '0.2')
+    pubs = {'/joint_states': (probe.publisher(JointState, 'joint_states', BURST_QOS), joint_state, 1)}
+    sent = publish_all(probe, rec, pubs, 150)
+    assert wait_readable(probe, out, 150)
+    os.killpg(rec.proc.pid, signal.SIGTERM)
+    assert rec.proc.wait(20) == 0
+    assert check_bag(out) == []
+    with open_bag(out) as bag:
+        assert [msg for _m, msg in bag.decoded()] == sent['/joint_states']
+
+
+def test_sigkill_loses_at_most_the_unfinished_chunk(launch, probe, tmp_path):
+    out = tmp_path / 'killed'
+    chunk_size = 8192
+    rec = start_recorder(launch, out, 'joint_states', '--chunk-size', str(chunk_size), '--chunk-interval', '0')
+    pubs = {'/joint_states': (probe.publisher(JointState, 'joint_states', BURST_QOS), joint_state, 1)}
+    n = 600
+    sent = publish_all(probe, rec, pubs, n)
+    from rclpy.serialization import serialize_message
+    record = 31 + len(serialize_message(sent['/joint_states'][-1]))
+    per_chunk = chunk_size // record + 1          # the writer closes a chunk once it exceeds chunk_size
+    assert wait_readable(probe, out, n - per_chunk), (readable_count(out), rec.output())
+    os.killpg(rec.proc.pid, signal.SIGKILL)
+    rec.proc.wait(20)
+    assert not (out / 'metadata.yaml').exists()
+
+    with open_bag(out) as bag:
+        assert not bag.closed
+        assert any('not closed' in p for p in bag.problems)
+        got = [msg for _m, msg in bag.decoded()]
+        chunks = bag.files[0].chunks
+    assert len(chunks) >= 5
+    assert got == sent['/joint_states'][:len(got)]          # a prefix, every message intact
+    assert n - len(got) <= per_chunk, (n, len(got), per_chunk)
+    findings = check_bag(out)
+    assert any('not closed' in f for f in findings) and any('metadata.yaml: missing' in f for f in findings)
+
+
+def test_in_process_recorder(probe, tmp_path):
+    from robot_dynamics.nodes.mcap_recorder import Recorder
+    out = tmp_path / 'inproc'
+    pub = probe.publisher(JointState, 'joint_states', BURST_QOS)
+    with Recorder(out, topics=['joint_states'], model='planar_2r', chunk_interval=0.2) as rec:
+        assert rec.wait_for_topics(timeout=30)
+        assert probe.wait_for_subscribers(pub, timeout=30)
+        sent = [joint_state(k) for k in range(100)]
+        for m in sent:
+            pub.publish(m)
+        assert pub.wait_for_all_acked(timeout=pytest_timeout(20))
+        assert probe.wait_until(lambda: rec.message_count >= 100, 30)
+    assert rec.written.message_count == 100
+    assert check_bag(out) == []
+    with open_bag(out) as bag:
+        assert [msg for _m, msg in bag.decoded()] == sent
+        assert bag.metadata_record('robot_dynamics')['model'] == 'planar_2r'
+
+
+def test_bad_output_is_one_line_error(launch, tmp_path):
+    (tmp_path / 'taken').mkdir()
+    (tmp_path / 'taken' / 'x').write_text('x')
+    rec = start_recorder(launch, tmp_path / 'taken')
+    assert rec.proc.wait(30) == 1
+    assert 'already exists and is not empty' in rec.output()
