@@ -380,6 +380,16 @@ class RobotModel:
 
     # --- the lecture's route ------------------------------------------------------------------
 
+    def newton_euler(self, q, qd, qdd, tool_wrench=None):
+        """The lecture's recursive Newton–Euler algorithm in link frames (outward ω, ω̇, v̇ of
+        each link frame and COM; inward f_i, n_i, the force and moment link i−1 exerts on link i),
+        τ_i = n_iᵀ z_i (revolute) or f_iᵀ z_i (prismatic): see
+        :func:`robot_dynamics.model.newton_euler.newton_euler`. Returns a ``JointLoads``;
+        ``actuator_tau`` equals :meth:`inverse_dynamics` (+ Jᵀ W with a ``tool_wrench`` W)."""
+        from robot_dynamics.model.newton_euler import newton_euler
+        return newton_euler(self, q, qd, qdd, tool_wrench=tool_wrench)
+
+
     @property
     def textbook(self):
         """The Euler–Lagrange terms computed the lecture's way (Jacobians of each COM,
