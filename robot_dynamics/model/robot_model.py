@@ -23,6 +23,10 @@ import pinocchio as pin
 
 from robot_dynamics.exceptions import UnknownLink
 
+# module-level aliases: a global lookup is cheaper than two attribute lookups on the hot path
+_rnea = pin.rnea
+_isfinite = math.isfinite
+
 # singularity test threshold (smallest singular value of the selected Jacobian rows)
 SINGULAR_TOLERANCE = 1e-6
 
@@ -233,7 +237,7 @@ class RobotModel:
         try:
             if q.ndim + qd.ndim + qdd.ndim != 3:
                 raise ValueError
-            tau = pin.rnea(self.model, self.data, q, qd, qdd)
+            tau = _rnea(self.model, self.data, q, qd, qdd)
             if self._has_damping:
                 tau += self._damping * qd
         except Exception:
@@ -243,7 +247,7 @@ class RobotModel:
                 tau += self._damping * qd
         if self._has_friction:
             tau += self._friction * np.sign(qd)
-        if not math.isfinite(sum(tau.tolist())):
+        if not _isfinite(sum(tau.tolist())):
             self._vecs(q=q, qd=qd, qdd=qdd)
             raise ValueError(f'inverse_dynamics: result is not finite ({tau.tolist()})')
         return tau
@@ -336,9 +340,9 @@ class RobotModel:
         a name, a 1-based index or None for the tool. Columns of joints beyond the link are 0."""
         fid = self.frame_id(link)
         q = self._vec(q)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, self.dof).copy()
+        # one call: forward kinematics, the frame's placement (data.oMf[fid]) and its Jacobian
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid,
+                                     pin.LOCAL_WORLD_ALIGNED).reshape(6, self.dof)
         if point is not None:
             r = self.data.oMf[fid].rotation @ self._point(point)
             J[:3] -= skew(r) @ J[3:]
