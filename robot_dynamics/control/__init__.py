@@ -1,0 +1,25 @@
+"""Joint-space torque control without ROS: laws, gains and limits, name matching, timeouts.
+
+* :mod:`~robot_dynamics.control.laws`: ``gravity``, ``pd``, ``pd_gravity``, ``computed_torque``,
+  each a class with ``compute(state, setpoint) -> Command`` (terms and saturation reported);
+* :mod:`~robot_dynamics.control.gains`: per-joint gains and effort limits (scalar broadcast);
+* :mod:`~robot_dynamics.control.joint_map`: (names, values) from messages into model order;
+* :mod:`~robot_dynamics.control.reference`: the reference acceleration from velocity setpoints;
+* :mod:`~robot_dynamics.control.controller`: :class:`TorqueControllerCore`, what the
+  ``torque_controller`` node runs (hold, clamping, timeouts, counters);
+* :mod:`~robot_dynamics.control.stats`: loop statistics for diagnostics.
+
+Never imports rclpy.
+"""
+from robot_dynamics.control.controller import Output, TorqueControllerCore
+from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains, per_joint
+from robot_dynamics.control.joint_map import InputRejected, JointMap
+from robot_dynamics.control.laws import (LAWS, TERMS, Command, ComputedTorque, ControlLaw,
+                                         GravityCompensation, PD, PDGravity, Setpoint, State,
+                                         make_law)
+from robot_dynamics.control.reference import ReferenceAcceleration
+
+__all__ = ['LAWS', 'TERMS', 'Command', 'ComputedTorque', 'ControlConfigError', 'ControlLaw',
+           'EffortLimits', 'Gains', 'GravityCompensation', 'InputRejected', 'JointMap', 'Output',
+           'PD', 'PDGravity', 'ReferenceAcceleration', 'Setpoint', 'State', 'TorqueControllerCore',
+           'make_law', 'per_joint']

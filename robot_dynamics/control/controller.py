@@ -1,0 +1,392 @@
+r"""The torque controller without ROS: inputs checked and matched by name, a law, timeouts.
+
+:class:`TorqueControllerCore` is what the ``torque_controller`` node runs; the node only moves
+message fields in and out. Every input method takes plain sequences (``names`` a list of
+strings, values lists / ``array.array`` / numpy arrays) and integer nanosecond times on the
+node's clock, so the whole behaviour is unit-testable with explicit times.
+
+Behaviour (``doc/torque_controller.md`` has the user's view):
+
+* **Measured state** (:meth:`~TorqueControllerCore.on_state`): position and velocity required,
+  joints matched by name, extra joints ignored. Each accepted state returns exactly one
+  :class:`Output` (the command that answers it); a refused one raises
+  :class:`~robot_dynamics.control.joint_map.InputRejected` and returns nothing.
+* **Hold**: until the first setpoint (and after a stale setpoint or a stale state), the law
+  tracks q_d = the held position (the first measured position, or the position measured when
+  the hold began), q̇_d = q̈_d = 0, no feed-forward: the arm never jumps.
+* **Setpoint** (:meth:`~TorqueControllerCore.on_setpoint`): position required, velocity and
+  effort (feed-forward torque) optional (0), no unknown joints. Positions outside the model's
+  joint limits are clamped to them (counted), and the velocity and acceleration of a clamped
+  joint are set to 0. q̈_d comes from :class:`~robot_dynamics.control.reference.ReferenceAcceleration`.
+* **Wrench** (:meth:`~TorqueControllerCore.on_wrench`): W = [f; m] the tool should exert, in the
+  axes of a frame fixed to the base (``''`` = base axes), rotated into base axes; all zeros clears it.
+* **Timeouts** (node-clock times): a setpoint older than ``setpoint_timeout`` (time since it was
+  received) is dropped at the next state and the controller holds the position measured then;
+  no accepted state for ``state_timeout`` → :meth:`~TorqueControllerCore.watchdog` returns True
+  once (the node publishes zero effort once and stops commanding) until a fresh state resumes
+  the loop (holding the position measured then, unless a fresh setpoint is there).
+  A timeout of 0 disables the check.
+
+Determinism: the command depends only on the inputs, the settings and the times passed in;
+equal inputs give bit-identical outputs.
+No rclpy here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from robot_dynamics.control.gains import ControlConfigError
+from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap, finite
+from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
+from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
+from robot_dynamics.exceptions import JointMismatch
+
+WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
+
+WRENCH_CAUSES = ('non_finite', 'unknown_frame')
+
+# settings (the node's runtime parameters of the same names) and their defaults
+DEFAULTS = {
+    'control_law': 'pd_gravity',
+    'kp': [100.0],
+    'kd': [20.0],
+    'effort_limits': [],
+    'gravity': [],
+    'reference_acceleration': 'differentiate',
+    'state_timeout': 0.5,
+    'setpoint_timeout': 0.0,
+    'wrench_timeout': 0.0,
+}
+
+
+@dataclass(slots=True)
+class Output:
+    """A command, every array in the order of the controller's ``joints``: ``effort`` commanded
+    (after saturation), ``q_d``/``qd_d`` the reference the law used, ``saturated`` mask,
+    ``terms`` (len(TERMS), n) rows in TERMS order summing to ``effort``; ``event`` is a
+    message for the log when this state changed the mode (else None)."""
+    effort: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    saturated: np.ndarray
+    terms: np.ndarray
+    event: Optional[str] = None
+
+
+def counter_names() -> list:
+    """Every counter key of :attr:`TorqueControllerCore.counters`, in a stable order."""
+    keys = ['joint_states.received', 'joint_states.accepted']
+    keys += [f'joint_states.rejected.{c}' for c in CAUSES if c != 'unknown_joint']
+    keys += ['joint_states.rejected.command_not_finite']
+    keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped']
+    keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
+    keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
+    keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
+             'events.resumed']
+    return keys
+
+
+class TorqueControllerCore:
+    """Joint-space torque controller for one model.
+
+    Args:
+        model: the :class:`~robot_dynamics.RobotModel` used for control (owned: not shared
+            with another thread).
+        joints: output order (names of the model's joints, each once); default the model's.
+        **settings: any of :data:`DEFAULTS` (``control_law``, ``kp``, ``kd``, ``effort_limits``,
+            ``gravity``, ``reference_acceleration``, ``state_timeout``, ``setpoint_timeout``,
+            ``wrench_timeout``; times in s).
+
+    Raises:
+        JointMismatch: ``joints`` is not a permutation of the model's joints.
+        ControlConfigError: a bad setting.
+    """
+
+    def __init__(self, model, joints=None, **settings):
+        self.model = model
+        mj = tuple(model.joint_names)
+        joints = tuple(joints) if joints else mj
+        if sorted(joints) != sorted(mj):
+            unknown = [j for j in joints if j not in mj]
+            missing = [j for j in mj if j not in joints]
+            dup = sorted({j for j in joints if joints.count(j) > 1})
+            raise JointMismatch(f'joints {list(joints)} must list each joint of the model once '
+                                f'(model joints: {list(mj)}); unknown: {unknown}, missing: {missing}, '
+                                f'duplicate: {dup}')
+        self.joints = joints
+        self.n = model.dof
+        self.out_index = np.array([mj.index(j) for j in joints], dtype=np.intp)
+        self._out_identity = joints == mj
+        self.state_map = JointMap(mj, allow_extra=True)
+        self.setpoint_map = JointMap(mj, allow_extra=False)
+        self.lower = np.asarray(model.limits.lower, dtype=float)
+        self.upper = np.asarray(model.limits.upper, dtype=float)
+        self._zero = np.zeros(self.n)
+        self._zero.flags.writeable = False
+        self._model_gravity = model.gravity
+        self._base_frames = _base_frames(model)
+
+        self.counters = dict.fromkeys(counter_names(), 0)
+        self.saturated_count = np.zeros(self.n, dtype=np.int64)   # commands with joint saturated
+        self.ignored_joints = ()                                   # extra names in joint_states
+
+        self.mode = WAITING
+        self.state: Optional[State] = None
+        self._setpoint: Optional[Setpoint] = None
+        self._hold: Optional[Setpoint] = None
+        self._setpoint_ns = None
+        self._state_ns = None
+        self._wrench = None
+        self._wrench_ns = None
+        self.settings = {}
+        self.configure(**{**DEFAULTS, **settings})
+
+    # --- settings ------------------------------------------------------------------------
+
+    def check(self, **settings) -> Optional[str]:
+        """The reason why ``settings`` (a complete or partial dict) cannot be applied, or None."""
+        try:
+            self._build({**self.settings, **settings})
+        except (ControlConfigError, ValueError) as exc:
+            return str(exc)
+        return None
+
+    def configure(self, **settings):
+        """Apply settings (all-or-nothing). Raises ControlConfigError with the reason."""
+        unknown = sorted(set(settings) - set(DEFAULTS))
+        if unknown:
+            raise ControlConfigError(f'unknown controller setting(s) {unknown}; known: {", ".join(DEFAULTS)}')
+        merged = {**self.settings, **settings}
+        law, ref, gravity, timeouts = self._build(merged)
+        self.model.gravity = gravity
+        if ref.mode != getattr(getattr(self, 'reference', None), 'mode', None):
+            self.reference = ref
+        self.law = law
+        self.state_timeout_ns, self.setpoint_timeout_ns, self.wrench_timeout_ns = timeouts
+        self.settings = merged
+
+    def _build(self, s):
+        missing = sorted(set(DEFAULTS) - set(s))
+        if missing:
+            raise ControlConfigError(f'missing controller setting(s) {missing}')
+        if s['control_law'] not in LAWS:
+            raise ControlConfigError(f'control_law: unknown law {s["control_law"]!r}; '
+                                     f'choose one of {", ".join(LAWS)}')
+        g = np.asarray(s['gravity'], dtype=float).reshape(-1)
+        if g.size == 0:
+            gravity = self._model_gravity
+        elif g.shape != (3,) or not np.isfinite(g).all():
+            raise ControlConfigError(f'gravity: expected [] (the model\'s) or 3 finite numbers '
+                                     f'(m/s^2, base frame), got {g.tolist()}')
+        else:
+            gravity = g
+        law = make_law(s['control_law'], self.model, s['kp'], s['kd'], s['effort_limits'])
+        if s['reference_acceleration'] not in REFERENCE_MODES:
+            raise ControlConfigError(f'reference_acceleration: must be one of {", ".join(REFERENCE_MODES)}, '
+                                     f'got {s["reference_acceleration"]!r}')
+        ref = ReferenceAcceleration(self.n, s['reference_acceleration'])
+        timeouts = []
+        for key in ('state_timeout', 'setpoint_timeout', 'wrench_timeout'):
+            v = s[key]
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ControlConfigError(f'{key}: must be a finite number of seconds >= 0 (0 = off), got {v!r}')
+            timeouts.append(int(round(v * 1e9)))
+        return law, ref, gravity, tuple(timeouts)
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def on_state(self, names, position, velocity, effort, now_ns: int) -> Output:
+        """A measured state (message-like arrays) received at ``now_ns``: returns the command
+        that answers it. Raises InputRejected (counted) for a state that cannot be used."""
+        c = self.counters
+        c['joint_states.received'] += 1
+        try:
+            q, qd, _ = self.state_map.gather(names, position, velocity, effort, require_velocity=True)
+        except InputRejected as exc:
+            c['joint_states.rejected.' + exc.cause] += 1
+            raise
+        self.ignored_joints = self.state_map.ignored
+        self._state_ns = now_ns
+        self.state = State(q, qd)
+        event = None
+        mode = self.mode
+        if mode == WAITING or mode == STOPPED:
+            if mode == STOPPED:
+                c['events.resumed'] += 1
+            if self._setpoint is not None and not self._setpoint_stale(now_ns):
+                self.mode = TRACKING
+                event = 'tracking the setpoint' if mode == WAITING else 'fresh joint_states: resumed, tracking the setpoint'
+            else:
+                self._start_hold(q)
+                event = (f'holding the first measured position {_fmt(q)} until a setpoint arrives'
+                         if mode == WAITING else
+                         f'fresh joint_states: resumed, holding the measured position {_fmt(q)}')
+        elif mode == TRACKING and self._setpoint_stale(now_ns):
+            c['events.setpoint_stale'] += 1
+            self._setpoint = None
+            self._start_hold(q)
+            event = (f'setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: '
+                     f'holding the measured position {_fmt(q)}')
+        if self._wrench is not None and self.wrench_timeout_ns and now_ns - self._wrench_ns > self.wrench_timeout_ns:
+            c['events.wrench_stale'] += 1
+            self._wrench = None
+            event = (event + '; ' if event else '') + \
+                f'wrench older than wrench_timeout={self.settings["wrench_timeout"]} s: dropped'
+        try:
+            out = self._command(event)
+        except InputRejected:
+            c['joint_states.rejected.command_not_finite'] += 1
+            raise
+        c['joint_states.accepted'] += 1
+        return out
+
+    def on_setpoint(self, names, position, velocity, effort, stamp_ns: int, now_ns: int) -> list:
+        """A setpoint (message-like arrays) stamped ``stamp_ns`` (0: use ``now_ns``), received at
+        ``now_ns``. Returns the names of the joints clamped to their limits (usually []).
+        Raises InputRejected (counted) for a setpoint that cannot be used."""
+        c = self.counters
+        c['setpoint.received'] += 1
+        try:
+            q, qd, ff = self.setpoint_map.gather(names, position, velocity, effort)
+        except InputRejected as exc:
+            c['setpoint.rejected.' + exc.cause] += 1
+            raise
+        c['setpoint.accepted'] += 1
+        if qd is None:
+            qd = self._zero
+        qdd = self.reference.update(stamp_ns or now_ns, qd)
+        clamped = []
+        outside = (q < self.lower) | (q > self.upper)
+        if outside.any():
+            c['setpoint.clamped'] += 1
+            clamped = [self.model.joint_names[i] for i in np.flatnonzero(outside)]
+            q = np.minimum(np.maximum(q, self.lower), self.upper)
+            qd = np.where(outside, 0.0, qd)
+            qdd = np.where(outside, 0.0, qdd)
+        self._setpoint = Setpoint(q, qd, qdd, ff)
+        self._setpoint_ns = now_ns
+        if self.mode == HOLDING:
+            self.mode = TRACKING
+        return clamped
+
+    def on_wrench(self, frame_id: str, wrench, now_ns: int):
+        """A wrench [fx, fy, fz, mx, my, mz] (N, N m) the tool should exert on its environment,
+        in the axes of ``frame_id`` (``''`` or a frame fixed to the base), moment about the tool
+        frame origin. All zeros clears it. Raises InputRejected (counted)."""
+        c = self.counters
+        c['wrench.received'] += 1
+        if not finite(wrench):
+            c['wrench.rejected.non_finite'] += 1
+            raise InputRejected('non_finite', f'non-finite wrench {list(wrench)}')
+        R = self._base_frames.get(frame_id)
+        if R is None:
+            c['wrench.rejected.unknown_frame'] += 1
+            raise InputRejected('unknown_frame', f'wrench frame_id {frame_id!r} is not a frame fixed to '
+                                f'the base; use "" (base axes) or one of {sorted(k for k in self._base_frames if k)}')
+        c['wrench.accepted'] += 1
+        w = np.asarray(wrench, dtype=float).reshape(6)
+        if R is not True:
+            w = np.concatenate([R @ w[:3], R @ w[3:]])
+        self._wrench = w if np.any(w) else None
+        self._wrench_ns = now_ns
+
+    def watchdog(self, now_ns: int) -> bool:
+        """Call periodically: True exactly once when the measured state went stale (no accepted
+        state for ``state_timeout``); the caller then publishes zero effort and stops."""
+        if (self.mode in (HOLDING, TRACKING) and self.state_timeout_ns
+                and now_ns - self._state_ns > self.state_timeout_ns):
+            self.mode = STOPPED
+            self.counters['events.state_stale'] += 1
+            return True
+        return False
+
+    def recompute(self) -> Optional[Output]:
+        """The command for the latest accepted state (timer mode); None when not commanding
+        (or when the command would not be finite)."""
+        if self.mode not in (HOLDING, TRACKING):
+            return None
+        try:
+            return self._command(None)
+        except InputRejected:
+            return None
+
+    # --- internals -------------------------------------------------------------------------
+
+    def _setpoint_stale(self, now_ns):
+        return bool(self.setpoint_timeout_ns) and now_ns - self._setpoint_ns > self.setpoint_timeout_ns
+
+    def _start_hold(self, q):
+        self._hold = Setpoint(q.copy(), self._zero, self._zero, None)
+        self.reference.reset()
+        self.mode = HOLDING
+
+    @property
+    def reference_setpoint(self) -> Optional[Setpoint]:
+        """The setpoint the law tracks now (the held position while holding)."""
+        if self.mode == TRACKING:
+            return self._setpoint
+        if self.mode == HOLDING:
+            return self._hold
+        return None
+
+    @property
+    def wrench(self):
+        """The wrench in force (base axes), or None."""
+        return self._wrench
+
+    def _command(self, event) -> Output:
+        sp = self._setpoint if self.mode == TRACKING else self._hold
+        sp.wrench = self._wrench
+        try:
+            cmd = self.law.compute(self.state, sp)
+            ok = finite(cmd.effort)
+        except ValueError:     # the model refuses values too large to compute with
+            ok = False
+        if not ok:
+            self.counters['commands_not_finite'] += 1
+            raise InputRejected('command_not_finite',
+                                f'the {self.law.name} command for q={_fmt(self.state.q)}, '
+                                f'qd={_fmt(self.state.qd)} is not finite (values too large?); nothing published')
+        self.counters['commands'] += 1
+        mask = cmd.saturated
+        self.saturated_count += mask
+        if self._out_identity:
+            return Output(cmd.effort, sp.q, sp.qd, mask, cmd.terms, event)
+        i = self.out_index
+        return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd.terms[:, i], event)
+
+    def zero_output(self) -> Output:
+        """Zero effort (what the node publishes once when the state goes stale)."""
+        q = self.state.q[self.out_index] if self.state is not None else np.zeros(self.n)
+        z = np.zeros(self.n)
+        return Output(z, q, z, np.zeros(self.n, dtype=bool), np.zeros((len(TERMS), self.n)), None)
+
+    @property
+    def saturated_share_total(self) -> np.ndarray:
+        """Share of all commands so far with each joint saturated, (n,) in ``joints`` order."""
+        total = max(self.counters['commands'], 1)
+        return self.saturated_count[self.out_index] / total
+
+
+def _base_frames(model) -> dict:
+    """frame name -> rotation into base axes (True: identity) for every frame fixed to the base;
+    '' means base axes."""
+    import pinocchio as pin   # the model layer is Pinocchio; only needed for frame placements
+    frames = {'': True}
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, np.zeros(model.model.nq))
+    for k, f in enumerate(model.model.frames):
+        if f.parentJoint == 0:
+            R = data.oMf[k].rotation.copy()
+            frames[f.name] = True if np.allclose(R, np.eye(3), atol=1e-15, rtol=0) else R
+    return frames
+
+
+def _fmt(v) -> str:
+    return '[' + ', '.join(f'{x:.4g}' for x in v) + ']'
+
+

@@ -1,0 +1,214 @@
+r"""Joint-space torque control laws: τ = law(state, setpoint), then saturation.
+
+With the tracking error e = q_d − q and ė = q̇_d − q̇ (joint order of the model, SI units):
+
+================== ===========================================================================
+``gravity``        τ = g(q): holds the arm wherever it is; a hand can push it around.
+``pd``             τ = K_p e + K_d ė: the lecture's single-link PD. No gravity term, so at rest
+                   it settles where K_p e_ss = g(q_ss): a steady-state error that grows with
+                   the load and shrinks only as K_p grows.
+``pd_gravity``     τ = K_p e + K_d ė + g(q): PD with gravity compensation; at rest e → 0.
+``computed_torque`` τ = D(q)(q̈_d + K_p e + K_d ė) + C(q, q̇) q̇ + g(q) + τ_f(q̇), one RNEA call
+                   (``model.inverse_dynamics``): on a perfect model the closed loop is
+                   ë + K_d ė + K_p e = 0. τ_f = damping · q̇ + friction · sign(q̇) is the joint
+                   friction the model knows (zero for most models).
+================== ===========================================================================
+
+Every law then adds the setpoint's feed-forward torque τ_ff (``Setpoint.effort``) and, when a
+tool wrench W is requested (``Setpoint.wrench``), the static torque Jᵀ W (``model.static_torques``:
+W is what the tool exerts on its environment, base-frame axes, moment about the tool frame
+origin). The sum is saturated per joint (:class:`~robot_dynamics.control.gains.EffortLimits`).
+
+A :class:`Command` carries the torque commanded, the unsaturated torque, the mask of saturated
+joints and the **terms**: an array (len(TERMS), n) whose rows, in :data:`TERMS` order, add up to
+the commanded torque (to rounding):
+
+=============== ===============================================================================
+``feedback``    K_p e + K_d ė (pd, pd_gravity); D(q)(K_p e + K_d ė) (computed_torque); 0 (gravity)
+``gravity``     g(q) (gravity, pd_gravity, computed_torque); 0 (pd)
+``coriolis``    C(q, q̇) q̇ (computed_torque); 0 otherwise
+``inertial``    D(q) q̈_d (computed_torque); 0 otherwise
+``friction``    damping · q̇ + friction · sign(q̇) (computed_torque); 0 otherwise
+``feedforward`` τ_ff from the setpoint (every law)
+``wrench``      Jᵀ W (every law)
+``saturation``  commanded − unsaturated (≤ 0 where τ was above the limit, ≥ 0 below −limit)
+=============== ===============================================================================
+
+No rclpy here. A law holds the model it was given; a ``RobotModel`` is not thread-safe, so give
+each thread its own (``model.copy()``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains
+
+TERMS = ('feedback', 'gravity', 'coriolis', 'inertial', 'friction', 'feedforward', 'wrench', 'saturation')
+FEEDBACK, GRAVITY, CORIOLIS, INERTIAL, FRICTION, FEEDFORWARD, WRENCH, SATURATION = range(len(TERMS))
+
+
+@dataclass(slots=True)
+class State:
+    """The measured state, (n,) each, model joint order: q (rad or m), qd (rad/s or m/s)."""
+    q: np.ndarray
+    qd: np.ndarray
+
+
+@dataclass(slots=True)
+class Setpoint:
+    """The reference, model joint order: q, qd, qdd (rad, rad/s, rad/s²), optional feed-forward
+    torque ``effort`` (N m, (n,)) and tool ``wrench`` [fx, fy, fz, mx, my, mz] (N, N m, base
+    axes, exerted by the tool on the environment)."""
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    effort: Optional[np.ndarray] = None
+    wrench: Optional[np.ndarray] = None
+
+
+@dataclass(slots=True)
+class Command:
+    """The output of a law. ``effort`` = commanded (saturated) torque (n,); ``unsaturated`` the
+    torque before saturation; ``saturated`` a bool mask (n,); ``terms`` (len(TERMS), n), rows
+    in :data:`TERMS` order, summing to ``effort``."""
+    effort: np.ndarray
+    unsaturated: np.ndarray
+    saturated: np.ndarray
+    terms: np.ndarray
+
+    def term(self, name: str) -> np.ndarray:
+        return self.terms[TERMS.index(name)]
+
+
+class ControlLaw:
+    """Base class: subclasses implement :meth:`_law` (the law's own torque, filling its rows of
+    ``terms``); :meth:`compute` adds feed-forward and wrench torques and saturates."""
+
+    name = ''
+    uses_gains = True
+
+    def __init__(self, model, gains: Gains, limits: Optional[EffortLimits] = None):
+        n = model.dof
+        if gains.kp.shape != (n,) or gains.kd.shape != (n,):
+            raise ControlConfigError(f'{self.name}: gains for {gains.kp.size} joints, the model has {n}')
+        self.model = model
+        self.gains = gains
+        self.limits = limits if limits is not None else EffortLimits.from_model(model)
+        if self.limits.limit.shape != (n,):
+            raise ControlConfigError(f'{self.name}: effort limits for {self.limits.limit.size} joints, '
+                                     f'the model has {n}')
+        self.n = n
+
+    def _law(self, state: State, sp: Setpoint, terms: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def compute(self, state: State, setpoint: Setpoint) -> Command:
+        """τ = saturate(law(state, setpoint) + τ_ff + Jᵀ W); see the module docstring."""
+        terms = np.zeros((len(TERMS), self.n))
+        tau = self._law(state, setpoint, terms)
+        if setpoint.effort is not None:
+            terms[FEEDFORWARD] = setpoint.effort
+            tau = tau + setpoint.effort
+        if setpoint.wrench is not None:
+            w = self.model.static_torques(state.q, setpoint.wrench)
+            terms[WRENCH] = w
+            tau = tau + w
+        sat, mask = self.limits.apply(tau)
+        terms[SATURATION] = sat - tau
+        return Command(sat, tau, mask, terms)
+
+    def __repr__(self):
+        return f'{type(self).__name__}({self.gains!r}, {self.limits!r})'
+
+
+class GravityCompensation(ControlLaw):
+    """τ = g(q): the torque that holds the arm at rest at its measured position (the setpoint
+    is not used, except for its feed-forward torque and wrench)."""
+
+    name = 'gravity'
+    uses_gains = False
+
+    def _law(self, state, sp, terms):
+        g = self.model.gravity_torque(state.q)
+        terms[GRAVITY] = g
+        return g
+
+
+class PD(ControlLaw):
+    """τ = K_p e + K_d ė, e = q_d − q, ė = q̇_d − q̇. No gravity term: under a load g(q) the arm
+    comes to rest where K_p e_ss = g(q_ss) (the lecture's single-link PD)."""
+
+    name = 'pd'
+
+    def _law(self, state, sp, terms):
+        fb = self.gains.kp * (sp.q - state.q) + self.gains.kd * (sp.qd - state.qd)
+        terms[FEEDBACK] = fb
+        return fb
+
+
+class PDGravity(ControlLaw):
+    """τ = K_p e + K_d ė + g(q): PD plus gravity compensation; at rest e → 0."""
+
+    name = 'pd_gravity'
+
+    def _law(self, state, sp, terms):
+        fb = self.gains.kp * (sp.q - state.q) + self.gains.kd * (sp.qd - state.qd)
+        g = self.model.gravity_torque(state.q)
+        terms[FEEDBACK] = fb
+        terms[GRAVITY] = g
+        return fb + g
+
+
+class ComputedTorque(ControlLaw):
+    """τ = D(q) a + C(q, q̇) q̇ + g(q) + τ_f(q̇) with a = q̈_d + K_p e + K_d ė, computed by one
+    RNEA call (``model.inverse_dynamics(q, q̇, a)``, which includes the model's damping and
+    Coulomb friction τ_f). On a perfect model q̈ = a, so ë + K_d ė + K_p e = 0.
+
+    The terms (D q̈_d, D(K_p e + K_d ė), C q̇, g, τ_f) are evaluated separately for reporting;
+    they add up to the RNEA torque to rounding.
+    """
+
+    name = 'computed_torque'
+
+    def __init__(self, model, gains, limits=None):
+        super().__init__(model, gains, limits)
+        self._damping = model.damping
+        self._friction = model.friction
+        self._has_friction = bool(np.any(self._damping) or np.any(self._friction))
+
+    def _law(self, state, sp, terms):
+        m = self.model
+        q, qd = state.q, state.qd
+        v = self.gains.kp * (sp.q - q) + self.gains.kd * (sp.qd - qd)
+        tau = m.inverse_dynamics(q, qd, sp.qdd + v)
+        D = m.mass_matrix(q)
+        g = m.gravity_torque(q)
+        terms[GRAVITY] = g
+        terms[CORIOLIS] = m.nonlinear_effects(q, qd) - g
+        terms[INERTIAL] = D @ sp.qdd
+        terms[FEEDBACK] = D @ v
+        if self._has_friction:
+            terms[FRICTION] = self._damping * qd + self._friction * np.sign(qd)
+        return tau
+
+
+LAWS = {cls.name: cls for cls in (GravityCompensation, PD, PDGravity, ComputedTorque)}
+
+
+def make_law(name: str, model, kp=0.0, kd=0.0, effort_limits=None) -> ControlLaw:
+    """The law called ``name`` (one of :data:`LAWS`) for ``model`` with gains K_p, K_d (scalar or
+    per joint) and effort limits (None or empty: the model's; scalar or per joint, +inf = none).
+
+    Raises:
+        ControlConfigError: unknown law, bad gains or limits (the message says which and why).
+    """
+    try:
+        cls = LAWS[name]
+    except (KeyError, TypeError):
+        raise ControlConfigError(f'control_law: unknown law {name!r}; choose one of {", ".join(LAWS)}') from None
+    gains = Gains(kp, kd, model.dof)
+    limits = EffortLimits.from_model(model, effort_limits)
+    return cls(model, gains, limits)
