@@ -573,14 +573,12 @@ inertia unchanged; a revolute standard-DH row with a != 0 also gets a massless l
 (the joint frame on the joint axis); a fixed link 'tool' sits at the tool frame. Limits,
 damping and Coulomb friction are written (<limit>, <dynamics damping friction>).
 
-Not representable in URDF, hence NOT loaded back by load_model():
-  * armature (reflected rotor inertia): the reloaded model's D(q) lacks diag(armature) and its
-    tau lacks armature*qdd. The values are kept in a comment and in a <robot_dynamics> element
-    that URDF parsers ignore. (This command prints a note when a model has armature.)
-  * gravity: URDF has no gravity; load_model() assumes [0, 0, -9.81]. For another vector, load
-    with load_model(urdf, gravity=[...]) (the value is in the file's header comment).
-Everything else (D without armature, C, g, tau, forward kinematics and Jacobians of every DH
-link frame and of the tool) is reproduced to ~1e-15.
+Not representable in URDF: armature (reflected rotor inertia) and gravity. Both are written
+into a <robot_dynamics> element that other URDF parsers ignore and load_model() reads, so the
+URDF loads back into robot_dynamics with the same dynamics (D, C, g, tau, forward kinematics and
+Jacobians of every DH link frame and of the tool, to ~1e-15). Other tools (RViz, a simulator,
+Pinocchio alone) see D(q) without diag(armature) and use their own gravity: this command prints
+a note when that applies.
 
 examples:
   robot-dynamics export-urdf ur5e -o ur5e.urdf
@@ -597,7 +595,7 @@ def export_urdf_main(argv=None) -> int:
 
 def _export_urdf(argv):
     p = _parser('export-urdf', 'Write a DH model as a URDF (for RViz and every URDF tool) that loads '
-                'back with the same dynamics (armature and gravity excepted: see below).', EXPORT_EPILOG)
+                'back into robot_dynamics with the same dynamics (see below).', EXPORT_EPILOG)
     p.add_argument('model', metavar='MODEL', help='a bundled DH model name or a DH model .yaml')
     p.add_argument('-o', '--output', metavar='FILE', help='write to FILE instead of standard output')
     args = p.parse_args(argv)
@@ -610,11 +608,12 @@ def _export_urdf(argv):
     text = dh_to_urdf(model.dh)
     notes = []
     if np.any(model.armature != 0.0):
-        notes.append(f'armature {model.armature.tolist()} kg m^2 has no URDF field: a model loaded '
-                     'from this URDF lacks it (in D and in tau)')
+        notes.append(f'armature {model.armature.tolist()} kg m^2 has no URDF field: it is kept in '
+                     'the <robot_dynamics> element, which only robot_dynamics reads; other tools '
+                     'see D(q) without it')
     if not np.allclose(model.gravity, DEFAULT_URDF_GRAVITY, rtol=0.0, atol=0.0):
-        notes.append(f'gravity {model.gravity.tolist()} is not stored in URDF: load it with '
-                     f'load_model(urdf, gravity={model.gravity.tolist()})')
+        notes.append(f'gravity {model.gravity.tolist()} is not a URDF field: it is kept in the '
+                     '<robot_dynamics> element (load_model reads it); other tools assume their own')
     if args.output:
         try:
             Path(args.output).write_text(text)

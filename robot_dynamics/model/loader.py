@@ -101,10 +101,22 @@ def _unbounded(values, big=1e9):
 def _from_urdf(text, label, joints) -> RobotModel:
     pm = urdfmod.build_model_from_urdf(text, label, joints)
     import pinocchio as pin
+    # A URDF written by export-urdf carries what URDF cannot hold (armature, gravity, which link
+    # is DH link i) in a <robot_dynamics> element: with it the round trip is lossless.
+    ext = urdfmod.read_extension(text) or {'gravity': None, 'joints': {}}
+    frame_names = {f.name for f in pm.frames}
     link_names = []
     for jid in range(1, pm.njoints):
-        bodies = [f.name for f in pm.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY]
-        link_names.append(bodies[0] if bodies else pm.names[jid])
+        info = ext['joints'].get(pm.names[jid])
+        if info and info.get('link') in frame_names:
+            link_names.append(info['link'])
+        else:
+            bodies = [f.name for f in pm.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY]
+            link_names.append(bodies[0] if bodies else pm.names[jid])
+        if info:
+            pm.armature[pm.joints[jid].idx_v] = info['armature']
+    if ext['gravity'] is not None:
+        pm.gravity = pin.Motion(np.asarray(ext['gravity'], dtype=float), np.zeros(3))
     limits = JointLimits(lower=_unbounded(pm.lowerPositionLimit), upper=_unbounded(pm.upperPositionLimit),
                          velocity=_unbounded(pm.velocityLimit), effort=_unbounded(pm.effortLimit))
     # an effort/velocity limit of 0 in a URDF means "not given"

@@ -105,3 +105,22 @@ def default_tool_frame(model) -> str:
                 return name
     bodies = [f for f in on_last if f.type == pin.FrameType.BODY]
     return (bodies or on_last)[-1].name
+
+
+def read_extension(xml_text: str):
+    """The ``<robot_dynamics>`` element that :mod:`robot_dynamics.model.urdf_export` writes
+    (ignored by other URDF parsers): ``{'gravity': [gx, gy, gz] or None, 'joints': {name: {'link':
+    str, 'armature': float}}}``, or None when the URDF has none."""
+    try:
+        root = ET.fromstring(xml_text)
+    except ET.ParseError:
+        return None
+    ext = root.find('robot_dynamics')
+    if ext is None:
+        return None
+    gravity = ext.get('gravity')
+    joints = {}
+    for j in ext.findall('joint'):
+        if j.get('name'):
+            joints[j.get('name')] = {'link': j.get('link'), 'armature': float(j.get('armature', '0') or 0.0)}
+    return {'gravity': [float(v) for v in gravity.split()] if gravity else None, 'joints': joints}

@@ -17,16 +17,14 @@ its child link about (along) an axis through the child's origin, written in the 
 * A fixed link ``tool`` (joint ``tool_joint``) sits at the DH model's tool pose in the last link
   frame; the root link is ``base`` (the DH base frame).
 
-What URDF cannot hold (stated in the file's header comment and in ``export-urdf --help``):
+What URDF cannot hold, and where it goes instead:
 
-* **armature** (reflected rotor inertia, on the diagonal of D) has no URDF field: the loaded URDF
-  model's D(q) lacks exactly ``diag(armature)`` and its τ lacks ``armature · q̈`` (C and g do not
-  depend on armature). The values are kept in a comment and in the extension element
-  ``<robot_dynamics>`` (ignored by URDF parsers) for tools that want them.
-* **gravity** is a property of the world, not of a URDF: ``load_model`` gives URDF models
-  ``[0, 0, −9.81]``; a DH model with another gravity vector must be loaded back with
-  ``load_model(urdf, gravity=...)`` (the value is in the header comment and the extension
-  element).
+* **armature** (reflected rotor inertia, on the diagonal of D) has no URDF field, and **gravity**
+  is a property of the world, not of a URDF. Both (and which URDF link is DH link i) are written
+  in the extension element ``<robot_dynamics>``, which other URDF parsers ignore and
+  :func:`robot_dynamics.load_model` reads: loaded back with robot_dynamics the model is the same,
+  armature and gravity included. Another tool (RViz, Pinocchio alone, a simulator) sees D(q)
+  without ``diag(armature)`` and its own gravity (values also in the header comment).
 * Unbounded limits: a revolute joint without position limits is written ``continuous``; a
   prismatic one gets ``±1e10`` (read back as unbounded); a missing effort/velocity limit is
   written ``0``, which ``load_model`` reads as "not given".
@@ -137,11 +135,11 @@ def dh_to_urdf(dh: dhmod.DHModel) -> str:
         '     links named *_axis are massless joint frames (revolute rows with a != 0).',
         f'     gravity (m/s^2, base frame): [{", ".join(_num(g) for g in gravity)}]: URDF has no '
         'gravity;',
-        '       load_model() assumes [0, 0, -9.81], pass gravity=... for any other value.',
+        '       robot_dynamics reads it from the <robot_dynamics> element below; other tools do not.',
         f'     armature (kg m^2, per joint): [{", ".join(_num(a) for a in armature)}]: URDF has no '
         'armature',
-        '       field, so a model loaded from this file lacks diag(armature) in D(q) and '
-        'armature*qdd in tau.',
+        '       field: robot_dynamics reads it from <robot_dynamics>; other tools see D(q) without '
+        'diag(armature).',
         '-->',
         f'<robot name={quoteattr(dh.name)}>',
         '  <!-- robot_dynamics extension (ignored by URDF parsers): what URDF cannot hold -->',

@@ -68,7 +68,7 @@ def synthetic_models():
 
 def _roundtrip(model):
     text = dh_to_urdf(model.dh)
-    return text, rd.load_model(text, gravity=model.gravity)
+    return text, rd.load_model(text)
 
 
 def _close(a, b, what):
@@ -80,8 +80,9 @@ def _close(a, b, what):
 
 def check_same_dynamics(model, reloaded, states=4, seed=11):
     assert reloaded.joint_names == model.joint_names
-    arm = model.armature
-    np.testing.assert_allclose(reloaded.armature, 0.0)
+    np.testing.assert_array_equal(reloaded.armature, model.armature)   # via <robot_dynamics>
+    np.testing.assert_array_equal(reloaded.gravity, model.gravity)
+    assert reloaded.link_names == model.link_names
     np.testing.assert_allclose(reloaded.damping, model.damping, rtol=0, atol=0)
     np.testing.assert_allclose(reloaded.friction, model.friction, rtol=0, atol=0)
     for field in ('lower', 'upper', 'velocity', 'effort'):
@@ -93,11 +94,11 @@ def check_same_dynamics(model, reloaded, states=4, seed=11):
     for _ in range(states):
         q = rng.uniform(lo, hi)
         qd, qdd = rng.uniform(-2, 2, (2, model.dof))
-        _close(reloaded.mass_matrix(q) + np.diag(arm), model.mass_matrix(q), 'D')
+        _close(reloaded.mass_matrix(q), model.mass_matrix(q), 'D')
         _close(reloaded.coriolis_matrix(q, qd), model.coriolis_matrix(q, qd), 'C')
         _close(reloaded.coriolis_torque(q, qd), model.coriolis_torque(q, qd), 'C qd')
         _close(reloaded.gravity_torque(q), model.gravity_torque(q), 'g')
-        _close(reloaded.inverse_dynamics(q, qd, qdd) + arm * qdd, model.inverse_dynamics(q, qd, qdd), 'tau')
+        _close(reloaded.inverse_dynamics(q, qd, qdd), model.inverse_dynamics(q, qd, qdd), 'tau')
         for link in frames:
             _close(reloaded.link_pose(q, link), model.link_pose(q, link), f'pose of {link}')
             _close(reloaded.jacobian(q, link), model.jacobian(q, link), f'Jacobian of {link}')
@@ -129,10 +130,17 @@ def test_synthetic_models_roundtrip(name):
     check_same_dynamics(model, reloaded, states=6)
 
 
-def test_without_gravity_override_urdf_gravity_is_the_default():
+def test_extension_element_carries_gravity_and_armature_other_urdfs_get_the_default():
+    import re
     model = rd.load_model('planar_2r')       # gravity along -y0
-    reloaded = rd.load_model(dh_to_urdf(model.dh))
-    np.testing.assert_array_equal(reloaded.gravity, [0.0, 0.0, -9.81])
+    text = dh_to_urdf(model.dh)
+    np.testing.assert_array_equal(rd.load_model(text).gravity, [0.0, -9.81, 0.0])
+    np.testing.assert_array_equal(rd.load_model(text, gravity=[0, 0, -1.0]).gravity, [0.0, 0.0, -1.0])
+    plain = re.sub(r'<robot_dynamics convention.*?</robot_dynamics>', '', text, flags=re.S)
+    assert '<robot_dynamics convention' not in plain
+    bare = rd.load_model(plain)              # what another tool's URDF gives: URDF defaults
+    np.testing.assert_array_equal(bare.gravity, [0.0, 0.0, -9.81])
+    np.testing.assert_array_equal(bare.armature, 0.0)
 
 
 def test_urdf_structure_puma():

@@ -199,11 +199,11 @@ def test_export_urdf_to_file_loads_back(tmp_path, capsys):
     out_file = tmp_path / 'puma.urdf'
     status, out, err = run(export_urdf_main, ['puma560', '-o', str(out_file)], capsys)
     assert status == 0 and out == ''
-    assert 'wrote' in err and 'armature' in err         # the armature loss is announced
+    assert 'wrote' in err and 'armature' in err         # other tools' armature loss is announced
     m = rd.load_model('puma560')
     u = rd.load_model(out_file)
     q = np.array([0.1, 0.7, -0.4, 0.3, 1.0, -0.2])
-    np.testing.assert_allclose(u.mass_matrix(q) + np.diag(m.armature), m.mass_matrix(q), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u.mass_matrix(q), m.mass_matrix(q), rtol=0, atol=1e-12)   # armature kept
 
 
 def test_export_urdf_to_stdout_and_gravity_note(capsys):
