@@ -99,7 +99,8 @@ class TorqueControllerCore:
         joints: output order (names of the model's joints, each once); default the model's.
         **settings: any of :data:`DEFAULTS` (``control_law``, ``kp``, ``kd``, ``effort_limits``,
             ``gravity``, ``reference_acceleration``, ``state_timeout``, ``setpoint_timeout``,
-            ``wrench_timeout``; times in s).
+            ``wrench_timeout``; times in s). Per-joint values (``kp``, ``kd``,
+            ``effort_limits``: one value for all joints, or one per joint) are in ``joints`` order.
 
     Raises:
         JointMismatch: ``joints`` is not a permutation of the model's joints.
@@ -169,6 +170,15 @@ class TorqueControllerCore:
         self.state_timeout_ns, self.setpoint_timeout_ns, self.wrench_timeout_ns = timeouts
         self.settings = merged
 
+    def _to_model_order(self, value):
+        """Per-joint settings are given in ``joints`` order; the laws work in model order."""
+        a = np.asarray(value, dtype=float).reshape(-1) if not isinstance(value, str) else value
+        if isinstance(a, np.ndarray) and a.size == self.n and not self._out_identity:
+            m = np.empty(self.n)
+            m[self.out_index] = a
+            return m
+        return value
+
     def _build(self, s):
         missing = sorted(set(DEFAULTS) - set(s))
         if missing:
@@ -184,7 +194,8 @@ class TorqueControllerCore:
                                      f'(m/s^2, base frame), got {g.tolist()}')
         else:
             gravity = g
-        law = make_law(s['control_law'], self.model, s['kp'], s['kd'], s['effort_limits'])
+        law = make_law(s['control_law'], self.model, self._to_model_order(s['kp']),
+                       self._to_model_order(s['kd']), self._to_model_order(s['effort_limits']))
         if s['reference_acceleration'] not in REFERENCE_MODES:
             raise ControlConfigError(f'reference_acceleration: must be one of {", ".join(REFERENCE_MODES)}, '
                                      f'got {s["reference_acceleration"]!r}')

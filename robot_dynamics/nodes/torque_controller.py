@@ -1,10 +1,521 @@
-"""The `torque_controller` node: not built yet (placeholder so the executable exists; see the issues)."""
+"""The ``torque_controller`` node: joint-space torque control of a manipulator model.
+
+A thin adapter around :class:`robot_dynamics.control.TorqueControllerCore`: it declares the
+parameters, loads the model, moves message fields in and out, keeps the counters and loop
+statistics for ``/diagnostics``. The law, the name matching, the hold/timeout logic and the
+input checks live in :mod:`robot_dynamics.control` (no rclpy there).
+
+The command is computed in the ``joint_states`` callback: exactly one ``effort_commands``
+message per accepted ``joint_states`` message (and, with ``rate_hz`` > 0, also on a timer).
+See ``doc/torque_controller.md`` for topics, parameters, QoS, diagnostics and bad-input behaviour.
+"""
+from __future__ import annotations
+
+import array
+import math
 import sys
+import time
+
+import numpy as np
+
+from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TRACKING, WAITING,
+                                               TorqueControllerCore)
+from robot_dynamics.control.joint_map import InputRejected
+from robot_dynamics.control.laws import LAWS, TERMS
+from robot_dynamics.control.reference import MODES as REFERENCE_MODES
+from robot_dynamics.control.stats import Period, Window
+from robot_dynamics.exceptions import ModelLoadError
+from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.params import (ParameterError, ParamSpec, Type, declare, finite_list,
+                                       help_text, non_negative, one_of, positive)
+
+NAME = 'torque_controller'
+SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
+
+
+def _limits_check(value):
+    for x in value:
+        if math.isnan(x) or x <= 0.0:
+            return f'every entry must be > 0 N m (or .inf for no limit), got {list(value)}'
+    return None
+
+
+def _gravity_check(value):
+    v = list(value)
+    if len(v) not in (0, 3) or not all(math.isfinite(x) for x in v):
+        return f'must be [] (the model\'s gravity) or 3 finite numbers (m/s^2, base frame), got {v}'
+    return None
+
+
+def _depth_check(value):
+    return None if value >= 1 else f'must be an integer >= 1, got {value}'
+
+
+_RELIABILITY = one_of('reliable', 'best_effort')
+
+SPECS = [
+    ParamSpec('model', Type.STRING, '',
+              'The model: a bundled name (planar_2r, ur5e, puma560...), a DH model YAML or URDF path, '
+              'or URDF XML. Takes precedence over robot_description.', read_only=True),
+    ParamSpec('robot_description', Type.STRING, '',
+              'URDF XML of the robot (the ROS convention); used when model is empty.', read_only=True),
+    ParamSpec('joints', Type.STRING_ARRAY, [],
+              'Controlled joints, in the order of effort_commands, controller_state and controller_terms. '
+              'Default []: the model joint order. For a URDF model, joints not listed are locked at zero '
+              '(e.g. Panda: the 7 arm joints). For a DH model: a permutation of its joints.', read_only=True),
+    ParamSpec('tool_frame', Type.STRING, '',
+              'Frame of the tool (wrench input, Jacobian in diagnostics); default: the model\'s.', read_only=True),
+    ParamSpec('control_law', Type.STRING, DEFAULTS['control_law'],
+              f'Control law: {", ".join(LAWS)} (e = q_d - q): gravity: tau = g(q); pd: Kp e + Kd de; '
+              'pd_gravity: Kp e + Kd de + g(q); computed_torque: D(q)(qdd_d + Kp e + Kd de) + C qd + g.',
+              validate=one_of(*LAWS)),
+    ParamSpec('kp', Type.DOUBLE_ARRAY, DEFAULTS['kp'],
+              'Proportional gain per joint (one value = all joints), >= 0. pd/pd_gravity: N m/rad; '
+              'computed_torque: 1/s^2 (omega^2).', validate=finite_list(min_value=0.0, allow_empty=False)),
+    ParamSpec('kd', Type.DOUBLE_ARRAY, DEFAULTS['kd'],
+              'Derivative gain per joint (one value = all joints), >= 0. pd/pd_gravity: N m s/rad; '
+              'computed_torque: 1/s (2 zeta omega).', validate=finite_list(min_value=0.0, allow_empty=False)),
+    ParamSpec('effort_limits', Type.DOUBLE_ARRAY, [],
+              'Saturation |tau_i| <= limit_i per joint (one value = all joints), N m (N for prismatic), '
+              '> 0, .inf = none. Default []: the model\'s effort limits.', validate=_limits_check),
+    ParamSpec('gravity', Type.DOUBLE_ARRAY, [],
+              'Gravitational acceleration used by the controller, m/s^2, base frame (3 values). '
+              'Default []: the model\'s.', validate=_gravity_check),
+    ParamSpec('reference_acceleration', Type.STRING, DEFAULTS['reference_acceleration'],
+              'qdd_d for computed_torque: differentiate (backward difference of consecutive velocity '
+              'setpoints over their header stamps) or zero.', validate=one_of(*REFERENCE_MODES)),
+    ParamSpec('state_timeout', Type.DOUBLE, DEFAULTS['state_timeout'],
+              'Seconds (node clock) without an accepted joint_states after which the controller publishes '
+              'zero effort once and stops commanding until fresh data; 0 = off.', validate=non_negative),
+    ParamSpec('setpoint_timeout', Type.DOUBLE, DEFAULTS['setpoint_timeout'],
+              'Seconds (node clock) after which the last setpoint is stale: the controller then holds the '
+              'position measured at that moment; 0 = a setpoint holds until replaced.', validate=non_negative),
+    ParamSpec('wrench_timeout', Type.DOUBLE, DEFAULTS['wrench_timeout'],
+              'Seconds (node clock) after which the last wrench is dropped; 0 = it holds until replaced.',
+              validate=non_negative),
+    ParamSpec('rate_hz', Type.DOUBLE, 0.0,
+              'Also publish the command on a timer at this rate (node clock), from the latest state; '
+              '0 = only in the joint_states callback.', read_only=True, validate=non_negative),
+    ParamSpec('publish_terms', Type.BOOL, True,
+              'Publish controller_terms (the terms of each command) next to controller_state.'),
+    ParamSpec('singularity_threshold', Type.DOUBLE, 0.01,
+              'Diagnostics WARN when the smallest singular value of the tool Jacobian (task rows: 6 for '
+              '>= 6 joints, else the 3 linear rows) is below this (m/rad).', validate=non_negative),
+    ParamSpec('diagnostics_period', Type.DOUBLE, 1.0,
+              'Seconds (steady clock) between /diagnostics messages.', read_only=True, validate=positive),
+    ParamSpec('state_qos_reliability', Type.STRING, 'reliable',
+              'QoS reliability of the joint_states subscription: reliable or best_effort.', read_only=True,
+              validate=_RELIABILITY),
+    ParamSpec('state_qos_depth', Type.INTEGER, 10, 'QoS depth (keep last) of the joint_states subscription.',
+              read_only=True, validate=_depth_check),
+    ParamSpec('setpoint_qos_reliability', Type.STRING, 'reliable',
+              'QoS reliability of the setpoint and wrench subscriptions: reliable or best_effort.',
+              read_only=True, validate=_RELIABILITY),
+    ParamSpec('setpoint_qos_depth', Type.INTEGER, 10, 'QoS depth of the setpoint and wrench subscriptions.',
+              read_only=True, validate=_depth_check),
+    ParamSpec('command_qos_reliability', Type.STRING, 'reliable',
+              'QoS reliability of the effort_commands publisher (reliable also serves best_effort '
+              'subscribers).', read_only=True, validate=_RELIABILITY),
+    ParamSpec('command_qos_depth', Type.INTEGER, 10, 'QoS depth of the effort_commands publisher.',
+              read_only=True, validate=_depth_check),
+]
+
+TOPICS = [
+    f'subscribes {topics.JOINT_STATES} (sensor_msgs/JointState): measured q, qd by joint name',
+    f'subscribes {topics.SETPOINT} (sensor_msgs/JointState): q_d; qd_d, feed-forward effort optional',
+    f'subscribes {topics.WRENCH} (geometry_msgs/WrenchStamped): wrench the tool exerts, tau += J^T W',
+    f'publishes {topics.EFFORT_COMMANDS} (std_msgs/Float64MultiArray): tau, order of `joints`',
+    f'publishes {topics.CONTROLLER_STATE} (sensor_msgs/JointState): q_d, qd_d, tau; stamp of the answered state',
+    f'publishes {topics.CONTROLLER_TERMS} (sensor_msgs/JointState): name "<term>/<joint>", effort = term',
+    f'publishes {topics.DIAGNOSTICS} (diagnostic_msgs/DiagnosticArray), every diagnostics_period s',
+]
+
+DESCRIPTION = """
+Joint-space torque controller: gravity, pd, pd_gravity or computed_torque, with feed-forward
+torque, a tool wrench (tau += J^T W) and per-joint saturation. The command is computed in the
+joint_states callback: one effort_commands message per accepted joint_states message. Until
+the first setpoint the controller holds the first measured position. Bad input is dropped with
+a throttled warning and counted in /diagnostics; nothing non-finite is ever published.
+"""
+
+
+def make_help() -> str:
+    return help_text(f'{NAME}: robot_dynamics torque controller', DESCRIPTION, SPECS, TOPICS)
+
+
+def _empty_default(spec) -> bool:
+    return isinstance(spec.default, (list, tuple)) and len(spec.default) == 0
+
+
+def declare_parameters(node, specs) -> dict:
+    """``params.declare`` for the specs, except that array parameters with an empty default are
+    declared by type (an empty default would make rclpy infer BYTE_ARRAY) and read as []
+    when no value was given."""
+    from rclpy.exceptions import ParameterUninitializedException
+
+    values = declare(node, [s for s in specs if not _empty_default(s)])
+    for spec in specs:
+        if not _empty_default(spec):
+            continue
+        try:
+            node.declare_parameter(spec.name, spec.type, spec.descriptor())
+        except Exception as exc:   # wrong type from a params file or the command line
+            raise ParameterError(f'parameter {spec.name!r}: {exc} (expected {spec.type.name}: '
+                                 f'{spec.description})') from exc
+        try:
+            value = list(node.get_parameter(spec.name).value)
+        except ParameterUninitializedException:
+            value = []
+        if spec.validate is not None and (reason := spec.validate(value)):
+            raise ParameterError(f'parameter {spec.name!r} {reason} ({spec.description})')
+        values[spec.name] = value
+    return values
+
+
+def load_controller_model(values):
+    """The RobotModel from the ``model`` / ``robot_description`` / ``joints`` / ``tool_frame``
+    parameters. Raises ModelLoadError or ParameterError naming the parameter and the problem."""
+    from robot_dynamics import load_model
+
+    which = 'model' if values['model'] else 'robot_description'
+    source = values[which]
+    if not source:
+        raise ParameterError('no model: set the parameter model (a bundled name such as planar_2r, a DH '
+                             'YAML or URDF path, or URDF XML) or robot_description (URDF XML)')
+    joints = list(values['joints'])
+    tool = values['tool_frame'] or None
+    try:
+        model = load_model(source, tool_frame=tool)
+        if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
+            model = load_model(source, joints=joints, tool_frame=tool)
+    except ModelLoadError as exc:
+        raise ModelLoadError(f'{exc} (parameter {which})') from exc
+    return model
+
+
+class _Throttle:
+    """At most one log line per key per ``period`` seconds (steady clock), with the number of
+    occurrences suppressed in between."""
+
+    def __init__(self, period=1.0):
+        self.period = period
+        self._last = {}
+        self._suppressed = {}
+
+    def __call__(self, key, log, text):
+        now = time.monotonic()
+        last = self._last.get(key)
+        if last is not None and now - last < self.period:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return
+        n = self._suppressed.pop(key, 0)
+        self._last[key] = now
+        log(text + (f' ({n} more since the last report)' if n else ''))
+
+
+def make_node():
+    """Build the node (imports rclpy lazily so ``--help`` stays fast)."""
+    import rclpy.node
+    from rclpy.clock import Clock, ClockType
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.ros.params import ParameterTable
+
+    class TorqueController(rclpy.node.Node):
+        """Subscribes joint_states/setpoint/wrench, publishes effort_commands, controller_state,
+        controller_terms and /diagnostics (see the module docstring)."""
+
+        def __init__(self):
+            super().__init__(NAME)
+            values = declare_parameters(self, SPECS)
+            model = load_controller_model(values)
+            self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
+                                             **{k: values[k] for k in SETTINGS})
+            self.values = values
+            n = self.core.n
+            self.n = n
+            self._clock = self.get_clock()
+            self._throttle = _Throttle(1.0)
+            self._log = self.get_logger()
+
+            # reused messages, filled from array.array buffers written through numpy views (the
+            # field setters copy an array.array('d') cheaply, 0.2 us, without per-element checks)
+            self._cmd_msg = Float64MultiArray()
+            self._cmd_buf = array.array('d', bytes(8 * n))
+            self._cmd_view = np.frombuffer(self._cmd_buf, dtype=np.float64)
+            self._cmd_msg.data = self._cmd_buf
+            self._state_msg = JointState()
+            self._state_msg.name = list(self.core.joints)
+            self._state_bufs = [array.array('d', bytes(8 * n)) for _ in range(3)]
+            self._state_views = [np.frombuffer(b, dtype=np.float64) for b in self._state_bufs]
+            self._state_msg.position, self._state_msg.velocity, self._state_msg.effort = self._state_bufs
+            self._terms_msg = JointState()
+            self._terms_msg.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
+            self._terms_buf = array.array('d', bytes(8 * n * len(TERMS)))
+            self._terms_view = np.frombuffer(self._terms_buf, dtype=np.float64).reshape(len(TERMS), n)
+            self._terms_msg.effort = self._terms_buf
+            self._last_stamp = None
+            self._publish_terms = bool(values['publish_terms'])
+            self._singular_threshold = float(values['singularity_threshold'])
+
+            # loop statistics (hot path: one store each)
+            self._compute_us = Window()
+            self._callback_us = Window()
+            self._latency_ms = Window()
+            self._period = Period()
+            self._window_counters = dict(self.core.counters)
+            self._window_saturated = self.core.saturated_count.copy()
+            self._window_commands = 0
+
+            qos_state = topics.qos_profile(values['state_qos_reliability'], values['state_qos_depth'])
+            qos_sp = topics.qos_profile(values['setpoint_qos_reliability'], values['setpoint_qos_depth'])
+            qos_cmd = topics.qos_profile(values['command_qos_reliability'], values['command_qos_depth'])
+            self._pub_cmd = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos_cmd)
+            self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, topics.DEFAULT_QOS)
+            self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, topics.DEFAULT_QOS)
+            self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
+            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
+            self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
+            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
+
+            self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
+            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(float(values['diagnostics_period']), self._on_diagnostics, clock=self._steady)
+            self._watchdog = None
+            self._make_watchdog()
+            rate = float(values['rate_hz'])
+            if rate > 0:
+                self.create_timer(1.0 / rate, self._on_rate_timer)
+
+            self._table = ParameterTable(self, SPECS, values, cross_check=self._cross_check,
+                                         apply=self._apply)
+            self._log.info(
+                f'model {model.name!r} ({model.source}), joints {list(self.core.joints)}, law '
+                f'{values["control_law"]}, effort limits {self.core.law.limits.limit.tolist()}; '
+                f'waiting for {self.resolve_topic_name(topics.JOINT_STATES)}')
+
+        # --- parameters --------------------------------------------------------------------
+
+        def _cross_check(self, candidate):
+            return self.core.check(**{k: candidate[k] for k in SETTINGS})
+
+        def _apply(self, candidate, changed):
+            self.core.configure(**{k: candidate[k] for k in SETTINGS})
+            self.values = candidate
+            self._publish_terms = bool(candidate['publish_terms'])
+            self._singular_threshold = float(candidate['singularity_threshold'])
+            if 'state_timeout' in changed:
+                self._make_watchdog()
+            self._log.info('parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed))
+
+        def _make_watchdog(self):
+            if self._watchdog is not None:
+                self.destroy_timer(self._watchdog)
+                self._watchdog = None
+            timeout = self.core.state_timeout_ns * 1e-9
+            if timeout > 0:
+                self._watchdog = self.create_timer(min(max(timeout / 4, 0.01), 0.25), self._on_watchdog)
+
+        # --- callbacks (hot path first) ------------------------------------------------------
+
+        def _on_state(self, msg):
+            t0 = time.perf_counter_ns()
+            now = self._clock.now().nanoseconds
+            self._period.tick(t0)
+            try:
+                out = self.core.on_state(msg.name, msg.position, msg.velocity, msg.effort, now)
+            except InputRejected as exc:
+                self._reject('joint_states', exc)
+                return
+            stamp = msg.header.stamp
+            self._cmd_view[:] = out.effort
+            self._cmd_msg.data = self._cmd_buf
+            t1 = time.perf_counter_ns()
+            self._pub_cmd.publish(self._cmd_msg)
+            t2 = time.perf_counter_ns()
+            self._publish_side(out, stamp)
+            self._last_stamp = stamp
+            self._compute_us.add((t1 - t0) * 1e-3)
+            self._latency_ms.add((now + (t2 - t0) - stamp.sec * 1_000_000_000 - stamp.nanosec) * 1e-6)
+            self._callback_us.add((time.perf_counter_ns() - t0) * 1e-3)
+            if out.event is not None:
+                self._log.info(out.event)
+
+        def _publish_side(self, out, stamp):
+            sm = self._state_msg
+            sm.header.stamp = stamp
+            pv, vv, ev = self._state_views
+            pv[:] = out.q_d
+            vv[:] = out.qd_d
+            ev[:] = out.effort
+            sm.position, sm.velocity, sm.effort = self._state_bufs
+            self._pub_state.publish(sm)
+            if self._publish_terms:
+                tm = self._terms_msg
+                tm.header.stamp = stamp
+                self._terms_view[:] = out.terms
+                tm.effort = self._terms_buf
+                self._pub_terms.publish(tm)
+
+        def _on_rate_timer(self):
+            out = self.core.recompute()
+            if out is None:
+                return
+            self._cmd_view[:] = out.effort
+            self._cmd_msg.data = self._cmd_buf
+            self._pub_cmd.publish(self._cmd_msg)
+            self._publish_side(out, self._last_stamp)
+
+        def _on_setpoint(self, msg):
+            now = self._clock.now().nanoseconds
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            was = self.core.mode
+            try:
+                clamped = self.core.on_setpoint(msg.name, msg.position, msg.velocity, msg.effort, stamp, now)
+            except InputRejected as exc:
+                self._reject('setpoint', exc)
+                return
+            if clamped:
+                self._throttle(('setpoint', 'clamped'), self._log.warning,
+                               f'setpoint: position of {clamped} outside the joint limits: clamped '
+                               f'(limits {self.core.lower.tolist()} .. {self.core.upper.tolist()})')
+            if was == HOLDING and self.core.mode == TRACKING:
+                self._log.info('setpoint received: tracking it')
+
+        def _on_wrench(self, msg):
+            w = msg.wrench
+            values = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
+            try:
+                self.core.on_wrench(msg.header.frame_id, values, self._clock.now().nanoseconds)
+            except InputRejected as exc:
+                self._reject('wrench', exc)
+
+        def _on_watchdog(self):
+            if self.core.watchdog(self._clock.now().nanoseconds):
+                timeout = self.core.state_timeout_ns * 1e-9
+                self._log.error(f'joint_states stale: none accepted for {timeout:g} s (state_timeout): '
+                                'published zero effort once, commanding stopped until fresh joint_states')
+                out = self.core.zero_output()
+                self._cmd_view[:] = 0.0
+                self._cmd_msg.data = self._cmd_buf
+                self._pub_cmd.publish(self._cmd_msg)
+                sm = self._state_msg
+                sm.header.stamp = self._clock.now().to_msg()
+                pv, vv, ev = self._state_views
+                pv[:] = out.q_d
+                vv[:] = 0.0
+                ev[:] = 0.0
+                sm.position, sm.velocity, sm.effort = self._state_bufs
+                self._pub_state.publish(sm)
+
+        def _reject(self, topic, exc):
+            self._throttle((topic, exc.cause), self._log.warning, f'{topic}: {exc}: message dropped')
+
+        # --- diagnostics (off the hot path) ----------------------------------------------------
+
+        def _on_diagnostics(self):
+            self._pub_diag.publish(self.diagnostics())
+
+        def diagnostics(self):
+            DS, KV = self._DiagnosticStatus, self._KeyValue
+            core = self.core
+            fq = self.get_fully_qualified_name()
+            hw = core.model.name
+            counters = core.counters
+            delta = {k: v - self._window_counters.get(k, 0) for k, v in counters.items()}
+            self._window_counters = dict(counters)
+            commands = delta['commands']
+            sat_window = core.saturated_count - self._window_saturated
+            self._window_saturated = core.saturated_count.copy()
+            share_w = (sat_window / commands)[core.out_index] if commands else np.zeros(self.n)
+            share_t = core.saturated_share_total
+
+            def kv(key, value):
+                return KV(key=key, value=value if isinstance(value, str) else _num(value))
+
+            # control loop
+            loop = []
+            loop.append(kv('mode', core.mode))
+            loop.append(kv('control_law', core.settings['control_law']))
+            loop.append(kv('commands', counters['commands']))
+            loop.append(kv('commands_in_window', commands))
+            for label, w, unit in (('compute_time', self._compute_us, 'us'),
+                                   ('callback_time', self._callback_us, 'us'),
+                                   ('latency_stamp_to_publish', self._latency_ms, 'ms')):
+                s = w.summary()
+                for stat in ('median', 'p99', 'max'):
+                    loop.append(kv(f'{label}_{stat}_{unit}', s[stat] if s else math.nan))
+            p = self._period.summary()
+            loop.append(kv('state_period_mean_ms', p['mean'] * 1e3 if p else math.nan))
+            loop.append(kv('state_rate_hz', 1.0 / p['mean'] if p and p['mean'] > 0 else math.nan))
+            loop.append(kv('state_jitter_std_ms', p['std'] * 1e3 if p else math.nan))
+            loop.append(kv('state_period_max_ms', p['max'] * 1e3 if p else math.nan))
+            for j, name in enumerate(core.joints):
+                loop.append(kv(f'saturation_share/{name}', float(share_w[j])))
+            for j, name in enumerate(core.joints):
+                loop.append(kv(f'saturation_share_total/{name}', float(share_t[j])))
+            if core.mode == STOPPED:
+                level, message = DS.ERROR, 'joint_states stale: commanding stopped'
+            elif core.mode == WAITING:
+                level, message = DS.WARN, 'no joint_states received yet'
+            elif commands and share_w.max() > 0:
+                worst = core.joints[int(np.argmax(share_w))]
+                level, message = DS.WARN, f'{core.mode}; saturating (worst {worst}: {share_w.max():.0%} of commands)'
+            else:
+                level, message = DS.OK, core.mode
+            s_loop = DS(level=level, name=f'{fq}: control loop', message=message, hardware_id=hw, values=loop)
+
+            # inputs
+            inputs = [kv(k, v) for k, v in counters.items()]
+            inputs.append(kv('ignored_joint_names', ','.join(core.ignored_joints)))
+            rejected = {k: v for k, v in delta.items() if '.rejected.' in k and v}
+            clamped = delta['setpoint.clamped']
+            if rejected or clamped:
+                parts = [f'{k} +{v}' for k, v in rejected.items()] + ([f'setpoint.clamped +{clamped}'] if clamped else [])
+                level, message = DS.WARN, 'bad input in the last period: ' + ', '.join(parts)
+            else:
+                level, message = DS.OK, (f'{delta["joint_states.accepted"]} joint_states, '
+                                         f'{delta["setpoint.accepted"]} setpoints accepted in the last period')
+            s_in = DS(level=level, name=f'{fq}: inputs', message=message, hardware_id=hw, values=inputs)
+
+            # kinematics at the latest measured position
+            kin = []
+            if core.state is not None:
+                sv = core.model.singular_values(core.state.q)
+                smin = float(sv[-1]) if len(sv) else 0.0
+                manip = float(np.prod(sv))
+                kin += [kv('manipulability', manip), kv('smallest_singular_value', smin),
+                        kv('singularity_threshold', self._singular_threshold), kv('tool_frame', core.model.tool_frame)]
+                if smin < self._singular_threshold:
+                    level, message = DS.WARN, (f'near a singularity: smallest singular value {smin:.3g} < '
+                                               f'{self._singular_threshold:g}')
+                else:
+                    level, message = DS.OK, f'smallest singular value {smin:.3g}'
+            else:
+                level, message = DS.STALE, 'no joint_states yet'
+            s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
+
+            arr = self._DiagnosticArray()
+            arr.header.stamp = self._clock.now().to_msg()
+            arr.status = [s_loop, s_in, s_kin]
+            return arr
+
+    return TorqueController()
+
+
+def _num(x) -> str:
+    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+        return str(int(x))
+    x = float(x)
+    return 'nan' if math.isnan(x) else f'{x:.6g}'
 
 
 def main(argv=None) -> int:
-    print('torque_controller: not built yet', file=sys.stderr)
-    return 1
+    from robot_dynamics.ros.node_main import run_node
+    return run_node(make_node, argv, make_help, NAME)
 
 
 if __name__ == '__main__':

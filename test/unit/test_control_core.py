@@ -57,7 +57,7 @@ def test_setpoint_before_the_first_state_is_tracked_at_once(model):
 
 @pytest.mark.parametrize('law', ['gravity', 'pd', 'pd_gravity', 'computed_torque'])
 def test_output_order_follows_joints_and_equals_the_pure_law(model, law):
-    core = core_for(model, joints=['joint2', 'joint1'], control_law=law, kp=[40.0, 30.0], kd=[4.0, 3.0])
+    core = core_for(model, joints=['joint2', 'joint1'], control_law=law, kp=[30.0, 40.0], kd=[3.0, 4.0])
     core.on_setpoint(['joint2', 'joint1'], [0.2, 0.9], [0.3, -0.1], [0.5, 0.25], 0, 0)
     out = core.on_state(['extra', 'joint1', 'joint2'], [7.0, 0.1, -0.4], [0.0, 0.5, 0.6], [], 1)
     ref = make_law(law, model, [40.0, 30.0], [4.0, 3.0], math.inf).compute(
@@ -67,6 +67,13 @@ def test_output_order_follows_joints_and_equals_the_pure_law(model, law):
     np.testing.assert_array_equal(out.terms, ref.terms[:, ::-1])
     np.testing.assert_array_equal(out.q_d, [0.2, 0.9])
     assert core.ignored_joints == ('extra',)
+
+
+def test_per_joint_settings_are_in_joints_order(model):
+    core = core_for(model, joints=['joint2', 'joint1'], kp=[40.0, 30.0], kd=[4.0, 3.0], effort_limits=[5.0, 7.0])
+    np.testing.assert_array_equal(core.law.gains.kp, [30.0, 40.0])      # model order joint1, joint2
+    np.testing.assert_array_equal(core.law.gains.kd, [3.0, 4.0])
+    np.testing.assert_array_equal(core.law.limits.limit, [7.0, 5.0])
 
 
 def test_joints_must_be_a_permutation_of_the_model(model):
