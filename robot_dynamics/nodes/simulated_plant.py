@@ -5,7 +5,8 @@ Subscribes ``effort_commands`` (std_msgs/Float64MultiArray, the order of ``joint
 position, velocity, effort = the torque actually applied, after the effort limits) stamped in
 simulated time (t = steps × dt from 0), ``/clock`` (rosgraph_msgs/Clock, the same time) and
 ``/diagnostics``. The service ``~/reset`` (std_srvs/Trigger) puts the plant back at its initial
-state; simulated time runs on (a clock that jumps back confuses every ``use_sim_time`` node).
+state; simulated time runs on (a clock that jumps back confuses every ``use_sim_time`` node), the
+reset taking one step.
 
 Modes (``mode``):
 
@@ -83,10 +84,10 @@ SPECS = [
               read_only=True, validate=one_of(*INTEGRATORS)),
     ParamSpec('mode', Type.STRING, 'realtime', 'realtime (wall timer) | lockstep (step on each answer)',
               read_only=True, validate=one_of(*MODES)),
-    ParamSpec('publish_rate', Type.DOUBLE, 1000.0,
-              'joint_states rate, Hz, at most 1/dt: every round(1/(dt*rate)) steps (lockstep: each '
-              'published state is answered once and its command held for those steps)',
-              read_only=True, validate=positive),
+    ParamSpec('publish_rate', Type.DOUBLE, 0.0,
+              'joint_states rate, Hz, at most 1/dt: every round(1/(dt*rate)) steps; 0: every step '
+              '(lockstep: each published state is answered once and its command held for those steps)',
+              read_only=True, validate=non_negative),
     ParamSpec('initial_positions', Type.DOUBLE_ARRAY, [],
               "rad (m), in joints order; empty: zeros (clamped into the limits). A change applies at "
               'the next reset', validate=finite_list()),
@@ -194,6 +195,8 @@ class SimulatedPlant(Node):
             raise ParameterError('mode lockstep needs qos_reliability reliable (a lost message would stall '
                                  'or desynchronise the loop)')
         rate_max = 1e9 / self.dt_ns
+        if v['publish_rate'] == 0.0:
+            v['publish_rate'] = rate_max
         if v['publish_rate'] > rate_max * (1.0 + 1e-9):
             raise ParameterError(f'parameter publish_rate {v["publish_rate"]:g} Hz is above 1/dt = '
                                  f'{rate_max:g} Hz')
@@ -368,6 +371,7 @@ class SimulatedPlant(Node):
         self._reset_requested = False
         self._fault_reported = False
         self.sim.reset(keep_time=True)
+        self.sim.steps += 1            # the reset takes one step: no two different states share a stamp
         self.commands.clear()
         if not self.lockstep:
             self.loop_stats.restart()
@@ -403,6 +407,11 @@ class SimulatedPlant(Node):
                 self.get_logger().info('lockstep: controller matched, publishing the first state')
                 self._publish_and_wait()
             return
+        publishers = self.command_sub.get_publisher_count()
+        if publishers > 1:
+            self.get_logger().warn(f'lockstep: {publishers} publishers on {topics.EFFORT_COMMANDS}: with more '
+                                   'than one controller answering, commands cannot be matched to states',
+                                   throttle_duration_sec=5.0)
         action = self.sync.on_tick(now)
         if action == REPUBLISH:
             if self._reset_requested:
@@ -419,6 +428,8 @@ class SimulatedPlant(Node):
         now = time.monotonic()
         if self._reset_requested:
             self._do_reset()
+            self._publish_state()
+            return
         if self.sim.fault is not None:
             return
         if not self._started:

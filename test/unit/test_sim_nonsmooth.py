@@ -9,6 +9,7 @@ import robot_dynamics as rd
 from robot_dynamics.paths import robots_dir
 from robot_dynamics.sim import DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, Simulator
 
+from test.unit.erd_models import load_panda
 from test.unit.test_sim_physics import pendulum
 
 INTEGRATORS = ['semi_implicit_euler', 'rk4']
@@ -26,16 +27,6 @@ def planar(friction=0.0, gravity=None):
 def penetration(sim):
     q = sim.q
     return float(max(np.max(q - sim.upper), np.max(sim.lower - q), 0.0))
-
-
-def panda():
-    import glob
-    import sys
-    found = glob.glob(f'{sys.prefix}/lib/python*/site-packages/cmeel.prefix/share/example-robot-data/'
-                      'robots/panda_description/urdf/panda.urdf')
-    if not found:
-        pytest.skip('example-robot-data (Panda URDF) is not installed')
-    return rd.load_model(found[0], joints=[f'panda_joint{i}' for i in range(1, 8)])
 
 
 # --- joint stops ------------------------------------------------------------------------------
@@ -65,7 +56,7 @@ def test_joint_driven_into_its_stop_stays_within_the_tolerance(integrator):
 def test_light_joint_at_full_effort_meets_the_hard_layer():
     """Panda's wrist (7 mNm² inertia, 12 N m): the soft spring alone would let it overshoot;
     the hard layer holds it at the tolerance."""
-    model = panda()
+    model = load_panda()
     q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 2.5])
     sim = Simulator(model, q0=q0)
     worst = 0.0

@@ -1,0 +1,275 @@
+"""The simulated_plant node as its own process, driven by a test-side controller (the probe).
+
+Lock-step exchanges are checked message by message: the effort of state k+1 is the torque applied
+over step k, so a probe that answers state k with a command that encodes k can tell whether every
+state was stepped with its own answer.
+"""
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+import robot_dynamics as rd
+
+PLANT = 'simulated_plant'
+
+
+def stamp_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def latest_diagnostics(messages, node=PLANT):
+    """The key/values of the last /diagnostics status of ``node``, as a dict of strings."""
+    for msg in reversed(messages):
+        for status in msg.status:
+            if status.name.startswith(f'{node}:'):
+                return {kv.key: kv.value for kv in status.values} | {'_level': status.level,
+                                                                    '_message': status.message}
+    return None
+
+
+class Answerer:
+    """The probe as a controller: answers each joint_states message with ``law(msg)`` (a list,
+    or None for no answer) and keeps (stamp ns, position, velocity, effort) of every state."""
+
+    def __init__(self, probe, law, topic='joint_states'):
+        self.law = law
+        self.states = []
+        self.probe = probe
+        self.pub = probe.publisher(Float64MultiArray, 'effort_commands')
+        self.sub = probe.node.create_subscription(JointState, topic, self._on_state, 10)
+
+    def close(self):
+        """Stop answering (a second answerer would make two answers per state)."""
+        self.probe.node.destroy_subscription(self.sub)
+        self.probe.node.destroy_publisher(self.pub)
+
+    def _on_state(self, msg):
+        self.states.append((stamp_ns(msg.header.stamp), tuple(msg.position), tuple(msg.velocity),
+                            tuple(msg.effort), tuple(msg.name)))
+        answer = self.law(msg)
+        if answer is not None:
+            self.pub.publish(Float64MultiArray(data=list(answer)))
+
+
+def wait(probe, node, predicate, timeout):
+    """probe.wait_until, failing at once (with the node's output) if the node process exits."""
+    ok = probe.wait_until(lambda: predicate() or node.returncode is not None, timeout)
+    assert ok and node.returncode is None, node.output()
+    return True
+
+
+def call_reset(probe, node=PLANT, timeout=15.0):
+    client = probe.node.create_client(Trigger, f'/{node}/reset')
+    assert probe.wait_until(client.service_is_ready, timeout), 'reset service not available'
+    future = client.call_async(Trigger.Request())
+    assert probe.wait_until(future.done, timeout)
+    return future.result()
+
+
+def test_lockstep_steps_each_state_with_its_own_answer(launch, probe):
+    """Joints listed in reverse order; the probe answers state k with a torque that encodes k.
+    Every state after the first carries, as its effort, the answer to the state before it
+    (reordered correctly), stamps advance by exactly dt, /clock matches, and a torque above
+    the effort limit shows saturated."""
+    plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'planar_2r', 'joints': ['joint2', 'joint1'],
+                                  'initial_positions': [-0.4, 0.3], 'dt': 0.002})
+    model = rd.load_model('planar_2r')
+    clocks = probe.collect(Clock, '/clock')
+
+    def law(msg):                             # joints order: [joint2, joint1]
+        k = stamp_ns(msg.header.stamp) // 2_000_000
+        g = model.gravity_torque(np.array([msg.position[1], msg.position[0]]))
+        return [g[1] + 1e-3 * k, g[0] + (500.0 if k == 50 else 0.0)]
+
+    ctl = Answerer(probe, law)
+    wait(probe, plant, lambda: len(ctl.states) >= 200, 60)
+    stamps = [s[0] for s in ctl.states[:200]]
+    assert stamps == [2_000_000 * k for k in range(200)], 'one state per step, no repeats, exact stamps'
+    assert ctl.states[0][4] == ('joint2', 'joint1')
+    assert ctl.states[0][1] == (-0.4, 0.3)
+    for k in range(1, 200):
+        prev, state = ctl.states[k - 1], ctl.states[k]
+        g = model.gravity_torque(np.array([prev[1][1], prev[1][0]]))
+        expected_j1 = min(g[0] + (500.0 if k - 1 == 50 else 0.0), 80.0)
+        assert state[3][0] == pytest.approx(g[1] + 1e-3 * (k - 1), abs=1e-12)
+        assert state[3][1] == pytest.approx(expected_j1, abs=1e-12)
+    assert ctl.states[51][3][1] == 80.0        # saturated at joint1's effort limit
+    assert probe.wait_until(lambda: len(clocks) >= 100, 10)
+    assert {stamp_ns(c.clock) for c in clocks} <= set(s[0] for s in ctl.states)
+
+
+def lockstep_run(launch, probe, steps=600):
+    """A lock-step run of UR5e under a PD law computed by the probe (deterministic, no setpoint
+    race): returns the first ``steps`` states."""
+    model = rd.load_model('ur5e')
+    q_goal = np.array([0.5, -1.0, 1.2, -1.0, 0.3, 0.2])
+
+    def law(msg):                             # a critically damped 20 rad/s response on every joint
+        q, qd = np.array(msg.position), np.array(msg.velocity)
+        return (model.gravity_torque(q) + model.mass_matrix(q) @ (400.0 * (q_goal - q) - 40.0 * qd)).tolist()
+
+    plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'ur5e', 'integrator': 'rk4',
+                                  'initial_positions': [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]})
+    ctl = Answerer(probe, law)
+    wait(probe, plant, lambda: len(ctl.states) >= steps, 60)
+    plant.stop()
+    ctl.close()
+    return ctl.states[:steps]
+
+
+def test_lockstep_runs_repeat_bit_for_bit(launch, probe):
+    first = lockstep_run(launch, probe)
+    second = lockstep_run(launch, probe)
+    assert first == second
+    assert first[-1][1] != first[0][1]         # it did move
+
+
+def test_a_state_left_unanswered_is_published_again_and_a_duplicate_answer_is_drained(launch, probe):
+    """The probe ignores the first copy of state 20 and then answers both copies: the plant
+    publishes state 20 again after lockstep_timeout, steps once on the first answer, discards
+    the duplicate, and every later state is still stepped with its own answer."""
+    plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'planar_2r', 'lockstep_timeout': 0.3,
+                                  'initial_positions': [0.3, -0.4]})
+    model = rd.load_model('planar_2r')
+    held = []
+    diags = probe.collect(DiagnosticArray, '/diagnostics')
+
+    def law(msg):
+        k = stamp_ns(msg.header.stamp) // 1_000_000
+        tau = (model.gravity_torque(np.array(msg.position)) + np.array([1e-3 * k, 0.0])).tolist()
+        if k == 20 and not held:
+            held.append(tau)                   # first copy: no answer now
+            return None
+        if k == 20:
+            ctl.pub.publish(Float64MultiArray(data=held[0]))   # the late answer to copy 1 ...
+        return tau                             # ... and the answer to copy 2
+
+    ctl = Answerer(probe, law)
+    wait(probe, plant, lambda: len(ctl.states) >= 100, 60)
+    stamps = [s[0] for s in ctl.states[:100]]
+    assert stamps.count(20_000_000) == 2 and len(set(stamps)) == 99
+    unique = [s for i, s in enumerate(ctl.states[:100]) if i == 0 or s[0] != ctl.states[i - 1][0]]
+    for k in range(1, len(unique)):
+        assert unique[k][3][0] == pytest.approx(model.gravity_torque(np.array(unique[k - 1][1]))[0]
+                                                + 1e-3 * (k - 1), abs=1e-12)
+    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and
+                            int(d['lockstep_duplicates_discarded']) >= 1, 10)
+    d = latest_diagnostics(diags)
+    assert int(d['lockstep_republished']) >= 1 and int(d['lockstep_lost_copies']) == 0
+
+
+def test_realtime_holds_still_until_the_first_command_then_runs(launch, probe):
+    """Realtime at 100 Hz publishing: state stamps stay at 0 while no command came; after
+    the first command they advance 10 ms per message."""
+    plant = launch(PLANT, params={'model': 'planar_2r', 'publish_rate': 100.0,
+                                  'initial_positions': [0.3, -0.4]})
+    states = probe.collect(JointState, 'joint_states')
+    assert probe.wait_until(lambda: len(states) >= 5, 30), plant.output()
+    assert all(stamp_ns(s.header.stamp) == 0 for s in states[:5])
+    assert all(tuple(s.position) == (0.3, -0.4) for s in states[:5])
+    model = rd.load_model('planar_2r')
+    pub = probe.publisher(Float64MultiArray, 'effort_commands')
+    sent = [0]
+
+    def running():
+        if sent[0] < len(states):
+            pub.publish(Float64MultiArray(data=model.gravity_torque(np.array(states[-1].position)).tolist()))
+            sent[0] = len(states)
+        return any(stamp_ns(s.header.stamp) > 300_000_000 for s in states)
+
+    assert probe.wait_until(running, 30), plant.output()
+    moving = [stamp_ns(s.header.stamp) for s in states if stamp_ns(s.header.stamp) > 0]
+    assert all(t % 10_000_000 == 0 for t in moving)
+    assert 'first command: the plant is running' in plant.output()
+
+
+def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launch, probe):
+    plant = launch(PLANT, params={'model': 'planar_2r', 'publish_rate': 100.0, 'command_timeout': 0.3,
+                                  'initial_positions': [0.3, -0.4]})
+    states = probe.collect(JointState, 'joint_states')
+    diags = probe.collect(DiagnosticArray, '/diagnostics')
+    pub = probe.publisher(Float64MultiArray, 'effort_commands')
+    assert probe.wait_for_subscribers(pub, timeout=30) and probe.wait_until(lambda: states, 30)
+    pub.publish(Float64MultiArray(data=[1.0, 2.0]))
+    assert probe.wait_until(lambda: states[-1].effort and tuple(states[-1].effort) == (1.0, 2.0), 10)
+    for bad in ([1.0], [1.0, 2.0, 3.0], [math.nan, 0.0], [0.0, math.inf]):
+        pub.publish(Float64MultiArray(data=bad))
+    n = len(states)
+    assert probe.wait_until(lambda: len(states) > n + 3, 10)
+    assert all(tuple(s.effort) in ((1.0, 2.0), (0.0, 0.0)) for s in states[n:])
+    # no good command since: zero torque after 0.3 s, said once
+    assert probe.wait_until(lambda: tuple(states[-1].effort) == (0.0, 0.0), 10)
+    wait(probe, plant, lambda: 'applying zero torque' in plant.output(), 10)
+    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and int(d['commands_non_finite']) == 2, 10)
+    d = latest_diagnostics(diags)
+    assert int(d['commands_wrong_length']) == 2 and int(d['commands_accepted']) == 1
+    assert d['_level'] == b'\x01' or d['_level'] == 1          # WARN: zero torque
+    assert 'effort_commands rejected: wrong length' in plant.output()
+    assert plant.output().count('applying zero torque') == 1
+
+
+def test_reset_puts_the_plant_back_and_time_runs_on(launch, probe):
+    plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'planar_2r', 'initial_positions': [0.3, -0.4]})
+    ctl = Answerer(probe, lambda msg: [5.0, -3.0])
+    wait(probe, plant, lambda: len(ctl.states) >= 300, 60)
+    assert ctl.states[-1][1] != (0.3, -0.4)
+    result = call_reset(probe)
+    assert result.success, result.message
+    n = len(ctl.states)
+    assert probe.wait_until(lambda: any(s[1] == (0.3, -0.4) for s in ctl.states[n:]), 15)
+    back = next(s for s in ctl.states[n:] if s[1] == (0.3, -0.4))
+    assert back[0] > ctl.states[n - 1][0] and back[2] == (0.0, 0.0)
+    # initial positions can be changed at run time and apply at the next reset; bad ones are refused
+    ok = probe.set_parameters(PLANT, {'initial_positions': [0.1, 0.2]})
+    assert ok[0].successful
+    refused = probe.set_parameters(PLANT, {'initial_positions': [0.1, 9.0]})
+    assert not refused[0].successful and 'outside the joint limits' in refused[0].reason
+    refused = probe.set_parameters(PLANT, {'dt': 0.01})
+    assert not refused[0].successful and 'read-only' in refused[0].reason
+    assert call_reset(probe).success
+    n = len(ctl.states)
+    assert probe.wait_until(lambda: any(s[1] == (0.1, 0.2) for s in ctl.states[n:]), 15)
+
+
+def test_a_fault_stops_the_plant_and_says_why(launch, probe):
+    """A velocity bound of 0.5 rad/s and a torque that breaks it: integration stops, the
+    diagnostics say why at level ERROR, and a reset starts it again (held by gravity torque)."""
+    plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'planar_2r', 'velocity_bound': [0.5]})
+    diags = probe.collect(DiagnosticArray, '/diagnostics')
+    model = rd.load_model('planar_2r')
+    push = [True]
+    ctl = Answerer(probe, lambda msg: [0.0, 40.0] if push[0] else model.gravity_torque(np.array(msg.position)))
+    wait(probe, plant, lambda: 'plant fault' in plant.output(), 60)
+    assert 'velocity_bound' in plant.output() and 'joint2' in plant.output()
+    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and 'velocity_bound' in d['fault'], 10)
+    assert latest_diagnostics(diags)['_level'] in (b'\x02', 2)
+    n = len(ctl.states)
+    probe.spin_for(0.3)
+    assert len(ctl.states) <= n + 1            # halted (at most the answer to its last state)
+    assert abs(ctl.states[-1][2][1]) <= 0.5
+    push[0] = False                            # hold it from now on
+    assert call_reset(probe).success
+    assert probe.wait_until(lambda: len(ctl.states) > n + 5, 15)
+
+
+@pytest.mark.parametrize('params, message', [
+    ({'joints': ['joint1', 'joint1']}, 'duplicated: joint1'),
+    ({'joints': ['joint1', 'elbow']}, 'not in the model: elbow'),
+    ({'initial_positions': [0.0, 3.0]}, 'initial positions outside the joint limits'),
+    ({'initial_positions': [0.0]}, 'expected 2 values'),
+    ({'mode': 'fast'}, 'must be one of realtime, lockstep'),
+    ({'dt': 0.5}, 'must be a step in seconds'),
+    ({'publish_rate': 5000.0}, 'above 1/dt'),
+    ({'model': 'no_such_robot'}, 'no_such_robot'),
+    ({'mode': 'lockstep', 'qos_reliability': 'best_effort'}, 'needs qos_reliability reliable'),
+])
+def test_bad_configuration_exits_with_a_message(launch, params, message):
+    plant = launch(PLANT, params={'model': 'planar_2r', **params})
+    assert plant.proc.wait(60) == 1
+    assert message in plant.output()
