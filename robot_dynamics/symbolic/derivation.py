@@ -208,7 +208,9 @@ class Derivation:
     simplified: bool
     transforms: list = field(default_factory=list)       # T_i (4 x 4), i = 1..n
     com_positions: list = field(default_factory=list)    # p_ci (3 x 1), base frame
-    com_jacobians: list = field(default_factory=list)    # (J_vci, J_ωi), 3 x n each, base axes
+    # (J_vci, J_ωi), 3 x n each, base axes; built from the (simplified) kinematics, not simplified
+    # themselves: D uses them in frame-i coordinates, RᵢᵀJ, which are simplified
+    com_jacobians: list = field(default_factory=list)
     mass_matrix: sp.Matrix = None                         # D(q), n x n
     christoffel: list = None                              # n x n x n nested lists
     coriolis_matrix: sp.Matrix = None                     # C(q, q̇), n x n
@@ -289,11 +291,10 @@ def derive(source, simplify: bool = False, progress=None) -> Derivation:
                 Jw[:, j] = z
             else:
                 Jv[:, j] = z
-        Jv, Jw = Jv.applyfunc(clean), Jw.applyfunc(clean)
-        result.com_positions.append(pc)
-        result.com_jacobians.append((Jv, Jw))
         # D_i = m J_vᵀ J_v + J_ωᵀ R I Rᵀ J_ω, formed in frame-i coordinates (module docstring)
         Jv_i, Jw_i = (R.T * Jv).applyfunc(clean), (R.T * Jw).applyfunc(clean)
+        result.com_positions.append(pc)
+        result.com_jacobians.append((Jv, Jw))
         D = D + link.mass * (Jv_i.T * Jv_i) + Jw_i.T * link.inertia * Jw_i
     step('jacobians')
 
@@ -330,14 +331,15 @@ def derive(source, simplify: bool = False, progress=None) -> Derivation:
     step('gravity')
 
     say('equations of motion tau_k')
-    velocity_products = [qd[i] * qd[j] for i in range(n) for j in range(i, n)]
+    # τ_k = Σ_j d_kj q̈_j + Σ_i≤j (2 − δ_ij) c_ijk q̇_i q̇_j + g_k + damping_k q̇_k + friction_k sign q̇_k,
+    # assembled from the (already simplified) terms, grouped by q̈_j and q̇_i q̇_j
     tau = []
     for k, link in enumerate(links):
-        e = (sp.Add(*[D[k, j] * qdd[j] for j in range(n)]) + sp.Add(*[C[k, j] * qd[j] for j in range(n)])
-             + result.gravity_torque[k] + link.damping * qd[k] + link.friction * sp.sign(qd[k]))
-        e = sp.collect(sp.expand(e), list(qdd) + velocity_products + list(qd),
-                       func=tidy if simplify else None)
-        tau.append(e)
+        terms = [D[k, j] * qdd[j] for j in range(n)]
+        terms += [(c[i][j][k] if i == j else 2 * c[i][j][k]) * qd[i] * qd[j]
+                  for i in range(n) for j in range(i, n)]
+        terms += [result.gravity_torque[k], link.damping * qd[k], link.friction * sp.sign(qd[k])]
+        tau.append(sp.Add(*terms))
     result.inverse_dynamics = sp.Matrix(tau)
     step('inverse_dynamics')
     if back:
