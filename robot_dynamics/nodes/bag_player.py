@@ -1,10 +1,355 @@
-"""The `bag_player` node: not built yet (placeholder so the executable exists; see the issues)."""
+"""The `bag_player` node (also ``robot-dynamics play``): replays a bag onto its topics.
+
+Messages are published as the recorded CDR bytes (nothing is re-serialised), in log-time order,
+with the recorded timing: message k goes out ``(log_time_k - log_time_0) / rate`` seconds after
+the start. Options: ``rate`` (2.0 = twice as fast), ``clock`` (publish ``/clock`` at that many Hz
+with the bag time, for nodes with ``use_sim_time:=true``), ``topics`` (a selection),
+``remap`` (``from:=to`` pairs, e.g. ``effort_commands:=/replay/effort_commands``), ``start_offset``
+(skip the first seconds), ``loop``, ``wait_for_subscribers`` (wait up to that long for a
+subscriber on every topic before starting) and ``start_paused`` (wait for a call of the
+``~/resume`` service, std_srvs/Trigger; ``~/pause`` pauses again, the timing resumes where it
+stopped). A progress line shows bag time, share and messages.
+
+Each topic is published with the QoS its recorded publishers offered (reliable only if all of
+them were, transient-local only if all were; keep-last ``qos_depth``). A bag that was not closed
+plays the messages of its complete chunks (with a warning). Ctrl-C or SIGTERM stop the replay.
+
+Use: replay a recorded run (``joint_states`` + ``setpoint``) against a new controller, record its
+answers, and compare the two bags with ``robot-dynamics analyze``.
+"""
+from __future__ import annotations
+
+import argparse
 import sys
+import time
+
+NAME = 'bag_player'
+
+
+def _specs():
+    from robot_dynamics.ros.params import ParamSpec, Type, non_negative, positive
+    return [
+        ParamSpec('bag', Type.STRING, '', 'bag folder or .mcap file to play', read_only=True),
+        ParamSpec('rate', Type.DOUBLE, 1.0, 'playback speed factor (2.0: twice as fast)', read_only=True,
+                  validate=positive),
+        ParamSpec('clock', Type.DOUBLE, 0.0, 'Hz: publish /clock (bag time) at this rate; 0: no /clock',
+                  read_only=True, validate=non_negative),
+        ParamSpec('topics', Type.STRING_ARRAY, None, 'topics to play (default: all)', read_only=True),
+        ParamSpec('remap', Type.STRING_ARRAY, None, 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
+                  read_only=True),
+        ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True, validate=non_negative),
+        ParamSpec('loop', Type.BOOL, False, 'play again from the start when the bag ends', read_only=True),
+        ParamSpec('wait_for_subscribers', Type.DOUBLE, 0.0,
+                  's: before playing, wait up to this long for a subscriber on every topic', read_only=True,
+                  validate=non_negative),
+        ParamSpec('start_paused', Type.BOOL, False,
+                  'wait for a call of the ~/resume service (std_srvs/Trigger) before playing; ~/pause pauses',
+                  read_only=True),
+        ParamSpec('qos_depth', Type.INTEGER, 100, 'keep-last depth of the publishers', read_only=True,
+                  validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+        ParamSpec('progress', Type.BOOL, True, 'show a progress line on stderr', read_only=True),
+    ]
+
+
+def parse_remaps(pairs) -> dict:
+    """``['a:=/b', ...]`` -> ``{'/a': '/b'}`` (names made absolute)."""
+    from robot_dynamics.ros.params import ParameterError
+    out = {}
+    for pair in pairs or []:
+        if ':=' not in pair:
+            raise ParameterError(f'remap {pair!r}: expected from:=to, e.g. effort_commands:=/replay/effort')
+        src, dst = (x.strip() for x in pair.split(':=', 1))
+        if not src or not dst:
+            raise ParameterError(f'remap {pair!r}: both names must be given')
+        out['/' + src.lstrip('/')] = '/' + dst.lstrip('/')
+    return out
+
+
+class Player:
+    """Plays a bag through an rclpy node (the publishing loop runs in the calling thread)."""
+
+    def __init__(self, node, params: dict, out=sys.stderr):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        from robot_dynamics.bag import msgdefs, qos as qosmod
+        from robot_dynamics.bag.errors import UnknownMessageType
+        from robot_dynamics.bag.reader import open_bag
+        from robot_dynamics.ros.params import ParameterError
+
+        self.node, self.params, self.out = node, params, out
+        if not params['bag']:
+            raise ParameterError('no bag given (robot-dynamics play BAG, or -p bag:=PATH)')
+        self.bag = open_bag(params['bag'])
+        for p in self.bag.problems:
+            node.get_logger().warn(f'{self.bag.path}: {p}')
+        names = params['topics'] or list(self.bag.topics)
+        if params['topics']:
+            self.bag.require(names, 'playing')
+        self.topics = [self.bag.topic(n).name for n in names]
+        self.remap = parse_remaps(params['remap'])
+        unknown = [s for s in self.remap if s not in self.bag.topics]
+        if unknown:
+            raise ParameterError(f'remap of {", ".join(unknown)}: not a topic of the bag '
+                                 f'({", ".join(self.bag.topics)})')
+        self.publishers = {}
+        for name in self.topics:
+            info = self.bag.topic(name)
+            try:
+                cls = msgdefs.message_class(info.type)
+            except UnknownMessageType as exc:
+                raise ParameterError(f'cannot play {name}: {exc}') from exc
+            req = qosmod.adapted_request(info.qos_profiles)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params['qos_depth'],
+                             reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
+                             else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
+                             else DurabilityPolicy.VOLATILE)
+            self.publishers[name] = node.create_publisher(cls, self.remap.get(name, name), qos)
+        self.clock_pub = None
+        if params['clock'] > 0:
+            from rosgraph_msgs.msg import Clock
+            self.clock_pub = node.create_publisher(Clock, '/clock', 10)
+        self.played = 0
+        import threading
+
+        from std_srvs.srv import Trigger
+        self._running = threading.Event()
+        if not params['start_paused']:
+            self._running.set()
+        node.create_service(Trigger, '~/resume', self._on_resume)
+        node.create_service(Trigger, '~/pause', self._on_pause)
+
+    def _on_resume(self, request, response):
+        response.success = not self._running.is_set()
+        response.message = 'playing' if response.success else 'already playing'
+        self._running.set()
+        return response
+
+    def _on_pause(self, request, response):
+        response.success = self._running.is_set()
+        response.message = 'paused' if response.success else 'already paused'
+        self._running.clear()
+        return response
+
+    def _wait_while_paused(self) -> float:
+        """Block while paused; return the seconds spent paused."""
+        import rclpy
+        if self._running.is_set():
+            return 0.0
+        t = time.monotonic()
+        while not self._running.wait(0.1):
+            if not rclpy.ok(context=self.node.context):
+                break
+        return time.monotonic() - t
+
+    def wait_for_subscribers(self, timeout: float) -> bool:
+        import rclpy
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and rclpy.ok(context=self.node.context):
+            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+                return True
+            time.sleep(0.02)
+        missing = [n for n, p in self.publishers.items() if p.get_subscription_count() == 0]
+        if missing:
+            self.node.get_logger().warn(f'no subscriber after {timeout} s on {", ".join(missing)}; playing anyway')
+        return not missing
+
+    def play(self) -> int:
+        """Play (once, or until stopped with ``loop``); returns the number of messages published."""
+        import rclpy
+        while True:
+            self._play_once()
+            if not self.params['loop'] or not rclpy.ok(context=self.node.context):
+                break
+        self._progress(final=True)
+        return self.played
+
+    def _play_once(self):
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+
+        self._wait_while_paused()
+        if not rclpy.ok(context=self.node.context):
+            return
+        rate = self.params['rate']
+        start = self.bag.start_time + int(self.params['start_offset'] * 1e9)
+        self._bag_t0, self._bag_span = start, max(1, self.bag.end_time - start)
+        wall0 = time.monotonic()
+        clock_dt = 1.0 / self.params['clock'] if self.clock_pub is not None else None
+        next_clock = wall0
+        self._next_progress = wall0
+        self._bag_now = start
+        ctx = self.node.context
+        for m in self.bag.messages(self.topics):
+            if m.log_time < start:
+                continue
+            target = wall0 + (m.log_time - start) / 1e9 / rate
+            while True:
+                now = time.monotonic()
+                if clock_dt is not None and next_clock <= min(now, target):
+                    t = start + int((next_clock - wall0) * rate * 1e9)
+                    msg = Clock()
+                    msg.clock.sec, msg.clock.nanosec = divmod(t, 10**9)
+                    self.clock_pub.publish(msg)
+                    next_clock += clock_dt
+                    continue
+                if now >= target:
+                    break
+                paused = self._wait_while_paused()
+                if paused:                       # shift the time base by the pause
+                    wall0 += paused
+                    target += paused
+                    next_clock += paused
+                    continue
+                wake = target if clock_dt is None else min(target, next_clock)
+                time.sleep(min(max(0.0, wake - now), 0.1))
+                if not rclpy.ok(context=ctx):
+                    return
+            self.publishers[m.topic].publish(m.data)
+            self.played += 1
+            self._bag_now = m.log_time
+            if self.params['progress'] and now >= self._next_progress:
+                self._progress()
+                self._next_progress = now + (0.5 if self.out.isatty() else 5.0)
+            if not rclpy.ok(context=ctx):
+                return
+
+    def _progress(self, final=False):
+        if not self.params['progress'] and not final:
+            return
+        done = (self._bag_now - self._bag_t0) / 1e9 if hasattr(self, '_bag_t0') else 0.0
+        span = self._bag_span / 1e9 if hasattr(self, '_bag_span') else 0.0
+        share = 100.0 * done / span if span else 100.0
+        line = (f'{NAME}: {"played" if final else "playing"} {done:8.3f} / {span:.3f} s ({share:5.1f} %), '
+                f'{self.played} messages, rate {self.params["rate"]:g}x')
+        if self.out.isatty() and not final:
+            print('\r' + line, end='', file=self.out, flush=True)
+        else:
+            print(('\r' if self.out.isatty() else '') + line, file=self.out, flush=True)
+
+    def close(self):
+        self.bag.close()
+
+
+def _argparser():
+    p = argparse.ArgumentParser(
+        prog='robot-dynamics play', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Replay a bag onto its topics with the recorded timing.',
+        epilog='The options set the node parameters below (also settable as --ros-args -p name:=value).\n\n'
+               + _param_help())
+    p.add_argument('bag', nargs='?', help='bag folder or .mcap file')
+    p.add_argument('-r', '--rate', type=float, help='speed factor (default 1.0)')
+    p.add_argument('--clock', type=float, nargs='?', const=100.0, metavar='HZ',
+                   help='publish /clock with the bag time (default 100 Hz when given)')
+    p.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    p.add_argument('--remap', nargs='+', metavar='FROM:=TO', help='rename topics')
+    p.add_argument('--start-offset', type=float, metavar='S', help='skip the first S seconds')
+    p.add_argument('-l', '--loop', action='store_true', help='play again and again')
+    p.add_argument('--wait-for-subscribers', type=float, metavar='S',
+                   help='wait up to S seconds for a subscriber on every topic before playing')
+    p.add_argument('--start-paused', action='store_true',
+                   help='wait for a call of the ~/resume service (std_srvs/Trigger) before playing')
+    p.add_argument('--qos-depth', type=int, metavar='N')
+    p.add_argument('-q', '--quiet', action='store_true', help='no progress line')
+    return p
+
+
+def _param_help() -> str:
+    lines = ['Parameters:']
+    for s in _specs():
+        lines.append(f'  {s.name} ({s.type.name.lower()}, default {s.default!r})')
+        lines.append(f'      {s.description}')
+    return '\n'.join(lines)
+
+
+def _declare(node) -> dict:
+    from rclpy.exceptions import ParameterUninitializedException
+
+    from robot_dynamics.ros.params import declare
+    specs = _specs()
+    values = declare(node, [s for s in specs if s.default is not None])
+    for s in specs:
+        if s.default is None:          # empty-list default: declared by type
+            node.declare_parameter(s.name, s.type, s.descriptor())
+            try:
+                values[s.name] = list(node.get_parameter(s.name).value or [])
+            except ParameterUninitializedException:
+                values[s.name] = []
+    return values
+
+
+def _spin_services(executor):
+    """Serve ~/pause and ~/resume while the main thread publishes."""
+    from rclpy.executors import ExternalShutdownException
+    try:
+        executor.spin()
+    except (ExternalShutdownException, Exception):
+        pass
 
 
 def main(argv=None) -> int:
-    print('bag_player: not built yet', file=sys.stderr)
-    return 1
+    """``bag_player`` / ``robot-dynamics play``: options, then ``--ros-args ...``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    own, ros = argv[:cut], argv[cut:]
+    args = _argparser().parse_args(own)
+    overrides = {}
+    for key, value in (('bag', args.bag), ('rate', args.rate), ('clock', args.clock),
+                       ('start_offset', args.start_offset), ('wait_for_subscribers', args.wait_for_subscribers),
+                       ('qos_depth', args.qos_depth)):
+        if value is not None:
+            overrides[key] = value
+    if args.topics:
+        overrides['topics'] = list(args.topics)
+    if args.remap:
+        overrides['remap'] = list(args.remap)
+    if args.loop:
+        overrides['loop'] = True
+    if args.quiet:
+        overrides['progress'] = False
+    if args.start_paused:
+        overrides['start_paused'] = True
+
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from robot_dynamics.exceptions import RobotDynamicsError
+
+    rclpy.init(args=[NAME] + ros)
+    node = player = executor = spinner = None
+    try:
+        node = rclpy.create_node(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        params = _declare(node)
+        player = Player(node, params)
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spinner = threading.Thread(target=_spin_services, args=(executor,), daemon=True)
+        spinner.start()
+        if params['wait_for_subscribers'] > 0:
+            player.wait_for_subscribers(params['wait_for_subscribers'])
+        if params['start_paused']:
+            print(f'{NAME}: paused; call {node.get_fully_qualified_name()}/resume (std_srvs/srv/Trigger) '
+                  f'to start', file=sys.stderr, flush=True)
+        player.play()
+    except KeyboardInterrupt:
+        if player is not None:
+            player._progress(final=True)
+    except RobotDynamicsError as exc:
+        print(f'{NAME}: error: {exc}', file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if executor is not None:          # stop serving ~/pause, ~/resume before tearing down
+            executor.shutdown(timeout_sec=2.0)
+            spinner.join(5.0)
+        if player is not None:
+            player.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':
