@@ -88,7 +88,7 @@ def to_text(der) -> str:
     lines = _header(der, '#')
     for kind, idx, e in _groups(der):
         names = ' = '.join(kind + _index(*ix, n=der.dof) for ix in idx)
-        lines.append(f'{names} = {sp.sstr(display(e))}')
+        lines.append(f'{names} = {sp.sstr(display(e), full_prec=False)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -121,7 +121,7 @@ def to_json(der, indent=2) -> str:
     n = der.dof
 
     def s(e):
-        return sp.sstr(display(e))
+        return sp.sstr(display(e), full_prec=False)
 
     obj = {
         'mass_matrix': [[s(der.mass_matrix[i, j]) for j in range(n)] for i in range(n)],
