@@ -264,6 +264,9 @@ def _terms(argv):
     p.add_argument('--json', action='store_true', help='print one JSON object instead of tables')
     p.add_argument('--explain', action='store_true',
                    help="each torque term per joint in the textbook's notation, checked against RNEA")
+    p.add_argument('--loads', action='store_true',
+                   help='joint reaction forces and moments per link (Newton-Euler: f_i, n_i that '
+                        'link i-1 exerts on link i, in frame i)')
     p.add_argument('--precision', type=int, default=6, metavar='N',
                    help='significant digits in the tables (default 6)')
     args = p.parse_args(argv)
@@ -296,6 +299,9 @@ def _terms(argv):
         result['textbook_terms'] = {k: v.tolist() for k, v in explain['terms'].items()}
         result['textbook_max_abs_difference'] = explain['difference']
     ok = explain is None or explain['ok']
+    loads = model.newton_euler(q, qd, qdd) if args.loads else None
+    if loads is not None:
+        result['joint_loads'] = loads.per_link()
 
     if args.json:
         result['units'] = dict(zip(('position', 'velocity', 'torque', 'mass_matrix'), _joint_units(model)))
@@ -304,6 +310,10 @@ def _terms(argv):
         print('\n'.join(_terms_text(model, result, args.precision)))
         if explain is not None:
             print('\n'.join(_explain_text(model, q, qd, qdd, explain, args.precision)))
+        if loads is not None:
+            from robot_dynamics.model.newton_euler import format_joint_loads
+            print()
+            print(format_joint_loads(loads, title=model.name))
     if not ok:
         raise CommandError(f'the textbook terms do not add up to inverse_dynamics: max difference '
                            f'{explain["difference"]:.3g} (tolerance {explain["tolerance"]:.3g})', 1)

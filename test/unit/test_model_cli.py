@@ -238,3 +238,16 @@ def test_console_script_terms_json_subprocess():
     np.testing.assert_array_equal(r['inverse_dynamics'], m.inverse_dynamics(q, qd, qdd))
     bad = subprocess.run([str(exe), 'terms', 'ur5e', '--q', '1,2,3'], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_terms_loads_prints_newton_euler_joint_loads(capsys):
+    status, out, _ = run(terms_main, ['planar_2r', '--q', '0.3,0.5', '--qd', '1,-0.5', '--qdd', '0.2,0.1',
+                                      '--loads', '--json'], capsys)
+    assert status == 0
+    r = json.loads(out)
+    loads = r['joint_loads']
+    assert [entry['link'] for entry in loads] == ['link1', 'link2']
+    np.testing.assert_allclose([entry['actuator_tau'] for entry in loads], r['inverse_dynamics'],
+                               rtol=0, atol=1e-10)
+    status, out, _ = run(terms_main, ['planar_2r', '--q', '0.3,0.5', '--loads'], capsys)
+    assert status == 0 and 'joint loads (Newton-Euler)' in out and 'link2' in out.split('joint loads')[1]
