@@ -34,7 +34,6 @@ No rclpy here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
@@ -63,18 +62,30 @@ DEFAULTS = {
 }
 
 
-@dataclass(slots=True)
 class Output:
     """A command, every array in the order of the controller's ``joints``: ``effort`` commanded
     (after saturation), ``q_d``/``qd_d`` the reference the law used, ``saturated`` mask,
-    ``terms`` (len(TERMS), n) rows in TERMS order summing to ``effort``; ``event`` is a
-    message for the log when this state changed the mode (else None)."""
-    effort: np.ndarray
-    q_d: np.ndarray
-    qd_d: np.ndarray
-    saturated: np.ndarray
-    terms: np.ndarray
-    event: Optional[str] = None
+    ``terms`` (len(TERMS), n) rows in TERMS order summing to ``effort`` (evaluated on first
+    access: read it before the next command); ``event`` is a message for the log when this
+    state changed the mode (else None)."""
+
+    __slots__ = ('effort', 'q_d', 'qd_d', 'saturated', 'event', '_command', '_index')
+
+    def __init__(self, effort, q_d, qd_d, saturated, command, index, event=None):
+        self.effort = effort
+        self.q_d = q_d
+        self.qd_d = qd_d
+        self.saturated = saturated
+        self.event = event
+        self._command = command
+        self._index = index
+
+    @property
+    def terms(self) -> np.ndarray:
+        if self._command is None:
+            return np.zeros((len(TERMS), len(self.effort)))
+        t = self._command.terms
+        return t if self._index is None else t[:, self._index]
 
 
 def counter_names() -> list:
@@ -354,7 +365,7 @@ class TorqueControllerCore:
         sp.wrench = self._wrench
         try:
             cmd = self.law.compute(self.state, sp)
-            ok = finite(cmd.effort)
+            ok = math.isfinite(sum(cmd.effort.tolist()))
         except ValueError:     # the model refuses values too large to compute with
             ok = False
         if not ok:
@@ -366,15 +377,15 @@ class TorqueControllerCore:
         mask = cmd.saturated
         self.saturated_count += mask
         if self._out_identity:
-            return Output(cmd.effort, sp.q, sp.qd, mask, cmd.terms, event)
+            return Output(cmd.effort, sp.q, sp.qd, mask, cmd, None, event)
         i = self.out_index
-        return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd.terms[:, i], event)
+        return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd, i, event)
 
     def zero_output(self) -> Output:
         """Zero effort (what the node publishes once when the state goes stale)."""
         q = self.state.q[self.out_index] if self.state is not None else np.zeros(self.n)
         z = np.zeros(self.n)
-        return Output(z, q, z, np.zeros(self.n, dtype=bool), np.zeros((len(TERMS), self.n)), None)
+        return Output(z, q, z, np.zeros(self.n, dtype=bool), None, None)
 
     @property
     def saturated_share_total(self) -> np.ndarray:

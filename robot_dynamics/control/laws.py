@@ -69,23 +69,56 @@ class Setpoint:
     wrench: Optional[np.ndarray] = None
 
 
-@dataclass(slots=True)
 class Command:
     """The output of a law. ``effort`` = commanded (saturated) torque (n,); ``unsaturated`` the
     torque before saturation; ``saturated`` a bool mask (n,); ``terms`` (len(TERMS), n), rows
-    in :data:`TERMS` order, summing to ``effort``."""
-    effort: np.ndarray
-    unsaturated: np.ndarray
-    saturated: np.ndarray
-    terms: np.ndarray
+    in :data:`TERMS` order, summing to ``effort``.
+
+    ``terms`` is evaluated on first access (the reporting terms of computed torque cost a
+    mass matrix, g(q) and C q̇ more than the command itself), so a caller can publish the
+    command first and the terms after. It uses the model as it is at that moment: read it
+    before the next ``compute`` or a change of the model's gravity.
+    """
+
+    __slots__ = ('effort', 'unsaturated', 'saturated', '_law', '_state', '_setpoint', '_parts',
+                 '_wrench', '_terms')
+
+    def __init__(self, effort, unsaturated, saturated, law, state, setpoint, parts, wrench):
+        self.effort = effort
+        self.unsaturated = unsaturated
+        self.saturated = saturated
+        self._law = law
+        self._state = state
+        self._setpoint = setpoint
+        self._parts = parts
+        self._wrench = wrench
+        self._terms = None
+
+    @property
+    def terms(self) -> np.ndarray:
+        if self._terms is None:
+            terms = np.zeros((len(TERMS), self._law.n))
+            self._law._fill_terms(self._state, self._setpoint, self._parts, terms)
+            if self._setpoint.effort is not None:
+                terms[FEEDFORWARD] = self._setpoint.effort
+            if self._wrench is not None:
+                terms[WRENCH] = self._wrench
+            terms[SATURATION] = self.effort - self.unsaturated
+            self._terms = terms
+        return self._terms
 
     def term(self, name: str) -> np.ndarray:
         return self.terms[TERMS.index(name)]
 
+    def __repr__(self):
+        return (f'Command(effort={self.effort.tolist()}, unsaturated={self.unsaturated.tolist()}, '
+                f'saturated={self.saturated.tolist()})')
+
 
 class ControlLaw:
-    """Base class: subclasses implement :meth:`_law` (the law's own torque, filling its rows of
-    ``terms``); :meth:`compute` adds feed-forward and wrench torques and saturates."""
+    """Base class: subclasses implement :meth:`_law` (the law's own torque and the partial
+    results its terms reuse) and :meth:`_fill_terms` (its rows of the terms array);
+    :meth:`compute` adds feed-forward and wrench torques and saturates."""
 
     name = ''
     uses_gains = True
@@ -102,23 +135,24 @@ class ControlLaw:
                                      f'the model has {n}')
         self.n = n
 
-    def _law(self, state: State, sp: Setpoint, terms: np.ndarray) -> np.ndarray:
+    def _law(self, state: State, sp: Setpoint):
+        """(τ_law, parts): the law's torque (n,) and what :meth:`_fill_terms` reuses."""
+        raise NotImplementedError
+
+    def _fill_terms(self, state: State, sp: Setpoint, parts, terms: np.ndarray) -> None:
         raise NotImplementedError
 
     def compute(self, state: State, setpoint: Setpoint) -> Command:
         """τ = saturate(law(state, setpoint) + τ_ff + Jᵀ W); see the module docstring."""
-        terms = np.zeros((len(TERMS), self.n))
-        tau = self._law(state, setpoint, terms)
+        tau, parts = self._law(state, setpoint)
         if setpoint.effort is not None:
-            terms[FEEDFORWARD] = setpoint.effort
             tau = tau + setpoint.effort
+        w = None
         if setpoint.wrench is not None:
             w = self.model.static_torques(state.q, setpoint.wrench)
-            terms[WRENCH] = w
             tau = tau + w
         sat, mask = self.limits.apply(tau)
-        terms[SATURATION] = sat - tau
-        return Command(sat, tau, mask, terms)
+        return Command(sat, tau, mask, self, state, setpoint, parts, w)
 
     def __repr__(self):
         return f'{type(self).__name__}({self.gains!r}, {self.limits!r})'
@@ -131,10 +165,12 @@ class GravityCompensation(ControlLaw):
     name = 'gravity'
     uses_gains = False
 
-    def _law(self, state, sp, terms):
+    def _law(self, state, sp):
         g = self.model.gravity_torque(state.q)
+        return g, g
+
+    def _fill_terms(self, state, sp, g, terms):
         terms[GRAVITY] = g
-        return g
 
 
 class PD(ControlLaw):
@@ -143,10 +179,12 @@ class PD(ControlLaw):
 
     name = 'pd'
 
-    def _law(self, state, sp, terms):
+    def _law(self, state, sp):
         fb = self.gains.kp * (sp.q - state.q) + self.gains.kd * (sp.qd - state.qd)
+        return fb, fb
+
+    def _fill_terms(self, state, sp, fb, terms):
         terms[FEEDBACK] = fb
-        return fb
 
 
 class PDGravity(ControlLaw):
@@ -154,12 +192,13 @@ class PDGravity(ControlLaw):
 
     name = 'pd_gravity'
 
-    def _law(self, state, sp, terms):
+    def _law(self, state, sp):
         fb = self.gains.kp * (sp.q - state.q) + self.gains.kd * (sp.qd - state.qd)
         g = self.model.gravity_torque(state.q)
-        terms[FEEDBACK] = fb
-        terms[GRAVITY] = g
-        return fb + g
+        return fb + g, (fb, g)
+
+    def _fill_terms(self, state, sp, parts, terms):
+        terms[FEEDBACK], terms[GRAVITY] = parts
 
 
 class ComputedTorque(ControlLaw):
@@ -167,7 +206,7 @@ class ComputedTorque(ControlLaw):
     RNEA call (``model.inverse_dynamics(q, q̇, a)``, which includes the model's damping and
     Coulomb friction τ_f). On a perfect model q̈ = a, so ë + K_d ė + K_p e = 0.
 
-    The terms (D q̈_d, D(K_p e + K_d ė), C q̇, g, τ_f) are evaluated separately for reporting;
+    The terms (D q̈_d, D(K_p e + K_d ė), C q̇, g, τ_f) are evaluated separately, when asked for;
     they add up to the RNEA torque to rounding.
     """
 
@@ -179,20 +218,28 @@ class ComputedTorque(ControlLaw):
         self._friction = model.friction
         self._has_friction = bool(np.any(self._damping) or np.any(self._friction))
 
-    def _law(self, state, sp, terms):
-        m = self.model
+    def _law(self, state, sp):
         q, qd = state.q, state.qd
         v = self.gains.kp * (sp.q - q) + self.gains.kd * (sp.qd - qd)
-        tau = m.inverse_dynamics(q, qd, sp.qdd + v)
-        D = m.mass_matrix(q)
+        tau = self.model.inverse_dynamics(q, qd, sp.qdd + v)
+        return tau, (v, tau)
+
+    def _fill_terms(self, state, sp, parts, terms):
+        m = self.model
+        v, tau = parts
+        q, qd = state.q, state.qd
         g = m.gravity_torque(q)
+        h = m.nonlinear_effects(q, qd)
         terms[GRAVITY] = g
-        terms[CORIOLIS] = m.nonlinear_effects(q, qd) - g
-        terms[INERTIAL] = D @ sp.qdd
-        terms[FEEDBACK] = D @ v
+        terms[CORIOLIS] = h - g
         if self._has_friction:
             terms[FRICTION] = self._damping * qd + self._friction * np.sign(qd)
-        return tau
+        if sp.qdd.any():
+            D = m.mass_matrix(q)
+            terms[INERTIAL] = D @ sp.qdd
+            terms[FEEDBACK] = D @ v
+        else:   # q̈_d = 0: D v is what RNEA added to C q̇ + g + τ_f (saves the mass matrix)
+            terms[FEEDBACK] = tau - h - terms[FRICTION]
 
 
 LAWS = {cls.name: cls for cls in (GravityCompensation, PD, PDGravity, ComputedTorque)}

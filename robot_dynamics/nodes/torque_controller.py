@@ -11,7 +11,7 @@ See ``doc/torque_controller.md`` for topics, parameters, QoS, diagnostics and ba
 """
 from __future__ import annotations
 
-import array
+import gc
 import math
 import sys
 import time
@@ -213,6 +213,67 @@ class _Throttle:
         log(text + (f' ({n} more since the last report)' if n else ''))
 
 
+class SerializedTemplate:
+    """A message serialized once and republished with new numbers written into its bytes.
+
+    rclpy serialises a message in Python-wrapped C code on every ``publish`` (14 µs for the
+    56-name controller_terms here); the names never change, only the stamp and the float64
+    arrays. The template is serialised by rclpy itself with sentinel values in those fields;
+    their byte offsets are found by searching for the sentinels, and the arrays are exposed as
+    numpy views (``self.arrays[field]``) into the buffer. ``publish(pub)`` hands the bytes to
+    ``Publisher.publish`` (which accepts serialized messages).
+
+    Args:
+        msg: the message with every constant field set (names...).
+        arrays: {field name: length} of the float64[] fields to be written per message.
+        stamp: the message has ``header.stamp`` to be written per message.
+    """
+
+    _SEC, _NSEC = 1_234_567_891, 987_654_321
+
+    def __init__(self, msg, arrays: dict, stamp: bool = True):
+        import struct
+
+        from rclpy.serialization import serialize_message
+
+        self._struct = struct
+        for k, (field, n) in enumerate(arrays.items()):
+            setattr(msg, field, [self._sentinel(k, i) for i in range(n)])
+        if stamp:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = self._SEC, self._NSEC
+        buf = bytearray(serialize_message(msg))
+        self.buf = buf
+        self.arrays = {}
+        for k, (field, n) in enumerate(arrays.items()):
+            if n == 0:
+                continue
+            expected = b''.join(struct.pack('<d', self._sentinel(k, i)) for i in range(n))
+            off = buf.find(expected)
+            if off < 0 or buf.find(expected, off + 1) >= 0:
+                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.{field}')
+            self.arrays[field] = np.frombuffer(buf, dtype='<f8', count=n, offset=off)
+        self._stamp_off = None
+        if stamp:
+            off = buf.find(struct.pack('<iI', self._SEC, self._NSEC))
+            if off < 0:
+                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.header.stamp')
+            self._stamp_off = off
+        for view in self.arrays.values():
+            view[:] = 0.0
+
+    @staticmethod
+    def _sentinel(k, i) -> float:
+        # 8 distinctive bytes, a finite (tiny, positive) double: b'RD', field, index, 0x0f, 0x00
+        import struct
+        return struct.unpack('<d', b'RD' + bytes([k]) + i.to_bytes(3, 'little') + b'\x0f\x00')[0]
+
+    def set_stamp(self, sec: int, nanosec: int):
+        self._struct.pack_into('<iI', self.buf, self._stamp_off, sec, nanosec)
+
+    def publish(self, publisher):
+        publisher.publish(bytes(self.buf))
+
+
 def make_node():
     """Build the node (imports rclpy lazily so ``--help`` stays fast)."""
     import rclpy.node
@@ -241,22 +302,18 @@ def make_node():
             self._throttle = _Throttle(1.0)
             self._log = self.get_logger()
 
-            # reused messages, filled from array.array buffers written through numpy views (the
-            # field setters copy an array.array('d') cheaply, 0.2 us, without per-element checks)
-            self._cmd_msg = Float64MultiArray()
-            self._cmd_buf = array.array('d', bytes(8 * n))
-            self._cmd_view = np.frombuffer(self._cmd_buf, dtype=np.float64)
-            self._cmd_msg.data = self._cmd_buf
-            self._state_msg = JointState()
-            self._state_msg.name = list(self.core.joints)
-            self._state_bufs = [array.array('d', bytes(8 * n)) for _ in range(3)]
-            self._state_views = [np.frombuffer(b, dtype=np.float64) for b in self._state_bufs]
-            self._state_msg.position, self._state_msg.velocity, self._state_msg.effort = self._state_bufs
-            self._terms_msg = JointState()
-            self._terms_msg.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
-            self._terms_buf = array.array('d', bytes(8 * n * len(TERMS)))
-            self._terms_view = np.frombuffer(self._terms_buf, dtype=np.float64).reshape(len(TERMS), n)
-            self._terms_msg.effort = self._terms_buf
+            # the outgoing messages, serialized once and patched per command (SerializedTemplate)
+            cmd = Float64MultiArray()
+            self._cmd_tpl = SerializedTemplate(cmd, {'data': n}, stamp=False)
+            self._cmd_view = self._cmd_tpl.arrays['data']
+            st = JointState()
+            st.name = list(self.core.joints)
+            self._state_tpl = SerializedTemplate(st, {'position': n, 'velocity': n, 'effort': n})
+            self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
+            tm = JointState()
+            tm.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
+            self._terms_tpl = SerializedTemplate(tm, {'position': 0, 'velocity': 0, 'effort': n * len(TERMS)})
+            self._terms_view = self._terms_tpl.arrays['effort'].reshape(len(TERMS), n)
             self._last_stamp = None
             self._publish_terms = bool(values['publish_terms'])
             self._singular_threshold = float(values['singularity_threshold'])
@@ -292,10 +349,16 @@ def make_node():
 
             self._table = ParameterTable(self, SPECS, values, cross_check=self._cross_check,
                                          apply=self._apply)
+            self._sim_time = bool(self.get_parameter('use_sim_time').value)
+            self.add_post_set_parameters_callback(self._on_use_sim_time)
             self._log.info(
                 f'model {model.name!r} ({model.source}), joints {list(self.core.joints)}, law '
                 f'{values["control_law"]}, effort limits {self.core.law.limits.limit.tolist()}; '
                 f'waiting for {self.resolve_topic_name(topics.JOINT_STATES)}')
+            # everything allocated so far (model, modules) lives as long as the node: keep it
+            # out of the collector's full passes, which would otherwise pause a callback
+            gc.collect()
+            gc.freeze()
 
         # --- parameters --------------------------------------------------------------------
 
@@ -311,6 +374,11 @@ def make_node():
                 self._make_watchdog()
             self._log.info('parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed))
 
+        def _on_use_sim_time(self, params):
+            for p in params:
+                if p.name == 'use_sim_time':
+                    self._sim_time = bool(p.value)
+
         def _make_watchdog(self):
             if self._watchdog is not None:
                 self.destroy_timer(self._watchdog)
@@ -322,22 +390,23 @@ def make_node():
         # --- callbacks (hot path first) ------------------------------------------------------
 
         def _on_state(self, msg):
+            # the hot path: check, compute, publish effort_commands; everything else after
             t0 = time.perf_counter_ns()
-            now = self._clock.now().nanoseconds
-            self._period.tick(t0)
+            # the node clock: /clock with use_sim_time, else the system clock (= time.time_ns)
+            now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
             try:
                 out = self.core.on_state(msg.name, msg.position, msg.velocity, msg.effort, now)
             except InputRejected as exc:
                 self._reject('joint_states', exc)
                 return
-            stamp = msg.header.stamp
             self._cmd_view[:] = out.effort
-            self._cmd_msg.data = self._cmd_buf
             t1 = time.perf_counter_ns()
-            self._pub_cmd.publish(self._cmd_msg)
+            self._cmd_tpl.publish(self._pub_cmd)
             t2 = time.perf_counter_ns()
+            stamp = msg.header.stamp
             self._publish_side(out, stamp)
             self._last_stamp = stamp
+            self._period.tick(t0)
             self._compute_us.add((t1 - t0) * 1e-3)
             self._latency_ms.add((now + (t2 - t0) - stamp.sec * 1_000_000_000 - stamp.nanosec) * 1e-6)
             self._callback_us.add((time.perf_counter_ns() - t0) * 1e-3)
@@ -345,28 +414,26 @@ def make_node():
                 self._log.info(out.event)
 
         def _publish_side(self, out, stamp):
-            sm = self._state_msg
-            sm.header.stamp = stamp
+            sec, nsec = stamp.sec, stamp.nanosec
+            tpl = self._state_tpl
+            tpl.set_stamp(sec, nsec)
             pv, vv, ev = self._state_views
             pv[:] = out.q_d
             vv[:] = out.qd_d
             ev[:] = out.effort
-            sm.position, sm.velocity, sm.effort = self._state_bufs
-            self._pub_state.publish(sm)
+            tpl.publish(self._pub_state)
             if self._publish_terms:
-                tm = self._terms_msg
-                tm.header.stamp = stamp
+                tpl = self._terms_tpl
+                tpl.set_stamp(sec, nsec)
                 self._terms_view[:] = out.terms
-                tm.effort = self._terms_buf
-                self._pub_terms.publish(tm)
+                tpl.publish(self._pub_terms)
 
         def _on_rate_timer(self):
             out = self.core.recompute()
             if out is None:
                 return
             self._cmd_view[:] = out.effort
-            self._cmd_msg.data = self._cmd_buf
-            self._pub_cmd.publish(self._cmd_msg)
+            self._cmd_tpl.publish(self._pub_cmd)
             self._publish_side(out, self._last_stamp)
 
         def _on_setpoint(self, msg):
@@ -400,16 +467,14 @@ def make_node():
                                 'published zero effort once, commanding stopped until fresh joint_states')
                 out = self.core.zero_output()
                 self._cmd_view[:] = 0.0
-                self._cmd_msg.data = self._cmd_buf
-                self._pub_cmd.publish(self._cmd_msg)
-                sm = self._state_msg
-                sm.header.stamp = self._clock.now().to_msg()
+                self._cmd_tpl.publish(self._pub_cmd)
+                sec, nsec = divmod(self._clock.now().nanoseconds, 1_000_000_000)
+                self._state_tpl.set_stamp(sec, nsec)
                 pv, vv, ev = self._state_views
                 pv[:] = out.q_d
                 vv[:] = 0.0
                 ev[:] = 0.0
-                sm.position, sm.velocity, sm.effort = self._state_bufs
-                self._pub_state.publish(sm)
+                self._state_tpl.publish(self._pub_state)
 
         def _reject(self, topic, exc):
             self._throttle((topic, exc.cause), self._log.warning, f'{topic}: {exc}: message dropped')

@@ -247,3 +247,17 @@ def test_law_classes_keep_their_gains_and_limits(elbow):
     np.testing.assert_array_equal(ct.limits.limit, [50.0, 20.0])
     with pytest.raises(ControlConfigError, match='gains for 3 joints'):
         PDGravity(elbow, Gains(1.0, 1.0, 3))
+
+
+def test_computed_torque_terms_without_reference_acceleration(panda):
+    """q̈_d = 0 takes the shortcut feedback = τ − C q̇ − g − τ_f; it must still equal D(q) v."""
+    rng = np.random.default_rng(11)
+    ct = make_law('computed_torque', panda, 50.0, 10.0, math.inf)
+    state = State(rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7))
+    sp = Setpoint(state.q + 0.2, np.zeros(7), np.zeros(7))
+    cmd = ct.compute(state, sp)
+    v = 50.0 * (sp.q - state.q) + 10.0 * (sp.qd - state.qd)
+    np.testing.assert_allclose(cmd.term('feedback'), panda.mass_matrix(state.q) @ v, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(cmd.term('friction'), panda.damping * state.qd, rtol=1e-14)
+    assert not cmd.term('inertial').any()
+    np.testing.assert_allclose(cmd.terms.sum(axis=0), cmd.effort, atol=1e-10)

@@ -1,0 +1,285 @@
+#!/usr/bin/env python3
+"""Round trip joint_states → effort_commands through the torque_controller process, side by side
+with a bare rclpy echo node, same QoS, same machine, same run.
+
+Two processes run at the same time, each in its own namespace:
+* ``/ctl``: the ``torque_controller`` console script on the Franka Panda (URDF from
+  example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
+  (controller_state and controller_terms are published after every command, diagnostics at 1 Hz);
+* ``/echo``: a bare rclpy node (this file with ``--echo``): subscribes ``joint_states``
+  (sensor_msgs/JointState), publishes its positions as ``effort_commands``
+  (std_msgs/Float64MultiArray), spun by ``rclpy.spin`` like every node of the package.
+
+The pinger (this process) publishes a 7-joint JointState (names, positions, velocities; stamped
+with the wall clock) and waits for the Float64MultiArray that answers it, timing the round trip
+with ``perf_counter_ns``. Pings alternate between the two targets in blocks (``--block``), so
+bursts of load on the shared machine hit both alike; pings are paced (``--period-ms``, like a
+1 kHz plant in lockstep: the next state is sent no earlier than one period after the previous
+one). A ping without an answer within 100 ms counts as lost and the pinger drains late answers
+before going on.
+
+The issue's bar: the controller's median round trip ≤ 1.3 × the echo's, and its p99 ≤ 2 ms
+(bare echo here ≈ 0.35 ms best-effort, see shared/notes/performance-anchors.md). Runs each QoS
+given (default: best_effort depth 1, then reliable depth 10) with a fresh pair of processes.
+Writes bench/results/controller_latency.json and prints a table.
+
+    python bench/bench_controller_latency.py [--pings 4000] [--warmup 300] [--block 50]
+        [--period-ms 1.0] [--qos best_effort,reliable] [--json PATH]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
+
+from robot_dynamics.testing import NodeProcess, isolate_ros   # noqa: E402
+
+PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
+MEDIAN_BAR = 1.3
+P99_BAR_MS = 2.0
+DEPTH = {'best_effort': 1, 'reliable': 10}
+
+
+def panda_urdf() -> Path:
+    for entry in sys.path:
+        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
+        if p.is_file():
+            return p
+    raise SystemExit('bench_controller_latency: example-robot-data (Panda URDF) is not installed; '
+                     'pip install -r requirements.txt')
+
+
+# --- the bare echo node (run as its own process) -----------------------------------------------
+
+def run_echo(reliability: str, depth: int) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.ros.qos import qos_profile
+
+    rclpy.init()
+    node = rclpy.create_node('bare_echo')
+    qos = qos_profile(reliability, depth)
+    pub = node.create_publisher(Float64MultiArray, 'effort_commands', qos)
+    out = Float64MultiArray()
+
+    def echo(msg):
+        out.data = msg.position
+        pub.publish(out)
+
+    node.create_subscription(JointState, 'joint_states', echo, qos)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# --- the pinger --------------------------------------------------------------------------------
+
+class Target:
+    def __init__(self, node, ns, qos):
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        self.ns = ns
+        self.pub = node.create_publisher(JointState, f'{ns}/joint_states', qos)
+        self.sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_commands', self._got, qos)
+        self.got = None
+        self.rtt_ns = []
+        self.lost = 0
+
+    def _got(self, msg):
+        self.got = time.perf_counter_ns()
+
+
+def percentiles(rtt_ns) -> dict:
+    a = np.asarray(rtt_ns, dtype=float) * 1e-6    # ms
+    return {'n': int(a.size), 'median_ms': float(np.median(a)), 'mean_ms': float(a.mean()),
+            'p90_ms': float(np.percentile(a, 90)), 'p99_ms': float(np.percentile(a, 99)),
+            'p99_9_ms': float(np.percentile(a, 99.9)), 'max_ms': float(a.max()), 'min_ms': float(a.min())}
+
+
+def run_pair(reliability, args, log_dir):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from robot_dynamics.ros.qos import qos_profile
+
+    depth = DEPTH[reliability]
+    qos = qos_profile(reliability, depth)
+    ctl = NodeProcess('torque_controller', log_dir=log_dir, remaps={'__ns': '/ctl'}, params={
+        'model': str(panda_urdf()), 'joints': PANDA_JOINTS, 'control_law': 'computed_torque',
+        'state_qos_reliability': reliability, 'state_qos_depth': depth,
+        'command_qos_reliability': reliability, 'command_qos_depth': depth})
+    echo_log = open(Path(log_dir) / f'bare_echo_{reliability}.log', 'wb')
+    import subprocess
+    echo = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo', '--reliability', reliability,
+                             '--depth', str(depth), '--ros-args', '-r', '__ns:=/echo'],
+                            stdout=echo_log, stderr=subprocess.STDOUT, start_new_session=True)
+    node = rclpy.create_node(f'latency_pinger_{reliability}')
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    diag = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+    targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos)}
+    try:
+        deadline = time.monotonic() + 60
+        while not all(t.pub.get_subscription_count() and t.sub.get_publisher_count() for t in targets.values()):
+            if time.monotonic() > deadline or ctl.returncode is not None or echo.poll() is not None:
+                raise SystemExit(f'bench: the nodes did not come up:\n{ctl.output()}')
+            ex.spin_once(timeout_sec=0.05)
+        msg = JointState()
+        msg.name = list(PANDA_JOINTS)
+        q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+        period_ns = int(args.period_ms * 1e6)
+        order = []
+        total = args.warmup + args.pings
+        k = 0
+        while k < total:
+            for name in ('controller', 'echo'):
+                for i in range(args.block):
+                    order.append((name, k + i))
+            k += args.block
+        last_pub = 0
+        for name, seq in order:
+            t = targets[name]
+            q = q0 + 1e-6 * (seq % 1000)
+            msg.position = q.tolist()
+            msg.velocity = [0.0] * 7
+            wait = last_pub + period_ns - time.perf_counter_ns()
+            if wait > 0:
+                time.sleep(wait * 1e-9)
+            now = time.time_ns()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
+            t.got = None
+            t0 = time.perf_counter_ns()
+            t.pub.publish(msg)
+            last_pub = t0
+            limit = t0 + 100_000_000
+            while t.got is None and time.perf_counter_ns() < limit:
+                ex.spin_once(timeout_sec=0.05)
+            if t.got is None:
+                t.lost += 1
+                end = time.perf_counter_ns() + 200_000_000
+                while time.perf_counter_ns() < end:    # drain a late answer
+                    ex.spin_once(timeout_sec=0.02)
+                continue
+            if seq >= args.warmup:
+                t.rtt_ns.append(t.got - t0)
+        # the controller's own view of its callback: its /diagnostics reports during the run
+        own = {}
+        for arr in diag:
+            for s in arr.status:
+                if s.name == '/ctl/torque_controller: control loop':
+                    v = {kv.key: kv.value for kv in s.values}
+                    if v.get('compute_time_median_us', 'nan') != 'nan':
+                        for key, val in v.items():
+                            if key.startswith(('compute_time', 'callback_time', 'latency')):
+                                own.setdefault(key, []).append(float(val))
+        own = {k: float(np.median(v)) for k, v in own.items()}
+    finally:
+        node.destroy_node()
+        ctl.stop()
+        try:
+            os.killpg(echo.pid, 2)
+            echo.wait(10)
+        except Exception:
+            echo.kill()
+        echo_log.close()
+    res = {name: dict(percentiles(t.rtt_ns), lost=t.lost) for name, t in targets.items()}
+    c, e = res['controller'], res['echo']
+    res['ratio_median'] = c['median_ms'] / e['median_ms']
+    res['ratio_p99'] = c['p99_ms'] / e['p99_ms']
+    res['bar_median_ok'] = res['ratio_median'] <= MEDIAN_BAR
+    res['bar_p99_ok'] = c['p99_ms'] <= P99_BAR_MS
+    res['controller_self_report'] = own   # medians over its 1 s reports
+    res['qos'] = {'reliability': reliability, 'depth': depth}
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument('--echo', action='store_true', help='run as the bare echo node (internal)')
+    ap.add_argument('--reliability', default='best_effort')
+    ap.add_argument('--depth', type=int, default=1)
+    ap.add_argument('--pings', type=int, default=4000, help='measured round trips per target and QoS')
+    ap.add_argument('--warmup', type=int, default=300, help='unmeasured round trips per target first')
+    ap.add_argument('--block', type=int, default=50, help='consecutive pings to one target')
+    ap.add_argument('--period-ms', type=float, default=1.0, help='minimum time between two pings (ms)')
+    ap.add_argument('--qos', default='best_effort,reliable', help='comma-separated: best_effort, reliable')
+    ap.add_argument('--json', default=str(HERE / 'results' / 'controller_latency.json'))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    args = ap.parse_args(own)
+    if args.echo:
+        return run_echo(args.reliability, args.depth)
+
+    isolate_ros()
+    import tempfile
+
+    import rclpy
+    rclpy.init()
+    log_dir = tempfile.mkdtemp(prefix='bench_ctl_')
+    results = {'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
+                           'loadavg_before': os.getloadavg()},
+               'settings': {'pings': args.pings, 'warmup': args.warmup, 'block': args.block,
+                            'period_ms': args.period_ms, 'model': 'panda (7 arm joints)',
+                            'law': 'computed_torque'},
+               'bars': {'median_ratio_max': MEDIAN_BAR, 'p99_max_ms': P99_BAR_MS}, 'runs': {}}
+    try:
+        for rel in [q.strip() for q in args.qos.split(',') if q.strip()]:
+            if rel not in DEPTH:
+                raise SystemExit(f'--qos: unknown reliability {rel!r}; use best_effort, reliable')
+            print(f'running {rel} (depth {DEPTH[rel]}): {args.pings} pings per target ...', flush=True)
+            results['runs'][rel] = run_pair(rel, args, log_dir)
+    finally:
+        rclpy.try_shutdown()
+    results['machine']['loadavg_after'] = os.getloadavg()
+    results['logs'] = log_dir
+
+    print()
+    print(f'Round trip joint_states -> effort_commands, Panda computed_torque, {args.pings} pings per target, '
+          f'paced at >= {args.period_ms} ms, load avg {results["machine"]["loadavg_before"][0]:.2f} '
+          f'-> {results["machine"]["loadavg_after"][0]:.2f} on {os.cpu_count()} CPUs')
+    print(f'{"qos":<12} {"target":<11} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} {"lost":>5}  (ms)')
+    for rel, r in results['runs'].items():
+        for name in ('echo', 'controller'):
+            s = r[name]
+            print(f'{rel:<12} {name:<11} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
+                  f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
+        ok_m = 'ok' if r['bar_median_ok'] else 'MISSED'
+        ok_p = 'ok' if r['bar_p99_ok'] else 'MISSED'
+        print(f'{"":<12} median ratio controller/echo {r["ratio_median"]:.3f} (bar <= {MEDIAN_BAR}: {ok_m}); '
+              f'controller p99 {r["controller"]["p99_ms"]:.3f} ms (bar <= {P99_BAR_MS} ms: {ok_p})')
+        sr = r['controller_self_report']
+        if sr:
+            print(f'{"":<12} controller self-report (its diagnostics): receipt -> publish median '
+                  f'{sr.get("compute_time_median_us", math.nan):.1f} us, whole callback median '
+                  f'{sr.get("callback_time_median_us", math.nan):.1f} us')
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2))
+    print(f'\nwrote {out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
