@@ -26,8 +26,8 @@ examples:
   robot-dynamics derive my_arm.yaml --json > eom.json      # SymPy-parsable strings
   robot-dynamics derive my_arm.yaml --python -o my_arm_eom.py
 Without --simplify every term is printed in an exact expanded form (fast, long); --simplify
-applies trigonometric simplification and pulls out common factors (slower: ~10 s for a 3R
-spatial arm on a laptop-class CPU)."""
+applies trigonometric simplification and pulls out common factors (slower: about 6 s for a
+3R spatial arm with 25 parameters, 1 s for the RRP arm, see bench/bench_symbolic.py)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
