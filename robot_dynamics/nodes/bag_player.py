@@ -5,7 +5,9 @@ with the recorded timing: message k goes out ``(log_time_k - log_time_0) / rate`
 the start. Options: ``rate`` (2.0 = twice as fast), ``clock`` (publish ``/clock`` at that many Hz
 with the bag time, for nodes with ``use_sim_time:=true``), ``topics`` (a selection),
 ``remap`` (``from:=to`` pairs, e.g. ``effort_commands:=/replay/effort_commands``), ``start_offset``
-(skip the first seconds), ``loop``, ``wait_for_subscribers`` (wait up to that long for a
+(skip the first seconds), ``loop``, ``ack_timeout`` (at the end, wait until the subscribers of
+reliable topics have acknowledged everything: retransmissions need the player alive),
+``wait_for_subscribers`` (wait up to that long for a
 subscriber on every topic before starting) and ``start_paused`` (wait for a call of the
 ``~/resume`` service, std_srvs/Trigger; ``~/pause`` pauses again, the timing resumes where it
 stopped). A progress line shows bag time, share and messages.
@@ -45,8 +47,13 @@ def _specs():
         ParamSpec('start_paused', Type.BOOL, False,
                   'wait for a call of the ~/resume service (std_srvs/Trigger) before playing; ~/pause pauses',
                   read_only=True),
-        ParamSpec('qos_depth', Type.INTEGER, 100, 'keep-last depth of the publishers', read_only=True,
+        ParamSpec('qos_depth', Type.INTEGER, 1000,
+                  'keep-last depth of the publishers (room for retransmissions)', read_only=True,
                   validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+        ParamSpec('ack_timeout', Type.DOUBLE, 10.0,
+                  's: at the end, wait up to this long until every subscriber has acknowledged every '
+                  'reliable message (a retransmission needs the player alive); 0: exit at once',
+                  read_only=True, validate=non_negative),
         ParamSpec('progress', Type.BOOL, True, 'show a progress line on stderr', read_only=True),
     ]
 
@@ -162,7 +169,26 @@ class Player:
             if not self.params['loop'] or not rclpy.ok(context=self.node.context):
                 break
         self._progress(final=True)
+        self.wait_for_acks(self.params['ack_timeout'])
         return self.played
+
+    def wait_for_acks(self, timeout: float) -> bool:
+        """Wait until every subscriber acknowledged every message of the reliable publishers (a
+        subscriber that missed a packet gets it again only while this process lives)."""
+        import rclpy
+        from rclpy.duration import Duration
+        if timeout <= 0 or not rclpy.ok(context=self.node.context):
+            return True
+        deadline = time.monotonic() + timeout
+        late = []
+        for name, pub in self.publishers.items():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(self.remap.get(name, name))
+        if late:
+            self.node.get_logger().warn(f'not every subscriber acknowledged every message after {timeout} s: '
+                                        f'{", ".join(late)}')
+        return not late
 
     def _play_once(self):
         import rclpy

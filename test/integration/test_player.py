@@ -101,7 +101,7 @@ def test_topic_selection(launch, probe, bag):
     _s, got_js = subscribe(probe, JointState, 'joint_states')
     player = launch('bag_player', args=[str(path), '--topics', 'setpoint', '--rate', '10', '--quiet', *PAUSED])
     start_when_matched(probe, player, [sub])
-    assert probe.wait_until(lambda: len(got_sp) == len(sent['/setpoint']), 60), player.output()
+    assert probe.wait_until(lambda: len(got_sp) == len(sent['/setpoint']), 60), (len(got_sp), player.output())
     assert player.proc.wait(30) == 0
     assert got_sp == sent['/setpoint'] and got_js == []
 
@@ -121,7 +121,7 @@ def test_unclosed_bag_plays_its_complete_chunks(launch, probe, bag, tmp_path):
     sub, got = subscribe(probe, JointState, 'joint_states')
     player = launch('bag_player', args=[str(cut), '--topics', 'joint_states', '--rate', '10', *PAUSED])
     start_when_matched(probe, player, [sub])
-    assert probe.wait_until(lambda: len(got) == expect, 60), player.output()
+    assert probe.wait_until(lambda: len(got) == expect, 60), (len(got), expect, player.output())
     assert player.proc.wait(30) == 0
     assert got == sent['/joint_states'][:expect]
     assert 'not closed' in player.log_path.read_text()
