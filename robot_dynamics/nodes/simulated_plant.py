@@ -69,11 +69,11 @@ def _three_or_empty(value):
 
 
 SPECS = [
-    ParamSpec('model', Type.STRING, 'planar_2r',
+    ParamSpec('model', Type.STRING, '',
               'plant model: bundled name (planar_2r, ur5e, puma560), DH YAML or URDF path, or URDF XML; '
-              'used when robot_description is empty', read_only=True),
+              'takes precedence over robot_description (as in torque_controller)', read_only=True),
     ParamSpec('robot_description', Type.STRING, '',
-              'URDF XML (the ROS convention); overrides model when set', read_only=True),
+              'URDF XML (the ROS convention); used when model is empty', read_only=True),
     ParamSpec('joints', Type.STRING_ARRAY, [],
               "joint order of effort_commands and joint_states; empty: the model's order. For a URDF, "
               'joints not listed are locked at zero (e.g. Panda fingers); for a DH model, list every '
@@ -115,6 +115,10 @@ SPECS = [
     ParamSpec('lockstep_timeout', Type.DOUBLE, 0.5,
               'lockstep: wall s without an answer before the state is published again; also the quiet '
               'period that ends a drain of duplicate answers', validate=positive),
+    ParamSpec('lockstep_subscribers', Type.INTEGER, 1,
+              'lockstep: joint_states subscribers to wait for before the first state (e.g. 2: the '
+              'controller and a recorder that must not miss the start)', read_only=True,
+              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
     ParamSpec('joint_limits', Type.BOOL, True, 'apply the joint position stops', read_only=True),
     ParamSpec('stop_tolerance', Type.DOUBLE, DEFAULT_STOP_TOLERANCE,
               'rad (m): largest penetration past a position limit', read_only=True, validate=positive),
@@ -148,7 +152,7 @@ DESCRIPTION = __doc__.split('\n\n', 1)[1].split('The physics,')[0]
 def build_model(values):
     """The plant's RobotModel from the parameters (model mismatch applied) and the index of
     each `joints` entry in the model. Raises RobotDynamicsError naming the problem."""
-    source = values['robot_description'] or values['model']
+    source = values['model'] or values['robot_description']
     if not source:
         raise ParameterError('set `model` (bundled name or path) or `robot_description` (URDF XML)')
     joints = list(values['joints'])
@@ -403,7 +407,8 @@ class SimulatedPlant(Node):
     def _lockstep_tick(self):
         now = time.monotonic()
         if self.sync.phase == WAITING_FOR_PEERS:
-            if self.state_pub.get_subscription_count() >= 1 and self.command_sub.get_publisher_count() >= 1:
+            if (self.state_pub.get_subscription_count() >= self.values['lockstep_subscribers']
+                    and self.command_sub.get_publisher_count() >= 1):
                 self.get_logger().info('lockstep: controller matched, publishing the first state')
                 self._publish_and_wait()
             return
