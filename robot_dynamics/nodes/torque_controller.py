@@ -446,9 +446,11 @@ def make_node():
                 self._reject('setpoint', exc)
                 return
             if clamped:
+                mj = self.core.model.joint_names
+                limits = ', '.join(f'{j} to [{self.core.lower[mj.index(j)]:g}, {self.core.upper[mj.index(j)]:g}]'
+                                   for j in clamped)
                 self._throttle(('setpoint', 'clamped'), self._log.warning,
-                               f'setpoint: position of {clamped} outside the joint limits: clamped '
-                               f'(limits {self.core.lower.tolist()} .. {self.core.upper.tolist()})')
+                               f'setpoint: position of {clamped} outside the joint limits: clamped ({limits})')
             if was == HOLDING and self.core.mode == TRACKING:
                 self._log.info('setpoint received: tracking it')
 

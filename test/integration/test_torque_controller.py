@@ -5,7 +5,8 @@ Three controller processes serve the whole module, started together (each in its
   parameter service, bad input;
 * ``/b``: Panda (URDF path, 7 arm joints, fingers locked), short timeouts: stale state and
   setpoint, wrench frames;
-* ``/c``: planar_2r with ``use_sim_time``: timeouts follow /clock, published by the test.
+* ``/c``: planar_2r with ``use_sim_time``: timeouts follow /clock, published by the test;
+* ``/d``: Panda from ``robot_description`` (URDF XML), ``gravity`` law, ``rate_hz`` timer.
 Every expected effort is the pure law (robot_dynamics.control) computed here. No fixed sleeps:
 each wait polls a condition under a generous deadline; the only fixed windows are the
 "nothing is published for a while" checks, which cannot be observed any other way.
@@ -158,6 +159,8 @@ def rig(tmp_path_factory):
                                                 state_timeout=1.0, setpoint_timeout=0.5), log_dir)
         ctl['c'] = Controller(probe, '/c', dict(common, model='planar_2r', use_sim_time=True, state_timeout=0.5),
                               log_dir)
+        ctl['d'] = Controller(probe, '/d', dict(common, robot_description=panda_urdf().read_text(), joints=PANDA,
+                                                control_law='gravity', rate_hz=20.0, state_timeout=0.0), log_dir)
         sim = {'t': 100.0}
 
         def tick():
@@ -456,6 +459,21 @@ def test_use_sim_time_timeouts_follow_clock(rig):
     assert list(c.cmds[n].data) == [0.0, 0.0]
     # the zero command's controller_state is stamped with the node clock: simulated time
     assert probe.wait_until(lambda: any(abs(stamp_of(m) - 101.0) < 0.2 for m in c.states), DEADLINE)
+
+
+def test_robot_description_and_the_rate_timer(rig):
+    d, probe = rig['d'], rig['probe']
+    model = rd.load_model(panda_urdf(), joints=PANDA)
+    q = np.array([0.3, -0.6, 0.1, -2.1, 0.2, 1.4, 0.5])
+    st, _ = d.exchange(PANDA, q, np.zeros(7))
+    g = model.gravity_torque(q)
+    np.testing.assert_allclose(st.effort, g, rtol=1e-12, atol=1e-12)
+    n, t = len(d.cmds), stamp_of(st)
+    # no more joint_states: the 20 Hz timer keeps commanding from the latest state
+    assert probe.wait_until(lambda: len(d.cmds) >= n + 5, DEADLINE)
+    for c in d.cmds[n:n + 5]:
+        np.testing.assert_allclose(c.data, g, rtol=1e-12, atol=1e-12)
+    assert all(abs(stamp_of(m) - t) < 1e-6 for m in d.states[-3:])   # stamped with the answered state
 
 
 @pytest.mark.parametrize('params, expected', [
