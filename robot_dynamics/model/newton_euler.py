@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_dynamics.model import dh as dhmod
+from robot_dynamics.model.lagrange import _axis_motion   # the joint's own motion (Rodrigues)
 
 
 @dataclass(frozen=True)
@@ -100,16 +101,6 @@ class JointLoads:
                       'type': 'revolute' if self.revolute[i] else 'prismatic',
                       'tau': float(self.tau[i]), 'actuator_tau': float(self.actuator_tau[i])},
                      **{k: getattr(self, k)[i].tolist() for k in keys}) for i in range(self.dof)]
-
-
-def _axis_motion(axis, revolute, q):
-    T = np.eye(4)
-    if revolute:
-        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-        T[:3, :3] = np.eye(3) + np.sin(q) * K + (1.0 - np.cos(q)) * (K @ K)
-    else:
-        T[:3, 3] = axis * q
-    return T
 
 
 def chain_frames(model) -> tuple:
