@@ -325,7 +325,6 @@ def make_node():
             self._period = Period()
             self._window_counters = dict(self.core.counters)
             self._window_saturated = self.core.saturated_count.copy()
-            self._window_commands = 0
 
             qos_state = topics.qos_profile(values['state_qos_reliability'], values['state_qos_depth'])
             qos_sp = topics.qos_profile(values['setpoint_qos_reliability'], values['setpoint_qos_depth'])
