@@ -57,6 +57,8 @@ _TOP_KEYS = {'joints', 'start', 'max_velocity', 'max_acceleration', 'blend_fract
              'segments', 'name', 'description'}
 # slack on limit checks (rounding in the closed forms), relative
 _LIMIT_SLACK = 1e-9
+# the plan's point before a step's jump, s (so an interpolating follower jumps, not ramps)
+JUMP_LEAD = 1e-6
 
 
 class TrajectoryError(RobotDynamicsError, ValueError):
@@ -178,11 +180,26 @@ class Trajectory:
         return q, qd, qdd
 
     def plan_times(self, period: float) -> np.ndarray:
-        """Sample times for the whole plan: every ``period`` s plus every segment boundary, 0..T."""
+        """Sample times for the whole plan, 0..T: every ``period`` s, plus every segment boundary
+        and every LSPB blend corner, each also :data:`JUMP_LEAD` s before (where the acceleration,
+        or a step's position, jumps: the point before carries the left-hand value). So the points,
+        interpolated with quintic Hermite polynomials
+        (:class:`~robot_dynamics.trajectory.sampled.PlanSampler`), give back every hold, step,
+        trapezoid and quintic exactly (to rounding) outside those 1 µs transitions, and a sine to
+        ~1e-9 at 10 ms spacing."""
         if not (period > 0 and math.isfinite(period)):
             raise ValueError(f'period must be a finite number > 0 s, got {period}')
         grid = np.arange(0.0, self.duration, period)
-        return np.unique(np.concatenate([grid, self.start_times, [self.duration]]))
+        corners = list(self.start_times[1:]) + [self.duration]
+        for t0, seg in zip(self.start_times, self.segments):
+            if isinstance(seg, Move) and isinstance(seg.profile, LSPB):
+                corners += [t0 + seg.profile.blend_time, t0 + seg.duration - seg.profile.blend_time]
+        extra = corners + [c - JUMP_LEAD for c in corners if c > JUMP_LEAD]
+        special = np.unique(np.concatenate([self.start_times, extra, [self.duration]]))
+        # a grid point within 1 ns of a special one would make a near-zero interval, or stand in
+        # for a corner on its wrong side: the special point wins
+        near = np.abs(grid[:, None] - special[None, :]).min(axis=1) <= 1e-9 if grid.size else grid.astype(bool)
+        return np.unique(np.concatenate([grid[~near], special]))
 
     def peaks(self):
         """(max |q̇|, max |q̈|) per joint over the whole trajectory (closed form per segment)."""

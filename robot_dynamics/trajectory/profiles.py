@@ -29,6 +29,9 @@ QUINTIC_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
 # with only a duration given, an LSPB spends this share of T in each blend (v = 1/(T(1 − b)))
 DEFAULT_BLEND_FRACTION = 1.0 / 3.0
 
+# s: a time this close to an LSPB blend corner counts as the corner (takes the value on its right)
+_CORNER_EPS = 1e-10
+
 # relative slack when a stated duration is compared with the minimum one
 _TIME_TOLERANCE = 1e-9
 
@@ -122,8 +125,9 @@ class LSPB:
         raw = np.asarray(t, dtype=float)
         tb, T, v, a = self.blend_time, self.duration, self.v, self.a
         t = np.clip(raw, 0.0, T)
-        rise = t < tb
-        fall = t > T - tb
+        # at a blend corner (to within rounding of the caller's time arithmetic): the right-hand value
+        rise = t < tb - _CORNER_EPS
+        fall = t >= T - tb - _CORNER_EPS
         s = np.where(rise, 0.5 * a * t * t,
                      np.where(fall, 1.0 - 0.5 * a * (T - t) ** 2, 0.5 * a * tb * tb + v * (t - tb)))
         sd = np.where(rise, a * t, np.where(fall, a * (T - t), v))
