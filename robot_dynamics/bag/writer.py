@@ -25,6 +25,7 @@ No rclpy here (serialising a message object imports ``rclpy.serialization`` on d
 """
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, field
@@ -242,6 +243,8 @@ class BagWriter:
     def write_channel(self, t: TopicRecord, data, log_time: int, publish_time=None, sequence: int = 0):
         """:meth:`write` for a TopicRecord already looked up (the recorder's hot path)."""
         log_time = int(log_time)
+        if log_time < 0:
+            raise BagError(f'{t.name}: log_time must be >= 0 ns, got {log_time}')
         if (self._chunk_first is not None and self.chunk_interval_ns
                 and log_time - self._chunk_first >= self.chunk_interval_ns):
             self.flush()                           # this message would make the chunk too long
@@ -324,8 +327,36 @@ class BagWriter:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+            return
+        try:                # keep what was written readable; the original error is what matters
+            self.close()
+        except Exception:
+            pass
+
+
+def model_record(model: str, joints=()) -> dict:
+    """The ``robot_dynamics`` metadata record for a model source: the source string, the joints,
+    and the text of the file it names (a path, or a bundled model's file) so the bag stays
+    analysable where the file is not."""
+    rec = {'model': model, 'model_joints': json.dumps(list(joints or []))}
+    if not model:
+        return rec
+    path = Path(model).expanduser()
+    if not path.is_file():
+        try:
+            from robot_dynamics.paths import robots_dir
+            candidates = [p for p in robots_dir().iterdir() if p.stem == model]
+        except (OSError, FileNotFoundError):
+            candidates = []
+        path = candidates[0] if candidates else None
+    if path is not None and path.is_file():
+        rec['model_file'] = str(path.resolve())
+        rec['model_format'] = 'dh_yaml' if path.suffix in ('.yaml', '.yml') else 'urdf'
+        rec['model_text'] = path.read_text(encoding='utf-8', errors='replace')
+    return rec
 
 
 def now_ns() -> int:

@@ -27,14 +27,13 @@ In another program's process: :class:`Recorder` (own rclpy context and thread; `
 from __future__ import annotations
 
 import argparse
-import json
 import queue
 import sys
 import threading
 import time
 from pathlib import Path
 
-from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.bag.writer import BagWriter, model_record
 from robot_dynamics.ros import qos as topics_mod
 
 NAME = 'mcap_recorder'
@@ -84,28 +83,6 @@ def _specs():
 
 
 TOPICS_HELP = ['<topics> (in, any type): recorded as they are published']
-
-
-def model_record(model: str, joints=()) -> dict:
-    """The ``robot_dynamics`` metadata record for a model source: the source string, the joints,
-    and the text of the file it names (a path, or a bundled model's file) so the bag stays
-    analysable where the file is not."""
-    rec = {'model': model, 'model_joints': json.dumps(list(joints or []))}
-    if not model:
-        return rec
-    path = Path(model).expanduser()
-    if not path.is_file():
-        try:
-            from robot_dynamics.paths import robots_dir
-            candidates = [p for p in robots_dir().iterdir() if p.stem == model]
-        except (OSError, FileNotFoundError):
-            candidates = []
-        path = candidates[0] if candidates else None
-    if path is not None and path.is_file():
-        rec['model_file'] = str(path.resolve())
-        rec['model_format'] = 'dh_yaml' if path.suffix in ('.yaml', '.yml') else 'urdf'
-        rec['model_text'] = path.read_text(encoding='utf-8', errors='replace')
-    return rec
 
 
 def make_recorder_node(**kwargs):

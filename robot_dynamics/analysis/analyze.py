@@ -1,0 +1,468 @@
+r"""``analyze_bag(path, model=None, out_dir=None) -> Summary``: the figures of a recorded run.
+
+What is computed (per joint and overall; formulas in :mod:`robot_dynamics.analysis.metrics`):
+
+* tracking error e = q_d − q (RMS, max, final), with q_d from ``controller_state`` (else ``setpoint``);
+* step responses where the reference jumps (rise time 10–90 %, overshoot, 2 % settling time);
+* torque peak and RMS, applied (``joint_states.effort``) and commanded (``controller_state.effort``);
+  saturation share (the controller's ``saturation`` term non-zero; without terms: |τ| at the
+  model's effort limit);
+* controller latency: receive time of ``controller_state`` minus the stamp of the state it answers
+  when the stamps run on the recorder's clock; otherwise (simulated-time stamps) minus the receive
+  time of that state (``latency.method`` says which). p50, p99, max;
+* loop period and jitter of ``joint_states`` (stamps and receive times), ``controller_state`` and
+  ``effort_commands`` (receive times); states left unanswered;
+* mechanical power τ q̇ and energy ∫ τ q̇ dt (applied torque);
+* model residual r = τ_applied − ID(q, q̇, q̈) with q̈ from a Savitzky–Golay derivative of q̇;
+  the applied torque is matched to the state it acted on: the lag (in samples) that best lines
+  ``joint_states.effort`` up with the commands (the simulated plant publishes with state k the
+  torque applied from k−1 to k: lag 1) unless ``effort_lag`` is given. Also the fitted mass
+  scale: the arm behaves like the model with masses × s.
+
+The model (for the residual and the effort limits): the ``model`` argument (a RobotModel, or a
+source for ``load_model``), else the ``robot_dynamics`` metadata record of the bag (written by
+``robot-dynamics record --model``: the source, its joints, and the model file's text).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from robot_dynamics.analysis import metrics
+from robot_dynamics.analysis.run import RunSeries, load_run
+
+DEFAULT_STEP_THRESHOLD = 0.01     # rad (m) per sample
+DEFAULT_QDD_WINDOW = 11           # samples
+MAX_EFFORT_LAG = 3
+
+
+@dataclass
+class Summary:
+    """The result of an analysis: ``figures`` (JSON-ready mapping, also ``summary.json``), the
+    aligned ``series`` (numpy), the derived arrays, the model used, and where the report went."""
+
+    figures: dict
+    series: RunSeries
+    derived: dict = field(default_factory=dict)       # error, qdd, residual, latency_s, power ...
+    model: object = None
+    out_dir: Optional[Path] = None
+    label: str = ''
+
+    @property
+    def notes(self) -> list:
+        return self.figures.get('notes', [])
+
+    def headline(self) -> list:
+        """(label, overall value, per-joint values) rows of the headline table, formatted."""
+        return headline_rows(self.figures)
+
+    def table(self) -> str:
+        return format_table(self.figures)
+
+    def to_json(self) -> str:
+        return json.dumps(self.figures, indent=2, default=_json_default)
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(type(x).__name__)
+
+
+def _clean(x):
+    """NaN/inf -> None, numpy -> Python, recursively (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _per_joint(joints, values):
+    return {j: v for j, v in zip(joints, np.asarray(values, float).tolist())}
+
+
+# --- the model ------------------------------------------------------------------------------------
+
+def resolve_model(model, bag):
+    """(RobotModel or None, description). ``model``: a RobotModel, a load_model source, or None
+    (then the bag's ``robot_dynamics`` record)."""
+    from robot_dynamics import RobotModel, load_model
+    if isinstance(model, RobotModel):
+        return model, {'name': model.name, 'source': str(model.source), 'from': 'argument'}
+    if model:
+        m = load_model(model)
+        return m, {'name': m.name, 'source': str(model), 'from': 'argument'}
+    rec = bag.metadata_record('robot_dynamics')
+    if not rec or not rec.get('model'):
+        return None, None
+    joints = json.loads(rec.get('model_joints') or '[]') or None
+    src, text = rec['model'], rec.get('model_text')
+    if text:     # the model file as it was when the run was recorded
+        import yaml
+        m = load_model(yaml.safe_load(text) if rec.get('model_format') == 'dh_yaml' else text, joints=joints)
+        return m, {'name': m.name, 'source': src, 'from': 'bag (model file text stored at recording)'}
+    try:
+        m = load_model(src, joints=joints)
+    except Exception as exc:
+        from robot_dynamics.exceptions import ModelLoadError
+        raise ModelLoadError(f'the bag names the model {src!r}, which cannot be loaded here ({exc}); '
+                             f'pass the model with --model') from exc
+    return m, {'name': m.name, 'source': src, 'from': 'bag'}
+
+
+def fit_model_joints(model, joints):
+    """A URDF model loaded with all its movable joints (Panda's fingers...) is reloaded with only
+    the joints the run has, the others locked; otherwise the model must cover the run's joints."""
+    if model is None or set(model.joint_names) == set(joints):
+        return model
+    missing = [j for j in joints if j not in model.joint_names]
+    if not missing and model.urdf_xml is not None:
+        from robot_dynamics import load_model
+        m = load_model(model.urdf_xml, joints=[j for j in model.joint_names if j in joints])
+        m.gravity = model.gravity
+        return m
+    if missing or len(model.joint_names) != len(joints):
+        from robot_dynamics.exceptions import JointMismatch
+        raise JointMismatch(f'the model {model.name} has joints {", ".join(model.joint_names)}; the run has '
+                            f'{", ".join(joints)}: pick the model of this run (--model)')
+    return model
+
+
+# --- the figures ----------------------------------------------------------------------------------
+
+def effort_lag(series: RunSeries, max_lag: int = MAX_EFFORT_LAG):
+    """The lag L (samples) for which joint_states.effort[k + L] best equals the commanded torque
+    answering state k (median |difference|); None if either is missing."""
+    tau, cmd = series.tau, series.tau_cmd
+    if np.isnan(tau).all() or np.isnan(cmd).all():
+        return None, None
+    best = None
+    for L in range(0, max_lag + 1):
+        a = tau[L:] if L else tau
+        b = cmd[:cmd.shape[0] - L] if L else cmd
+        d = np.abs(a - b)
+        d = d[np.isfinite(d)]
+        if d.size == 0:
+            continue
+        med = float(np.median(d))
+        if best is None or med < best[1] - 1e-12:
+            best = (L, med)
+    return best if best else (None, None)
+
+
+def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
+                qdd_window=DEFAULT_QDD_WINDOW, effort_lag_samples=None):
+    """(figures, derived arrays) of an aligned run; ``model`` (RobotModel or None) for the
+    residual and the effort limits."""
+    J = series.joints
+    t = series.t
+    notes = list(series.notes)
+    fig = {'samples': int(t.size), 'joints': list(J),
+           'duration_s': float(t[-1] - t[0]) if t.size > 1 else 0.0,
+           'reference': series.reference_source}
+    derived = {}
+    # tracking
+    if series.reference_source:
+        tr = metrics.tracking_error(series.q, series.q_d)
+        fig['tracking'] = {'rms': _per_joint(J, tr['rms']), 'max': _per_joint(J, tr['max']),
+                           'final': _per_joint(J, tr['final']), 'overall_rms': tr['overall_rms'],
+                           'overall_max': tr['overall_max'], 'overall_final': tr['overall_final'],
+                           'samples': tr['samples']}
+        derived['error'] = series.q_d - series.q
+        steps = []
+        for j, k, end in metrics.detect_steps(series.q_d, step_threshold):
+            sr = metrics.step_response(t, series.q, series.q_d, j, k, end).to_dict()
+            sr['joint'] = J[j]
+            steps.append(sr)
+        fig['steps'] = steps
+    else:
+        fig['tracking'] = None
+        fig['steps'] = []
+    # torques
+    applied = metrics.torque_stats(series.tau)
+    commanded = metrics.torque_stats(series.tau_cmd)
+    fig['torque'] = {
+        'applied': {'peak': _per_joint(J, applied['peak']), 'rms': _per_joint(J, applied['rms']),
+                    'samples': applied['samples']},
+        'commanded': {'peak': _per_joint(J, commanded['peak']), 'rms': _per_joint(J, commanded['rms']),
+                      'samples': commanded['samples']}}
+    # saturation
+    sat_mask = None
+    if 'saturation' in series.terms:
+        answered = np.isfinite(series.terms['saturation']).all(axis=1)
+        sat_mask = metrics.saturation_from_terms(series.terms['saturation'], series.tau_cmd)[answered]
+        method = 'controller_terms saturation term non-zero'
+    elif model is not None and np.isfinite(model.limits.effort).any():
+        tau = series.tau_cmd if not np.isnan(series.tau_cmd).all() else series.tau
+        ok = np.isfinite(tau).all(axis=1)
+        lim = _model_order(model, J, model.limits.effort)
+        sat_mask = metrics.saturation_from_limits(tau[ok], lim)
+        method = "|tau| at the model's effort limit"
+    if sat_mask is not None and sat_mask.shape[0]:
+        share = metrics.saturation_share(sat_mask)
+        fig['saturation'] = {'method': method, 'per_joint': _per_joint(J, share['per_joint']),
+                             'any': share['any'], 'samples': int(sat_mask.shape[0])}
+    else:
+        fig['saturation'] = None
+    # latency
+    fig['latency'], derived['latency_s'] = _latency(series)
+    # loop
+    fig['loop'] = _loop(series)
+    # power
+    lag_info = effort_lag(series) if effort_lag_samples is None else (int(effort_lag_samples), None)
+    lag = lag_info[0] or 0
+    tau_app = _shift(series.tau, lag)
+    if not np.isnan(series.qd).all() and not np.isnan(tau_app).all():
+        pe = metrics.power_energy(t, tau_app, series.qd)
+        fig['power'] = {'energy_J': _per_joint(J, pe['energy']), 'positive_work_J': _per_joint(J, pe['positive_work']),
+                        'total_energy_J': pe['total_energy'], 'total_positive_work_J': pe['total_positive_work'],
+                        'peak_total_power_W': pe['peak_total_power']}
+        derived['power'] = np.asarray(tau_app) * series.qd
+    else:
+        fig['power'] = None
+    # residual
+    fig['residual'] = None
+    derived['effort_lag'] = lag
+    if model is None:
+        notes.append('no model (pass --model, or record with --model): no model residual')
+    elif np.isnan(series.qd).all() or np.isnan(series.tau).all():
+        notes.append('joint_states lack velocities or efforts: no model residual')
+    else:
+        t0 = time.perf_counter()
+        res, arrays = model_residual(series, model, qdd_window=qdd_window, lag=lag)
+        res['seconds'] = time.perf_counter() - t0
+        res['effort_lag'] = lag
+        res['effort_lag_method'] = ('given' if effort_lag_samples is not None else
+                                    f'best match of joint_states.effort with controller_state.effort '
+                                    f'(median |difference| {lag_info[1]:.3g} N m)' if lag_info[1] is not None
+                                    else 'no commands to match: 0')
+        fig['residual'] = res
+        derived.update(arrays)
+    fig['notes'] = notes
+    return fig, derived
+
+
+def _model_order(model, joints, values):
+    where = {j: i for i, j in enumerate(model.joint_names)}
+    v = np.asarray(values, float)
+    return np.array([v[where[j]] if j in where else np.inf for j in joints])
+
+
+def _shift(a, lag):
+    """a[k + lag] at row k (NaN past the end)."""
+    if not lag:
+        return a
+    out = np.full_like(a, np.nan)
+    out[:a.shape[0] - lag] = a[lag:]
+    return out
+
+
+def _latency(series: RunSeries):
+    answered = series.cs_log_ns >= 0
+    if not answered.any():
+        return None, None
+    cs_log = series.cs_log_ns[answered]
+    stamps = series.stamp_ns[answered]
+    offset = np.median(np.abs(series.js_log_ns - series.stamp_ns))
+    if offset < 10e9:     # the stamps run on the recorder's clock (wall time, or sim time for both)
+        lat = (cs_log - stamps) / 1e9
+        method = 'receive time of controller_state - stamp of the state it answers'
+    else:
+        lat = (cs_log - series.js_log_ns[answered]) / 1e9
+        method = ('receive time of controller_state - receive time of the state it answers (the stamps '
+                  'are simulated time, not the recorder\'s clock)')
+    d = metrics.distribution(lat)
+    fig = {'method': method, 'count': d['count'], 'p50_ms': d['p50'] * 1e3, 'p99_ms': d['p99'] * 1e3,
+           'max_ms': d['max'] * 1e3, 'mean_ms': d['mean'] * 1e3, 'min_ms': d['min'] * 1e3}
+    full = np.full(series.t.size, np.nan)
+    full[answered] = lat
+    return fig, full
+
+
+def _loop(series: RunSeries) -> dict:
+    def ms(p):
+        return {k: (v * 1e3 if k in ('median', 'mean', 'jitter_std', 'jitter_p99', 'max') else v)
+                for k, v in p.items()}
+    out = {'joint_states_stamps': ms(metrics.period_stats(series.stamp_ns)),
+           'joint_states_received': ms(metrics.period_stats(series.js_log_ns))}
+    for topic in ('/controller_state', '/effort_commands'):
+        if topic in series.topic_log_ns:
+            out[topic.strip('/') + '_received'] = ms(metrics.period_stats(series.topic_log_ns[topic]))
+    out['unanswered_states'] = int((series.cs_log_ns < 0).sum()) if series.reference_source == 'controller_state' \
+        else None
+    return out
+
+
+def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, lag=0):
+    """Residual figures and arrays: r = τ_applied − ID(q, q̇, q̈), per joint in series order."""
+    from robot_dynamics.analysis.dynamics import inverse_dynamics_batch
+    J = series.joints
+    where = {j: i for i, j in enumerate(J)}
+    missing = [j for j in model.joint_names if j not in where]
+    if missing:
+        from robot_dynamics.exceptions import JointMismatch
+        raise JointMismatch(f'the model {model.name} has joint(s) {", ".join(missing)} that joint_states '
+                            f'lacks (it has {", ".join(J)})')
+    cols = np.array([where[j] for j in model.joint_names])
+    qdd, method = metrics.acceleration(series.t, series.qd, window=qdd_window)
+    q, qd, a = series.q[:, cols], series.qd[:, cols], qdd[:, cols]
+    ok = np.isfinite(q).all(1) & np.isfinite(qd).all(1) & np.isfinite(a).all(1)
+    rigid = np.full(q.shape, np.nan)
+    friction = np.full(q.shape, np.nan)
+    t0 = time.perf_counter()
+    rigid[ok], friction[ok] = inverse_dynamics_batch(model, q[ok], qd[ok], a[ok])
+    id_seconds = time.perf_counter() - t0
+    tau = _shift(series.tau, lag)[:, cols]
+    stats = metrics.residual_stats(tau, rigid + friction, rigid, friction)
+    names = model.joint_names
+    fig = {'qdd_method': method, 'rms': _per_joint(names, stats['rms']), 'mean': _per_joint(names, stats['mean']),
+           'max': _per_joint(names, stats['max']), 'median_abs': _per_joint(names, stats['median_abs']),
+           'relative_rms': _per_joint(names, stats['relative_rms']),
+           'overall_rms': stats['overall_rms'], 'overall_relative_rms': stats['overall_relative_rms'],
+           'mass_scale': stats['mass_scale'], 'samples': stats['samples'],
+           'inverse_dynamics_seconds': id_seconds,
+           'inverse_dynamics_rate': int(ok.sum()) / id_seconds if id_seconds > 0 else None}
+    back = np.argsort(cols)
+    full = lambda x: x[:, back] if len(cols) == len(J) else x   # noqa: E731  (model order == series order when complete)
+    return fig, {'qdd': qdd, 'tau_model': full(rigid + friction), 'residual': full(tau - (rigid + friction)),
+                 'residual_joints': list(names)}
+
+
+# --- entry point ----------------------------------------------------------------------------------
+
+def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
+                qdd_window=DEFAULT_QDD_WINDOW, effort_lag=None, plots=True, csv_rows=20000,
+                progress=None, label=None) -> Summary:
+    """Analyse a bag folder or .mcap file; write the report to ``out_dir`` if given.
+
+    Args:
+        model: RobotModel or load_model source; default: the bag's ``robot_dynamics`` record.
+        step_threshold: a reference jump of at least this much in one sample is a step (rad, m).
+        qdd_window: Savitzky–Golay window for q̈ (samples, odd).
+        effort_lag: samples by which joint_states.effort trails the state it acted on (default:
+            found from the commands).
+        plots: write PNG plots; csv_rows: at most this many rows in ``series.csv`` (every k-th
+            sample; 0: all).
+        progress: callback(done, total) while reading.
+    Raises:
+        NotABagError, MissingTopicsError, BagError: naming what was found and what is missing.
+    """
+    from robot_dynamics.bag.reader import open_bag
+    timing = {}
+    t0 = time.perf_counter()
+    with open_bag(path) as bag:
+        m, model_info = resolve_model(model, bag)
+        series = load_run(bag, progress=progress)
+        m = fit_model_joints(m, series.joints)
+        bag_info = {'path': str(bag.path), 'closed': bag.closed, 'problems': list(bag.problems),
+                    'duration_s': bag.duration_s, 'message_count': bag.message_count,
+                    'topics': {t.name: {'type': t.type, 'count': t.message_count} for t in bag.topics.values()}}
+    timing['read_s'] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    fig, derived = analyze_run(series, m, step_threshold=step_threshold, qdd_window=qdd_window,
+                               effort_lag_samples=effort_lag)
+    timing['metrics_s'] = time.perf_counter() - t1
+    if not bag_info['closed']:
+        fig['notes'].insert(0, 'the bag was not closed: ' + '; '.join(bag_info['problems']))
+    fig = {'bag': bag_info, 'model': model_info, **fig, 'timing': timing}
+    summary = Summary(_clean(fig), series, derived, m, label=label or Path(str(path)).name)
+    if out_dir is not None:
+        from robot_dynamics.analysis.report import write_report
+        t2 = time.perf_counter()
+        write_report(summary, out_dir, plots=plots, csv_rows=csv_rows)
+        summary.figures['timing']['report_s'] = time.perf_counter() - t2
+        (Path(out_dir) / 'summary.json').write_text(summary.to_json() + '\n', encoding='utf-8')
+    summary.figures['timing']['total_s'] = time.perf_counter() - t0
+    if out_dir is not None:
+        (Path(out_dir) / 'summary.json').write_text(summary.to_json() + '\n', encoding='utf-8')
+    return summary
+
+
+# --- the headline table ---------------------------------------------------------------------------
+
+def _fmt(x, scale=1.0, digits=4):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return '-'
+    return f'{x * scale:.{digits}g}'
+
+
+def headline_rows(f) -> list:
+    """[(label, overall, [per joint...]), ...] of the main figures (strings)."""
+    J = f.get('joints', [])
+    rows = []
+
+    def per(d, scale=1.0):
+        return [_fmt((d or {}).get(j), scale) for j in J]
+    tr = f.get('tracking')
+    if tr:
+        rows.append(('tracking RMS [rad]', _fmt(tr['overall_rms']), per(tr['rms'])))
+        rows.append(('tracking max [rad]', _fmt(tr['overall_max']), per(tr['max'])))
+        rows.append(('final error [rad]', _fmt(tr['overall_final']), per(tr['final'])))
+    tq = f.get('torque', {})
+    src = 'applied' if tq.get('applied', {}).get('samples') else 'commanded'
+    if tq.get(src, {}).get('samples'):
+        peaks = [v for v in tq[src]['peak'].values() if v is not None]
+        rows.append((f'torque peak [N m] ({src})', _fmt(max(peaks) if peaks else None), per(tq[src]['peak'])))
+        rows.append((f'torque RMS [N m] ({src})', '', per(tq[src]['rms'])))
+    sat = f.get('saturation')
+    if sat:
+        rows.append(('saturated [% of samples]', _fmt(sat['any'], 100, 3), per(sat['per_joint'], 100)))
+    res = f.get('residual')
+    if res:
+        rows.append(('model residual RMS [N m]', _fmt(res['overall_rms']), per(res['rms'])))
+        rows.append(('fitted mass scale', _fmt(res['mass_scale']), [''] * len(J)))
+    lat = f.get('latency')
+    if lat:
+        rows.append(('latency p50/p99/max [ms]', f"{_fmt(lat['p50_ms'], 1, 3)} / {_fmt(lat['p99_ms'], 1, 3)} / "
+                                                 f"{_fmt(lat['max_ms'], 1, 3)}", [''] * len(J)))
+    loop = f.get('loop', {}).get('joint_states_received')
+    if loop and loop.get('count'):
+        rows.append(('state period [ms] / jitter', f"{_fmt(loop['median'], 1, 4)} / {_fmt(loop['jitter_std'], 1, 3)}",
+                     [''] * len(J)))
+    pw = f.get('power')
+    if pw:
+        rows.append(('energy [J] (positive work)', f"{_fmt(pw['total_energy_J'])} ({_fmt(pw['total_positive_work_J'])})",
+                     per(pw['energy_J'])))
+    steps = f.get('steps') or []
+    for s in steps[:8]:
+        rows.append((f"step {s['joint']} @ {s['time']:.3g} s: rise/OS/settle",
+                     f"{_fmt(s['rise_time'], 1e3, 3)} ms / {_fmt(s['overshoot'], 1, 3)} % / "
+                     f"{_fmt(s['settling_time'], 1e3, 4) + ' ms' if s['settled'] else 'not settled'}", [''] * len(J)))
+    return rows
+
+
+def format_table(f) -> str:
+    """The headline table as text (what ``robot-dynamics analyze`` prints)."""
+    rows = headline_rows(f)
+    J = f.get('joints', [])
+    head = ['figure', 'overall'] + list(J)
+    body = [[r[0], r[1]] + list(r[2]) for r in rows]
+    widths = [max(len(str(x[i])) for x in [head] + body) for i in range(len(head))]
+    lines = [f"run: {f.get('bag', {}).get('path', '?')}  ({f.get('duration_s', 0):.3f} s, {f.get('samples')} states, "
+             f"reference: {f.get('reference') or 'none'}, model: "
+             f"{(f.get('model') or {}).get('name') or 'none'})"]
+    lines.append('  '.join(h.ljust(w) for h, w in zip(head, widths)))
+    lines.append('  '.join('-' * w for w in widths))
+    for b in body:
+        lines.append('  '.join(str(x).ljust(w) for x, w in zip(b, widths)))
+    for n in f.get('notes', []):
+        lines.append(f'note: {n}')
+    return '\n'.join(lines)

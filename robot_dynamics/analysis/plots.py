@@ -1,0 +1,149 @@
+"""PNG plots of an analysed run (matplotlib, Agg backend: no display needed).
+
+Long runs are thinned for drawing to at most ``MAX_POINTS`` points per line by taking every k-th
+sample (the figures themselves always use every sample).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+MAX_POINTS = 20000
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg', force=True)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _every(n):
+    return max(1, int(math.ceil(n / MAX_POINTS)))
+
+
+def _grid(plt, n, title, height=1.9):
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(9, 1.2 + height * n), squeeze=False)
+    fig.suptitle(title)
+    return fig, axes[:, 0]
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return path
+
+
+def write_plots(summary, out_dir) -> list:
+    """Write the plots of a :class:`~robot_dynamics.analysis.analyze.Summary`; return the paths."""
+    plt = _plt()
+    out = Path(out_dir)
+    s, d = summary.series, summary.derived
+    k = _every(s.t.size)
+    t = s.t[::k]
+    J = s.joints
+    paths = []
+    if s.reference_source:
+        fig, axes = _grid(plt, len(J), f'positions and reference ({s.reference_source})')
+        for i, ax in enumerate(axes):
+            ax.plot(t, s.q_d[::k, i], label='q_d (reference)', lw=1.0, color='tab:orange')
+            ax.plot(t, s.q[::k, i], label='q (measured)', lw=1.0, color='tab:blue')
+            ax.set_ylabel(f'{J[i]}\n[rad]')
+        axes[0].legend(loc='upper right', fontsize=8)
+        axes[-1].set_xlabel('t [s]')
+        paths.append(_save(fig, out / 'positions.png'))
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for i in range(len(J)):
+            ax.plot(t, d['error'][::k, i], lw=0.8, label=J[i])
+        ax.set_title('tracking error e = q_d - q')
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('e [rad]')
+        ax.legend(fontsize=8, ncol=min(4, len(J)))
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / 'errors.png'))
+    fig, axes = _grid(plt, len(J), 'torques')
+    for i, ax in enumerate(axes):
+        if not np.isnan(s.tau[:, i]).all():
+            ax.plot(t, s.tau[::k, i], lw=1.0, label='applied (joint_states)')
+        if not np.isnan(s.tau_cmd[:, i]).all():
+            ax.plot(t, s.tau_cmd[::k, i], lw=0.8, ls='--', label='commanded (controller_state)')
+        if 'tau_model' in d:
+            ax.plot(t, d['tau_model'][::k, i], lw=0.8, ls=':', label='model ID(q, qd, qdd)')
+        ax.set_ylabel(f'{J[i]}\n[N m]')
+    axes[0].legend(loc='upper right', fontsize=8)
+    axes[-1].set_xlabel('t [s]')
+    paths.append(_save(fig, out / 'torques.png'))
+    if s.terms:
+        fig, axes = _grid(plt, len(J), 'controller terms (controller_terms)')
+        for i, ax in enumerate(axes):
+            for name, arr in s.terms.items():
+                if np.nanmax(np.abs(arr[:, i])) > 0 if not np.isnan(arr[:, i]).all() else False:
+                    ax.plot(t, arr[::k, i], lw=0.8, label=name)
+            ax.set_ylabel(f'{J[i]}\n[N m]')
+            ax.legend(loc='upper right', fontsize=7, ncol=4)
+        axes[-1].set_xlabel('t [s]')
+        paths.append(_save(fig, out / 'terms.png'))
+    lat = d.get('latency_s')
+    if lat is not None and np.isfinite(lat).any():
+        v = lat[np.isfinite(lat)] * 1e3
+        fig, ax = plt.subplots(figsize=(7, 4))
+        hi = np.percentile(v, 99.9)
+        ax.hist(np.clip(v, None, hi), bins=80, color='tab:blue')
+        lf = summary.figures.get('latency') or {}
+        for key, col in (('p50_ms', 'tab:green'), ('p99_ms', 'tab:red')):
+            if lf.get(key) is not None:
+                ax.axvline(lf[key], color=col, ls='--', label=f'{key[:3]} {lf[key]:.3g} ms')
+        ax.set_yscale('log')
+        ax.set_xlabel('latency [ms] (clipped at p99.9)')
+        ax.set_ylabel('answers')
+        ax.set_title('controller latency')
+        ax.legend(fontsize=8)
+        paths.append(_save(fig, out / 'latency.png'))
+    if 'residual' in d:
+        names = d.get('residual_joints', J)
+        fig, axes = _grid(plt, len(names), 'model residual tau_applied - ID(q, qd, qdd)', height=1.5)
+        for i, ax in enumerate(axes):
+            ax.plot(t, d['residual'][::k, i], lw=0.8, color='tab:red')
+            ax.set_ylabel(f'{names[i]}\n[N m]')
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel('t [s]')
+        paths.append(_save(fig, out / 'residual.png'))
+    return paths
+
+
+def write_comparison_plots(summaries, labels, out_dir) -> list:
+    """Overlay plots of several runs: |e| (norm over the joints) and ‖τ‖ against time."""
+    plt = _plt()
+    out = Path(out_dir)
+    paths = []
+    with_err = [(s, lab) for s, lab in zip(summaries, labels) if s.series is not None and 'error' in s.derived]
+    if with_err:
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for s, lab in with_err:
+            k = _every(s.series.t.size)
+            ax.plot(s.series.t[::k], np.linalg.norm(np.nan_to_num(s.derived['error'][::k]), axis=1), lw=0.9, label=lab)
+        ax.set_yscale('log')
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('|e| [rad]')
+        ax.set_title('tracking error norm')
+        ax.legend()
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / 'compare_errors.png'))
+    with_tau = [(s, lab) for s, lab in zip(summaries, labels) if s.series is not None]
+    if with_tau:
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for s, lab in with_tau:
+            k = _every(s.series.t.size)
+            tau = s.series.tau if not np.isnan(s.series.tau).all() else s.series.tau_cmd
+            ax.plot(s.series.t[::k], np.linalg.norm(np.nan_to_num(tau[::k]), axis=1), lw=0.9, label=lab)
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('|tau| [N m]')
+        ax.set_title('torque norm')
+        ax.legend()
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / 'compare_torques.png'))
+    return paths
