@@ -15,10 +15,21 @@ waypoint and the joint (exit status 1).
 
 With ``use_sim_time:=true`` the timer runs on ``/clock`` (e.g. the simulated plant in lockstep):
 nothing is published until the clock starts, and t = 0 is the first tick after that.
+
+Lock-step relay (``relay_states_from``): a setpoint stream on a timer is not part of the
+lock-step handshake, so when the loop outruns the generator (CPU contention) the controller
+answers states with setpoints several steps old, irregularly. In relay mode the generator sits
+between the plant and the controller instead: the plant's ``joint_states`` is remapped onto
+``relay_states_from``; for each state k (stamp t_k) the generator republishes it unchanged on
+``joint_states`` and then publishes the setpoint for t_k + ``relay_step``, i.e. for state k + 1,
+which therefore reaches the controller a whole loop iteration before the state it belongs to.
+Every state is answered with the reference sampled at its own stamp (t = 0 is the first state's
+stamp), deterministically; the timer and ``rate_hz`` are not used.
 """
 from __future__ import annotations
 
 import math
+import struct
 import sys
 
 import numpy as np
@@ -84,6 +95,13 @@ SPECS = [
               read_only=True, validate=non_negative),
     ParamSpec('loop', Type.BOOL, False,
               'play the trajectory again and again (its end must equal its start)', read_only=True),
+    ParamSpec('relay_states_from', Type.STRING, '',
+              'lock-step relay: take the measured states from this topic, republish each on '
+              'joint_states and then publish the setpoint for the next state (see the description); '
+              'empty: publish on the timer', read_only=True),
+    ParamSpec('relay_step', Type.DOUBLE, 0.001,
+              'relay mode: s between consecutive states (the plant dt times its publish interval); the '
+              'setpoint sent after state k is for t_k + relay_step', read_only=True, validate=positive),
     ParamSpec('plan_period', Type.DOUBLE, 0.01,
               's between the points of the JointTrajectory published on `trajectory` (segment '
               'boundaries are always included)', read_only=True, validate=positive),
@@ -96,6 +114,8 @@ SPECS = [
 TOPICS = [
     f'{topics.SETPOINT} (out, sensor_msgs/JointState): position and velocity, stamped, at rate_hz',
     f'{topics.TRAJECTORY} (out, trajectory_msgs/JointTrajectory, transient_local): the whole plan, once',
+    f'<relay_states_from> (in, sensor_msgs/JointState) and {topics.JOINT_STATES} (out, the same bytes): '
+    'relay mode only',
 ]
 
 # the plan topic: late joiners get the last message
@@ -131,6 +151,10 @@ def declare_all(node, specs) -> dict:
                 raise ParameterError(f'parameter {spec.name!r} {reason} ({spec.description})')
         values[spec.name] = value
     return {s.name: values[s.name] for s in specs}
+
+
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
 
 
 def _stamp(msg_time, nanoseconds: int):
@@ -186,12 +210,23 @@ class SetpointGenerator(Node):
         self.plan_pub = self.create_publisher(JointTrajectory, topics.TRAJECTORY, PLAN_QOS)
         self._msg = JointState()
         self._msg.name = self._names
-        self.timer = self.create_timer(self._period, self._tick)
-        sim = self.get_parameter('use_sim_time').value
+        self.relayed = 0
+        if v['relay_states_from']:
+            self._step_ns = int(round(v['relay_step'] * 1e9))
+            qos = topics.qos_profile(v['qos_reliability'], v['qos_depth'])
+            self.relay_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
+            self.create_subscription(JointState, v['relay_states_from'], self._on_state, qos, raw=True)
+            self.timer = None
+            how = (f'relaying {self.resolve_topic_name(v["relay_states_from"])} -> '
+                   f'{self.resolve_topic_name(topics.JOINT_STATES)}, each followed by the setpoint of the next '
+                   f'state (t + {v["relay_step"]:g} s)')
+        else:
+            self.timer = self.create_timer(self._period, self._tick)
+            sim = self.get_parameter('use_sim_time').value
+            how = f'{v["rate_hz"]:g} Hz on the {"/clock (sim)" if sim else "system"} clock'
         self.get_logger().info(
             f'{len(self.trajectory.segments)} segments, {self.trajectory.duration:.3f} s, joints '
-            f'{", ".join(self._names)}; {v["rate_hz"]:g} Hz on the {"/clock (sim)" if sim else "system"} '
-            f'clock{", looping" if self._loop else ""}\n{self.trajectory.table()}')
+            f'{", ".join(self._names)}; {how}{", looping" if self._loop else ""}\n{self.trajectory.table()}')
 
     # t = 0 of the trajectory on the node clock, ns
     @property
@@ -205,12 +240,16 @@ class SetpointGenerator(Node):
         if self._t0_ns is None:
             self._t0_ns = now
             self._publish_plan()
-        t = (now - self.origin_ns) * 1e-9
+        self._publish_setpoint(now)
+
+    def _publish_setpoint(self, stamp_ns):
+        """The trajectory at node-clock time ``stamp_ns``, stamped with it."""
+        t = (stamp_ns - self.origin_ns) * 1e-9
         if self._loop and t > 0:
             t = math.fmod(t, self.trajectory.duration) if self.trajectory.duration > 0 else 0.0
         q, qd, _ = self.trajectory.sample(t)
         msg = self._msg
-        _stamp(msg.header.stamp, now)
+        _stamp(msg.header.stamp, stamp_ns)
         msg.position = q.tolist()
         msg.velocity = qd.tolist()
         self.pub.publish(msg)
@@ -218,6 +257,22 @@ class SetpointGenerator(Node):
         if not self._loop and not self._finished and t >= self.trajectory.duration:
             self._finished = True
             self.get_logger().info(f'trajectory finished at t = {t:.3f} s; holding its last position')
+
+    def _on_state(self, data: bytes):
+        """Relay mode: republish state k, then send the setpoint for state k + 1."""
+        if len(data) < 12:
+            return
+        # CDR: 4-byte encapsulation header (byte 1: 1 = little endian), then header.stamp
+        # (int32 sec, uint32 nanosec)
+        sec, nsec = (_STAMP if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
+        stamp = sec * 1_000_000_000 + nsec
+        if self._t0_ns is None:
+            self._t0_ns = stamp
+            self._publish_plan()
+            self._publish_setpoint(stamp)          # the first state's own reference, before it
+        self.relay_pub.publish(data)
+        self.relayed += 1
+        self._publish_setpoint(stamp + self._step_ns)
 
     def _publish_plan(self):
         traj = self.trajectory

@@ -138,3 +138,41 @@ def test_help():
     assert out.returncode == 0
     for word in ('trajectory_file', 'trajectory_type', 'rate_hz', 'use_sim_time', 'transient'):
         assert word in out.stdout
+
+
+def test_relay_mode_republishes_each_state_then_the_next_states_setpoint(launch, probe):
+    params = {'joints': ['a', 'b'], 'trajectory_type': 'quintic', 'start': [0.0, 0.0],
+              'waypoints': [0.5, -0.5], 'times': [0.05], 'relay_states_from': 'plant_states',
+              'relay_step': 0.002}
+    node = launch('setpoint_generator', params=params)
+    relayed = probe.collect(JointState, 'joint_states')
+    setpoints = probe.collect(JointState, 'setpoint')
+    plans = probe.collect(JointTrajectory, 'trajectory', PLAN_QOS)
+    pub = probe.publisher(JointState, 'plant_states')
+    assert probe.wait_for_subscribers(pub, 1, 30), node.output()
+    assert probe.wait_for_publishers('joint_states', 1, 30) and probe.wait_for_publishers('setpoint', 1, 30)
+    probe.spin_for(0.5)
+    t0 = 7 * 1_000_000_000 + 123
+    sent = []
+    for k in range(40):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + k * 2_000_000, 1_000_000_000)
+        msg.name = ['b', 'a']
+        msg.position = [0.01 * k, -0.02 * k]
+        msg.velocity = [0.1, 0.2]
+        msg.effort = [1.0, 2.0]
+        pub.publish(msg)
+        sent.append(msg)
+        assert probe.wait_until(lambda: len(relayed) > k, 15), node.output()
+    assert probe.wait_until(lambda: len(setpoints) >= 41 and plans, 15)
+    # every state comes out unchanged, in order
+    assert relayed == sent
+    # t = 0 is the first state's stamp; one setpoint for it, then one for t_k + relay_step per state
+    assert _ns(plans[0].header.stamp) == t0
+    stamps = [_ns(m.header.stamp) for m in setpoints]
+    assert stamps == [t0] + [t0 + (k + 1) * 2_000_000 for k in range(40)]
+    traj = load_plan(_defaults(params))
+    for m in setpoints:
+        q, qd, _ = traj.sample((_ns(m.header.stamp) - t0) * 1e-9)
+        np.testing.assert_allclose(m.position, q, atol=1e-12)
+        np.testing.assert_allclose(m.velocity, qd, atol=1e-12)
