@@ -3,8 +3,9 @@
 A direct translation of config/launch/ur5e_loop.yaml (the file `robot-dynamics launch` runs) for
 users with a full ROS 2 Jazzy install (launch and launch_ros are not on PyPI, so this file is not
 tested here; keep it in step with the YAML file by hand). It starts the UR5e plant in lock-step
-mode (publishing /clock), the setpoint generator on that clock playing the UR5e tour, the torque
-controller and the recorder. Unlike `robot-dynamics launch`, `ros2 launch` does not isolate DDS:
+mode, the setpoint generator playing the UR5e tour in relay mode (the plant's joint_states are
+remapped to joint_states_plant; the generator relays each to the controller, followed by the
+setpoint of the next state), the torque controller and the recorder. Unlike `robot-dynamics launch`, `ros2 launch` does not isolate DDS:
 set ROS_DOMAIN_ID (and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) yourself if the machine is shared.
 Gains: see the YAML file (the pd_gravity values the demo uses are listed there).
 """
@@ -31,14 +32,16 @@ def generate_launch_description():
         *[DeclareLaunchArgument(name, default_value=default, description=text) for name, default, text in ARGUMENTS],
         Node(package='robot_dynamics', executable='simulated_plant', name='simulated_plant', output='screen',
              parameters=[{'model': model, 'mode': 'lockstep', 'dt': LaunchConfiguration('dt'),
-                          'publish_clock': True,
-                          'initial_positions': [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]}]),
+                          'publish_clock': False,
+                          'initial_positions': [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]}],
+             remappings=[('joint_states', 'joint_states_plant')]),
         Node(package='robot_dynamics', executable='setpoint_generator', name='setpoint_generator', output='screen',
-             parameters=[{'model': model, 'trajectory_file': tour, 'rate_hz': 1000.0, 'use_sim_time': True}]),
+             parameters=[{'model': model, 'trajectory_file': tour, 'relay_states_from': 'joint_states_plant',
+                          'relay_step': LaunchConfiguration('dt')}]),
         Node(package='robot_dynamics', executable='torque_controller', name='torque_controller', output='screen',
              parameters=[{'model': model, 'control_law': LaunchConfiguration('law'),
                           'kp': LaunchConfiguration('kp'), 'kd': LaunchConfiguration('kd'),
-                          'use_sim_time': True}]),
+                          'state_timeout': 10.0}]),
         Node(package='robot_dynamics', executable='mcap_recorder', name='mcap_recorder', output='screen',
              parameters=[{'output': LaunchConfiguration('bag'), 'model': model,
                           'topics': ['joint_states', 'setpoint', 'effort_commands', 'controller_state',

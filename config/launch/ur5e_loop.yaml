@@ -1,6 +1,8 @@
-# The demo's closed loop for one control law, as plain processes: the UR5e plant in lock-step
-# (publishing /clock), the setpoint generator on that clock playing the UR5e tour, the torque
-# controller, and the recorder writing a bag. Stop it with Ctrl-C (or --duration S, wall time).
+# The demo's closed loop for one control law, as plain processes: the UR5e plant in lock-step,
+# the setpoint generator playing the UR5e tour in relay mode (the plant's states reach the
+# controller through it, each followed by the setpoint of the next state, so every state is
+# answered with the reference at its own stamp), the torque controller, and the recorder writing
+# a bag. Stop it with Ctrl-C (or --duration S, wall time).
 #
 #   robot-dynamics launch config/launch/ur5e_loop.yaml                        # computed torque
 #   robot-dynamics launch config/launch/ur5e_loop.yaml law:=pd_gravity \
@@ -26,15 +28,16 @@ nodes:
       model: $(var model)
       mode: lockstep
       dt: $(var dt)
-      publish_clock: true
+      publish_clock: false                 # nothing needs it: the handshake paces the loop
       initial_positions: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]   # the tour's start
+    remaps: {joint_states: joint_states_plant}    # to the generator, which relays them
   - name: setpoint_generator
     executable: setpoint_generator
     parameters:
       model: $(var model)
       trajectory_file: $(find-pkg-share robot_dynamics)/config/trajectories/ur5e_tour.yaml
-      rate_hz: 1000.0
-      use_sim_time: true
+      relay_states_from: joint_states_plant
+      relay_step: $(var dt)
   - name: torque_controller
     executable: torque_controller
     parameters:
@@ -42,7 +45,7 @@ nodes:
       control_law: $(var law)
       kp: $(var kp)
       kd: $(var kd)
-      use_sim_time: true
+      state_timeout: 10.0                  # s (wall) without a state before it stops commanding
   - name: mcap_recorder
     executable: mcap_recorder
     parameters:

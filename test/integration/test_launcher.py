@@ -327,3 +327,27 @@ def test_help():
     out = subprocess.run([sys.executable, '-m', 'robot_dynamics.cli.main', 'launch', '--help'],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and '--no-localhost' in out.stdout and '--no-private-domain' in out.stdout
+
+
+def test_the_shipped_ur5e_loop_runs_and_records(tmp_path):
+    """config/launch/ur5e_loop.yaml end to end: plant, relaying generator, controller, recorder."""
+    from robot_dynamics.bag.reader import open_bag
+    bag = tmp_path / 'loop_bag'
+    out = subprocess.run([executable('robot-dynamics'), 'launch', str(share_dir() / 'config' / 'launch' / 'ur5e_loop.yaml'),
+                          '--duration', '15', f'bag:={bag}'], capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0, out.stdout + out.stderr
+    with open_bag(bag) as b:
+        counts = {t.name: t.message_count for t in b.topics.values()}
+        assert b.closed
+        states = {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                  for _, m in b.decoded(['/joint_states'])}
+        answered = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                    for _, m in b.decoded(['/controller_state'])]
+    for topic in ('/joint_states', '/setpoint', '/effort_commands', '/controller_state'):
+        assert counts.get(topic, 0) > 100, counts
+    assert counts['/trajectory'] == 1
+    # one answer per state, each naming a state the plant published at its 1 ms step (the recorder
+    # may join a few states late and, under load, lose a few: its summary counts them)
+    assert answered == sorted(set(answered))
+    assert all(s % 1_000_000 == 0 for s in answered)
+    assert len(set(answered) & states) >= 0.9 * len(answered)
