@@ -1,10 +1,608 @@
-"""The one-command demo (``make demo``). Not built yet: see the demo issue."""
+"""The one-command demo (``robot-dynamics demo``, ``make demo``): closed-loop torque control of a
+simulated arm, once per control law, recorded and compared.
+
+For each law (default: ``pd_gravity`` then ``computed_torque``) the demo starts, as separate
+processes on loopback DDS with a private ``ROS_DOMAIN_ID``, the ``simulated_plant`` in lock-step
+mode (it publishes ``/clock``), the ``setpoint_generator`` on that clock (a tour of trapezoidal and
+quintic moves with one fast swing) and the ``torque_controller``; the recorder runs inside this
+process. When ``duration`` seconds of simulated time have passed since the trajectory started,
+everything stops and the bag is closed. Then both bags are analysed and compared: the report
+(tables and plots) goes to ``<output>/report/``, the headline table to the terminal.
+
+Gains: both laws get the same closed-loop bandwidth ω (``--bandwidth``, rad/s), critically damped:
+computed torque K_p = ω², K_d = 2ω (1/s², 1/s, multiplied by D(q) inside the law); PD + gravity
+K_p = ω² D_ii(q₀), K_d = 2ω D_ii(q₀) (N m/rad, N m s/rad) with D(q₀) the mass matrix at the start.
+So the comparison shows what the model terms (D q̈_d, C q̇, coupling) buy, not a gain difference.
+
+``--lesson gravity`` runs the plain-PD lesson instead (:mod:`robot_dynamics.lessons.gravity`).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
 import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from robot_dynamics.exceptions import RobotDynamicsError
+
+DEFAULT_LAWS = ('pd_gravity', 'computed_torque')
+KNOWN_LAWS = ('gravity', 'pd', 'pd_gravity', 'computed_torque')
+DEFAULT_BANDWIDTH = 20.0        # rad/s
+LESSONS = {'gravity': 'robot_dynamics.lessons.gravity:main'}
+PLANT_STATES = 'joint_states_plant'   # the plant's joint_states, relayed by the generator
+DIAGNOSTICS_PERIOD = 0.25
+STATE_TIMEOUT = 10.0           # s on the controller's clock without a state: it stops commanding      # wall s: how often the plant reports its simulated time
+RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_state', 'controller_terms',
+                   'trajectory')
+
+
+class DemoError(RobotDynamicsError):
+    """The demo could not run: the message says what failed and where its logs are."""
+
+
+# --- choices that do not need ROS -------------------------------------------------------------
+
+def resolve_model(source: str):
+    """(RobotModel, the source string to hand to the nodes): a bundled name stays a name, a file
+    becomes an absolute path."""
+    from robot_dynamics import load_model
+    path = Path(source).expanduser()
+    if path.exists():
+        source = str(path.resolve())
+    return load_model(source), source
+
+
+def choose_trajectory(model, trajectory_file=None):
+    """(spec mapping, where it came from): the given file, the shipped tour of the model
+    (``config/trajectories/<name>_tour.yaml``), or the generated :func:`workspace_tour`."""
+    from robot_dynamics.paths import config_path
+    from robot_dynamics.trajectory.tour import workspace_tour
+    if trajectory_file:
+        return yaml.safe_load(Path(trajectory_file).read_text()), str(trajectory_file)
+    shipped = config_path('trajectories', f'{model.name}_tour.yaml')
+    if shipped.is_file():
+        return yaml.safe_load(shipped.read_text()), str(shipped)
+    return workspace_tour(model), f'generated tour of {model.name} (robot_dynamics.trajectory.tour)'
+
+
+def demo_gains(model, q0, law, bandwidth):
+    """(kp, kd) lists for ``law`` with closed-loop bandwidth ω = ``bandwidth`` (see module docstring)."""
+    w = float(bandwidth)
+    n = model.dof
+    if law == 'computed_torque':
+        return [w * w] * n, [2.0 * w] * n
+    if law in ('pd', 'pd_gravity'):
+        d = np.diag(model.mass_matrix(np.asarray(q0, dtype=float)))
+        return [float(w * w * x) for x in d], [float(2.0 * w * x) for x in d]
+    return [0.0] * n, [0.0] * n
+
+
+# --- the monitor: sim time and the plan, from inside this process -----------------------------
+
+class Monitor:
+    """A small rclpy node on its own context: follows the plant's ``/diagnostics`` (simulated time,
+    steps, fault; a few times a second — cheaper than ``/clock`` at every step) and takes the
+    ``trajectory`` plan's stamp (t = 0 of the trajectory, on the simulated clock)."""
+
+    PLANT_STATUS = 'simulated plant'
+
+    def __init__(self, domain_id):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from diagnostic_msgs.msg import DiagnosticArray
+        from trajectory_msgs.msg import JointTrajectory
+
+        from robot_dynamics.nodes.setpoint_generator import PLAN_QOS
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('demo_monitor', context=self.context)
+        self.sim_ns = 0                 # the plant's simulated time, ns
+        self.updated = time.monotonic()
+        self.plant = {}                 # the plant's last diagnostics values
+        self.plan = None
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.node.create_subscription(JointTrajectory, 'trajectory', self._on_plan, PLAN_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True, name='demo-monitor')
+        self._thread.start()
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if self.PLANT_STATUS in status.name:
+                values = {kv.key: kv.value for kv in status.values}
+                self.plant = values
+                try:
+                    t = int(round(float(values.get('sim_time', 'nan')) * 1e9))
+                except ValueError:
+                    continue
+                if t != self.sim_ns:
+                    self.sim_ns = t
+                    self.updated = time.monotonic()
+
+    def _on_plan(self, msg):
+        if self.plan is None:
+            self.plan = msg
+
+    @property
+    def plan_start_ns(self):
+        if self.plan is None:
+            return None
+        return self.plan.header.stamp.sec * 1_000_000_000 + self.plan.header.stamp.nanosec
+
+    @property
+    def fault(self) -> str:
+        return self.plant.get('fault', '')
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self._stop or not self.context.ok():
+                    return
+                raise
+
+    def count_subscribers(self, topic):
+        return self.node.count_subscribers(topic)
+
+    def count_publishers(self, topic):
+        return self.node.count_publishers(topic)
+
+    def close(self):
+        import rclpy
+        self._stop = True
+        self._thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+# --- one run ----------------------------------------------------------------------------------
+
+@dataclass
+class RunResult:
+    law: str
+    bag: Path
+    t_start_ns: int
+    t_end_ns: int
+    wall_s: float
+    sim_s: float
+    messages: int
+    kp: list
+    kd: list
+    logs: Path
+    notes: list = field(default_factory=list)
+    alignment: dict = field(default_factory=dict)
+
+
+class Progress:
+    """One line per law: a bar when the terminal is interactive, else a line every ~2 s."""
+
+    def __init__(self, stream, quiet=False):
+        self.stream = stream
+        self.quiet = quiet
+        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        self._last = 0.0
+
+    def say(self, text):
+        if not self.quiet:
+            self.stream.write(text + '\n')
+            self.stream.flush()
+
+    def update(self, label, done, total, wall):
+        if self.quiet:
+            return
+        share = max(0.0, min(1.0, done / total)) if total > 0 else 1.0
+        speed = done / wall if wall > 0 else 0.0
+        text = f'  {label:<16} {done:6.2f} / {total:.2f} s simulated  ({speed:4.2f}x real time)'
+        if self.tty:
+            bar = '#' * int(round(24 * share))
+            self.stream.write(f'\r  {label:<16} [{bar:<24}] {done:6.2f} / {total:.2f} s  ({speed:4.2f}x real time)')
+            self.stream.flush()
+        elif time.monotonic() - self._last >= 2.0 or share >= 1.0:
+            self._last = time.monotonic()
+            self.say(text)
+
+    def end_line(self):
+        if self.tty and not self.quiet:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def _tail(path, lines=15):
+    try:
+        return '\n'.join(Path(path).read_text(errors='replace').splitlines()[-lines:])
+    except OSError:
+        return '(no log)'
+
+
+class Demo:
+    """Runs the demo (see the module docstring); ``run()`` returns the exit status."""
+
+    def __init__(self, options, stream=sys.stdout):
+        self.o = options
+        self.stream = stream
+        self.progress = Progress(stream, options.quiet)
+        self.out = Path(options.output)
+
+    # -- set-up --
+    def prepare(self):
+        from robot_dynamics.trajectory import build_trajectory
+        from robot_dynamics.ros_env import localhost_environment
+
+        self.model, self.model_source = resolve_model(self.o.model)
+        spec, origin = choose_trajectory(self.model, self.o.trajectory)
+        self.trajectory = build_trajectory(spec, model=self.model, source=origin)
+        if self.trajectory.duration < self.o.duration:
+            origin += f' (lasts {self.trajectory.duration:.2f} s, then rests at its end)'
+        self.trajectory_origin = origin
+        # a clean output folder: only what this demo writes is removed
+        self.out.mkdir(parents=True, exist_ok=True)
+        for sub in ('bags', 'logs', 'report'):
+            shutil.rmtree(self.out / sub, ignore_errors=True)
+        (self.out / 'bags').mkdir()
+        self.plan_file = self.out / 'trajectory.yaml'
+        self.plan_file.write_text(
+            f'# The trajectory the demo played ({origin}), every duration resolved.\n'
+            + yaml.safe_dump(self.trajectory.to_spec(), sort_keys=False))
+        self.env = localhost_environment(domain_id=self.o.domain_id)
+        os.environ.update(self.env)          # the recorder and the monitor in this process, too
+        self.domain_id = int(self.env['ROS_DOMAIN_ID'])
+
+    # -- the nodes of one run --
+    def node_specs(self, law):
+        from robot_dynamics.launcher import NodeSpec, _resolve_executable
+
+        kp, kd = demo_gains(self.model, self.trajectory.start, law, self.o.bandwidth)
+        common = {'model': self.model_source}
+        plant = NodeSpec('simulated_plant', [_resolve_executable('simulated_plant', 'demo')], parameters={
+            **common, 'mode': 'lockstep', 'dt': float(self.o.dt), 'publish_clock': self.o.sim_clock,
+            'initial_positions': [float(x) for x in self.trajectory.start],
+            'diagnostics_period': DIAGNOSTICS_PERIOD},
+            remaps={'joint_states': PLANT_STATES})
+        # the generator relays the plant's states to the controller, each followed by the setpoint
+        # of the next state: every state is answered with the reference at its own stamp
+        generator = NodeSpec('setpoint_generator', [_resolve_executable('setpoint_generator', 'demo')], parameters={
+            **common, 'trajectory_file': str(self.plan_file.resolve()), 'relay_states_from': PLANT_STATES,
+            'relay_step': float(self.o.dt)})
+        controller = NodeSpec('torque_controller', [_resolve_executable('torque_controller', 'demo')], parameters={
+            **common, 'control_law': law, 'kp': kp, 'kd': kd, 'use_sim_time': self.o.sim_clock,
+            'state_timeout': STATE_TIMEOUT})
+        return plant, generator, controller, kp, kd
+
+    def run_law(self, law) -> RunResult:
+        from robot_dynamics.launcher import Launch
+        from robot_dynamics.nodes.mcap_recorder import Recorder
+
+        plant, generator, controller, kp, kd = self.node_specs(law)
+        logs = self.out / 'logs' / law
+        bag_path = self.out / 'bags' / law
+        launch = Launch([plant, generator, controller], self.env, output=None, log_dir=logs,
+                        stop_timeout=self.o.stop_timeout)
+        recorder = Recorder(bag_path, RECORDED_TOPICS, model=self.model_source,
+                            domain_id=self.domain_id).start()
+        monitor = Monitor(self.domain_id)
+        t_wall = time.monotonic()
+        written = None
+        try:
+            # generator and controller first, the plant last: the plant (lock-step) waits for its
+            # peers, and the recorder is subscribed to every topic before the first state
+            launch.start_one(generator)
+            launch.start_one(controller)
+            wanted = ['/' + t for t in RECORDED_TOPICS]
+            self._wait(launch, lambda: all(recorder.node.subscribed.get(t) for t in wanted),
+                       'the setpoint generator and the controller to be discovered', logs)
+            launch.start_one(plant)
+            self._wait(launch, lambda: monitor.plan_start_ns is not None,
+                       'the trajectory to start (the first state to arrive)', logs)
+            t0 = monitor.plan_start_ns
+            monitor.updated = time.monotonic()
+            t_end = t0 + int(round(self.o.duration * 1e9))
+            t_run = time.monotonic()
+            while monitor.sim_ns < t_end:
+                self._check_alive(launch, logs)
+                if monitor.fault:
+                    raise DemoError(f'{law}: the plant faulted: {monitor.fault}; logs in {logs}')
+                if time.monotonic() - monitor.updated > self.o.stall_timeout:
+                    raise DemoError(f'{law}: simulated time stopped at {(monitor.sim_ns - t0) * 1e-9:.3f} s '
+                                    f'for {self.o.stall_timeout:g} s; logs in {logs}\n'
+                                    + '\n'.join(f'--- {p.name}:\n{_tail(p.log_path)}' for p in launch.processes))
+                self.progress.update(law, (monitor.sim_ns - t0) * 1e-9, self.o.duration,
+                                     time.monotonic() - t_run)
+                time.sleep(0.1)
+            self.progress.update(law, self.o.duration, self.o.duration, time.monotonic() - t_run)
+            self.progress.end_line()
+            sim_wall = time.monotonic() - t_run
+        finally:
+            launch.stop()
+            written = recorder.stop()
+            monitor.close()
+        notes = []
+        for p in launch.processes:
+            if p.failed and p.stopped_by_us:
+                # the run is complete and the bag closed: a node that fails while stopping is
+                # reported, not fatal (rclpy can raise from a wait interrupted by SIGINT)
+                last = _tail(p.log_path, 1)
+                notes.append(f'{p.name} {p.describe()} while stopping after the run (log: logs/{law}/'
+                             f'{p.log_path.name}: {last.strip()[:160]})')
+                self.progress.say(f'  warning: {notes[-1]}')
+            elif p.failed:
+                raise DemoError(f'{law}: {p.name} {p.describe()}; logs in {logs}\n--- {p.name}:\n{_tail(p.log_path)}')
+        return RunResult(law=law, bag=Path(written.path), t_start_ns=t0, t_end_ns=t_end,
+                         wall_s=time.monotonic() - t_wall, sim_s=sim_wall, messages=written.message_count,
+                         kp=kp, kd=kd, logs=logs, notes=notes)
+
+    def _wait(self, launch, predicate, what, logs):
+        deadline = time.monotonic() + self.o.start_timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return
+            self._check_alive(launch, logs)
+            time.sleep(0.05)
+        raise DemoError(f'timed out after {self.o.start_timeout:g} s waiting for {what}; logs in {logs}\n'
+                        + '\n'.join(f'--- {p.name}:\n{_tail(p.log_path)}' for p in launch.processes))
+
+    def _check_alive(self, launch, logs):
+        for p in launch.poll():
+            raise DemoError(f'{p.name} {p.describe()} during the run; logs in {logs}\n--- {p.name}:\n'
+                            f'{_tail(p.log_path)}')
+
+    # -- everything --
+    def run(self) -> int:
+        t0 = time.monotonic()
+        self.prepare()
+        self.progress.say(
+            f'robot_dynamics demo: {self.model.name} ({self.model.dof} joints), laws {", ".join(self.o.laws)}, '
+            f'{self.o.duration:g} s simulated each at dt = {self.o.dt * 1e3:g} ms (lock-step), '
+            f'bandwidth {self.o.bandwidth:g} rad/s\n'
+            f'  trajectory: {self.trajectory_origin}\n'
+            f'  output: {self.out}/  (ROS_DOMAIN_ID={self.domain_id}, DDS on loopback)')
+        results = []
+        for law in self.o.laws:
+            results.append(self.run_law(law))
+            r = results[-1]
+            self.progress.say(f'  {law}: {r.messages} messages recorded in {r.wall_s:.1f} s '
+                              f'({self.o.duration / r.sim_s:.2f}x real time while running) -> {r.bag}')
+        self.progress.say('analysing ...')
+        status = self.analyse(results)
+        self.progress.say(f'done in {time.monotonic() - t0:.1f} s: {self.out}/')
+        return status
+
+    def analyse(self, results) -> int:
+        """Analyse every bag (``report/<law>/``), compare them (``report/comparison.md``), write
+        ``report.md`` and print the headline table. Returns 0."""
+        from robot_dynamics.analysis.analyze import analyze_bag
+        from robot_dynamics.analysis.report import compare_reports
+
+        report_dir = self.out / 'report'
+        summaries = []
+        for r in results:
+            s = analyze_bag(r.bag, model=self.model, out_dir=report_dir / r.law, label=r.law)
+            summaries.append(s)
+            r.alignment = reference_alignment(r.bag)
+            a = r.alignment
+            if a['states'] and a['own'] < a['states']:
+                r.notes.append(f"{a['states'] - a['own']} of {a['states']} states were answered with the reference "
+                               f"of the previous step ({a['previous']}), the next ({a['next']}) or another "
+                               f"({a['other']}): the relay's setpoint lost the race to the state it belongs to")
+        comparison = compare_reports(summaries, report_dir, labels=[r.law for r in results])
+        self.figures = {r.law: s.figures for r, s in zip(results, summaries)}
+        table = headline(results, summaries)
+        text = self.write_report(results, summaries, table, comparison)
+        self.stream.write('\n' + table + '\n')
+        self.stream.write(f'\nreport: {text}\ncomparison: {comparison}\n')
+        self.stream.flush()
+        return 0
+
+    def write_report(self, results, summaries, table, comparison) -> Path:
+        """``<output>/report.md``: what ran, the headline table, saturation, the plots."""
+        lines = ['# robot_dynamics demo', '',
+                 f'Model **{self.model.name}** ({self.model.dof} joints: {", ".join(self.model.joint_names)}), '
+                 f'plant in lock-step at dt = {self.o.dt * 1e3:g} ms, {self.o.duration:g} s of simulated time per '
+                 f'law from the start of the trajectory.', '',
+                 f'Trajectory: {self.trajectory_origin}; played as `trajectory.yaml`:', '', '```',
+                 self.trajectory.table(), '```', '',
+                 f'Gains (closed-loop bandwidth {self.o.bandwidth:g} rad/s, critically damped):', '']
+        lines += ['| law | K_p | K_d |', '|---|---|---|']
+        for r in results:
+            unit = ('1/s², 1/s (× D(q))' if r.law == 'computed_torque' else 'N m/rad, N m s/rad')
+            lines.append(f'| {r.law} | {", ".join(f"{x:.4g}" for x in r.kp)} | '
+                         f'{", ".join(f"{x:.4g}" for x in r.kd)} ({unit}) |')
+        lines += ['', '## Headline', '', '```', table, '```', '']
+        sat_lines = []
+        for r, s in zip(results, summaries):
+            sat = (s.figures.get('saturation') or {})
+            share = sat.get('any')
+            if share:
+                joints = [j for j, v in (sat.get('per_joint') or {}).items() if v]
+                sat_lines.append(f'- **{r.law}: commands saturated in {share * 100:.3g} % of the samples** '
+                                 f'(joints {", ".join(joints)}).')
+            else:
+                sat_lines.append(f'- {r.law}: no command saturated.')
+        lines += ['## Saturation', ''] + sat_lines + ['']
+        notes = [(r.law, n) for r, s in zip(results, summaries) for n in s.notes] + \
+                [(r.law, n) for r in results for n in r.notes]
+        if notes:
+            lines += ['## Notes', ''] + [f'- {law}: {n}' for law, n in notes] + ['']
+        lines += ['## Runs', '']
+        for r, s in zip(results, summaries):
+            lines.append(f'- {r.law}: bag `bags/{r.law}/` ({r.messages} messages), report `report/{r.law}/report.md`, '
+                         f'{r.wall_s:.1f} s wall ({self.o.duration / r.sim_s:.2f}× real time while running), '
+                         f'node logs `logs/{r.law}/`')
+        pngs = sorted(p.name for p in comparison.parent.glob('compare_*.png'))
+        lines += ['', f'Side-by-side tables and plots: [report/comparison.md](report/comparison.md).', '']
+        lines += [f'![{Path(p).stem}](report/{p})' for p in pngs]
+        path = self.out / 'report.md'
+        path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+        return path
+
+
+def reference_alignment(bag_path, tolerance=1e-9) -> dict:
+    """How each state was answered: the controller's q_d (``controller_state``, stamped with the
+    state it answers) against the recorded plan (``trajectory``) sampled at that stamp, and one
+    step before/after. Returns {'states', 'own', 'previous', 'next', 'other'} (counts)."""
+    from robot_dynamics.bag.reader import open_bag
+    from robot_dynamics.trajectory.sampled import PlanSampler
+
+    plan, rows = None, []
+    with open_bag(bag_path) as bag:
+        for m, msg in bag.decoded(['/trajectory', '/controller_state']):
+            if m.topic == '/trajectory':
+                plan = PlanSampler.from_message(msg)
+            else:
+                rows.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                             np.asarray(msg.position)))
+    out = {'states': len(rows), 'own': 0, 'previous': 0, 'next': 0, 'other': 0}
+    if plan is None or not rows:
+        return out
+    stamps = np.array([r[0] for r in rows])
+    step = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
+    for stamp, q_d in rows:
+        for key, shift in (('own', 0), ('previous', -step), ('next', step)):
+            if np.max(np.abs(q_d - plan.sample_at_stamp(stamp + shift)[0])) <= tolerance:
+                out[key] += 1
+                break
+        else:
+            out['other'] += 1
+    return out
+
+
+def headline(results, summaries) -> str:
+    """The demo's headline table: one column per law, and the ratio of the tracking errors."""
+    def g(f, *keys):
+        for k in keys:
+            if not isinstance(f, dict) or f.get(k) is None:
+                return None
+            f = f[k]
+        return f
+
+    def peak(f):
+        tq = f.get('torque') or {}
+        src = tq.get('commanded') if (tq.get('commanded') or {}).get('samples') else tq.get('applied')
+        vals = [v for v in ((src or {}).get('peak') or {}).values() if v is not None]
+        return max(vals) if vals else None
+
+    figs = [s.figures for s in summaries]
+    rows = [('tracking RMS [rad]', [g(f, 'tracking', 'overall_rms') for f in figs], '.3g'),
+            ('tracking max [rad]', [g(f, 'tracking', 'overall_max') for f in figs], '.3g'),
+            ('final error [rad]', [g(f, 'tracking', 'overall_final') for f in figs], '.3g'),
+            ('torque peak [N m]', [peak(f) for f in figs], '.4g'),
+            ('saturated [% of samples]', [None if g(f, 'saturation', 'any') is None else 100 * g(f, 'saturation', 'any')
+                                          for f in figs], '.3g'),
+            ('states analysed', [f.get('samples') for f in figs], 'd'),
+            ('answered with own reference [%]', [None if not r.alignment.get('states') else
+                                                 100.0 * r.alignment['own'] / r.alignment['states']
+                                                 for r in results], '.4g')]
+    head = ['figure'] + [r.law for r in results]
+    body = [[name] + ['-' if v is None else format(v, fmt) for v in vals] for name, vals, fmt in rows]
+    rms = {r.law: g(f, 'tracking', 'overall_rms') for r, f in zip(results, figs)}
+    widths = [max(len(x[i]) for x in [head] + body) for i in range(len(head))]
+    out = ['  '.join(h.ljust(w) for h, w in zip(head, widths)), '  '.join('-' * w for w in widths)]
+    out += ['  '.join(c.ljust(w) for c, w in zip(b, widths)) for b in body]
+    if rms.get('pd_gravity') and rms.get('computed_torque'):
+        out.append(f'computed torque tracks {rms["pd_gravity"] / rms["computed_torque"]:.3g}x better than '
+                   f'PD + gravity (RMS error ratio)')
+    return '\n'.join(out)
+
+
+def build_parser():
+    p = argparse.ArgumentParser(
+        prog='robot-dynamics demo',
+        description='Closed-loop torque control of a simulated arm, once per control law: plant '
+                    '(lock-step, /clock), setpoint generator and torque controller as processes, the '
+                    'recorder in this process; then both bags analysed and compared in a report.',
+        epilog='Example: robot-dynamics demo --model puma560 --duration 5 --output /tmp/demo')
+    p.add_argument('--model', default='ur5e',
+                   help='bundled model name (see `robot-dynamics models`), DH YAML or URDF file (default: ur5e)')
+    p.add_argument('--laws', default=','.join(DEFAULT_LAWS),
+                   help=f'comma-separated control laws, in order (default: {",".join(DEFAULT_LAWS)}; '
+                        f'known: {", ".join(KNOWN_LAWS)})')
+    p.add_argument('--duration', type=float, default=10.0,
+                   help='simulated seconds per law, from the start of the trajectory (default: 10)')
+    p.add_argument('--output', default='demo_output', help='output folder (default: demo_output)')
+    p.add_argument('--trajectory', help='trajectory YAML file to play instead of the model\'s tour')
+    p.add_argument('--dt', type=float, default=0.001, help='plant integration step, s (default: 0.001)')
+    p.add_argument('--rate', type=float, help='setpoint rate on the simulated clock, Hz (default: 1/dt)')
+    p.add_argument('--bandwidth', type=float, default=DEFAULT_BANDWIDTH,
+                   help=f'closed-loop bandwidth of both laws, rad/s (default: {DEFAULT_BANDWIDTH:g})')
+    p.add_argument('--sim-clock', action='store_true',
+                   help='publish /clock and run the controller on it (costs a /clock message per step; '
+                        'the loop needs no clock: it is paced by the lock-step handshake)')
+    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID to use (default: a random private one)')
+    p.add_argument('--start-timeout', type=float, default=60.0,
+                   help='wall s to wait for the nodes to start and find each other (default: 60)')
+    p.add_argument('--stall-timeout', type=float, default=20.0,
+                   help='wall s without simulated time moving before the demo gives up (default: 20)')
+    p.add_argument('--stop-timeout', type=float, default=10.0, help='wall s from SIGINT to SIGKILL (default: 10)')
+    p.add_argument('--quiet', action='store_true', help='print only the headline table')
+    p.add_argument('--lesson', choices=sorted(LESSONS),
+                   help='run a lesson instead (gravity: plain PD vs PD + gravity on a single link); '
+                        'the remaining arguments go to the lesson')
+    return p
+
+
+def _run_lesson(name, rest) -> int:
+    import importlib
+    module_name, func = LESSONS[name].split(':')
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.startswith('robot_dynamics'):
+            print(f'robot-dynamics demo --lesson {name}: not built yet ({module_name} is missing)', file=sys.stderr)
+            return 1
+        raise
+    return int(getattr(module, func)(rest) or 0)
 
 
 def main(argv=None) -> int:
-    print('demo not built yet', file=sys.stderr)
-    return 1
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--lesson' in argv or any(a.startswith('--lesson=') for a in argv):
+        # everything but --lesson NAME goes to the lesson
+        i = next(i for i, a in enumerate(argv) if a == '--lesson' or a.startswith('--lesson='))
+        if argv[i] == '--lesson':
+            if i + 1 >= len(argv):
+                build_parser().error('--lesson needs a name (gravity)')
+            name, rest = argv[i + 1], argv[:i] + argv[i + 2:]
+        else:
+            name, rest = argv[i].split('=', 1)[1], argv[:i] + argv[i + 1:]
+        if name not in LESSONS:
+            build_parser().error(f'unknown lesson {name!r} (lessons: {", ".join(LESSONS)})')
+        return _run_lesson(name, rest)
+    parser = build_parser()
+    o = parser.parse_args(argv)
+    o.laws = [x.strip() for x in o.laws.split(',') if x.strip()]
+    unknown = [x for x in o.laws if x not in KNOWN_LAWS]
+    if not o.laws or unknown:
+        parser.error(f'--laws: unknown {unknown} (known: {", ".join(KNOWN_LAWS)})' if unknown else '--laws is empty')
+    if len(set(o.laws)) != len(o.laws):
+        parser.error(f'--laws lists a law twice: {o.laws}')
+    for name in ('duration', 'dt', 'bandwidth', 'start_timeout', 'stall_timeout', 'stop_timeout'):
+        v = getattr(o, name)
+        if not (math.isfinite(v) and v > 0):
+            parser.error(f'--{name.replace("_", "-")} must be a number > 0, got {v}')
+    if o.rate is not None and not (math.isfinite(o.rate) and o.rate > 0):
+        parser.error(f'--rate must be a number > 0, got {o.rate}')
+    try:
+        return Demo(o).run()
+    except (DemoError, RobotDynamicsError) as exc:
+        print(f'robot-dynamics demo: error: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('robot-dynamics demo: interrupted', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

@@ -364,9 +364,10 @@ class Process:
             return 'running'
         if self.killed:
             return f'killed (did not stop within the timeout; status {rc})'
+        when = ' while stopping' if self.stopped_by_us and rc not in _CLEAN_STOP else ''
         if rc < 0:
-            return f'ended by signal {signal.Signals(-rc).name}'
-        return f'exited with status {rc}'
+            return f'ended by signal {signal.Signals(-rc).name}{when}'
+        return f'exited with status {rc}{when}'
 
     @property
     def failed(self) -> bool:

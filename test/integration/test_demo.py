@@ -1,0 +1,95 @@
+"""`robot-dynamics demo` end to end: both laws on the UR5e for a short duration (covering the fast
+swing of the tour), then the bags, the report and the figures the demo is about."""
+import json
+import subprocess
+
+import pytest
+
+from robot_dynamics import demo
+from robot_dynamics.bag.reader import open_bag
+from robot_dynamics.testing import executable
+
+DURATION = 2.6     # s simulated: the tour's reach_out and its fast swing (1.6 - 2.4 s)
+
+
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo') / 'demo_output'
+    proc = subprocess.run([executable('robot-dynamics'), 'demo', '--duration', str(DURATION), '--output', str(out)],
+                          capture_output=True, text=True, timeout=600)
+    return out, proc
+
+
+def test_the_demo_runs_and_writes_both_bags_and_the_report(demo_run):
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert 'tracking RMS [rad]' in proc.stdout and 'computed torque tracks' in proc.stdout
+    for law in ('pd_gravity', 'computed_torque'):
+        bag = out / 'bags' / law
+        assert (bag / 'metadata.yaml').is_file() and (bag / f'{law}_0.mcap').is_file()
+        with open_bag(bag) as b:
+            assert b.closed and not b.problems
+            counts = {t.name: t.message_count for t in b.topics.values()}
+        # the whole run is in the bag: at least DURATION / dt states, each answered
+        assert counts['/joint_states'] >= DURATION / 0.001 * 0.99
+        assert counts['/controller_state'] >= DURATION / 0.001 * 0.99
+        assert counts['/trajectory'] == 1
+        assert (out / 'report' / law / 'report.md').is_file()
+        assert (out / 'report' / law / 'summary.json').is_file()
+    assert (out / 'report.md').is_file() and (out / 'report' / 'comparison.md').is_file()
+    assert list((out / 'report').glob('compare_*.png'))
+    assert (out / 'trajectory.yaml').is_file()
+
+
+def _figures(out, law):
+    return json.loads((out / 'report' / law / 'summary.json').read_text())
+
+
+def test_computed_torque_tracks_below_a_milliradian_and_5x_better_than_pd_gravity(demo_run):
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ct = _figures(out, 'computed_torque')['tracking']['overall_rms']
+    pd = _figures(out, 'pd_gravity')['tracking']['overall_rms']
+    assert ct < 1e-3, f'computed torque RMS tracking error {ct} rad'
+    assert pd >= 5 * ct, f'PD + gravity {pd} rad is not 5x computed torque {ct} rad'
+
+
+def test_no_command_saturated_unless_the_report_says_so(demo_run):
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = (out / 'report.md').read_text()
+    for law in ('pd_gravity', 'computed_torque'):
+        share = (_figures(out, law).get('saturation') or {}).get('any')
+        assert share is not None, f'{law}: the analysis found no saturation figure'
+        if share > 0:
+            assert f'**{law}: commands saturated in' in report
+        else:
+            assert f'- {law}: no command saturated.' in report
+
+
+def test_bad_options_are_refused(capsys):
+    with pytest.raises(SystemExit) as exc:
+        demo.main(['--laws', 'pd_gravity,telepathy'])
+    assert exc.value.code == 2 and "unknown ['telepathy']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        demo.main(['--duration', '-1'])
+    assert '--duration must be a number > 0' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        demo.main(['--lesson', 'astrology'])
+    assert "unknown lesson 'astrology'" in capsys.readouterr().err
+    assert demo.main(['--model', '/no/such/model.urdf', '--output', '/tmp/never']) == 1
+    assert '/no/such/model.urdf' in capsys.readouterr().err
+
+
+def test_help_names_every_option():
+    out = subprocess.run([executable('robot-dynamics'), 'demo', '--help'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    for opt in ('--model', '--laws', '--duration', '--output', '--trajectory', '--lesson'):
+        assert opt in out.stdout
+
+
+def test_the_gravity_lesson_is_delegated(tmp_path):
+    out = subprocess.run([executable('robot-dynamics'), 'demo', '--lesson', 'gravity', '--output', str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / 'lesson_gravity.png').is_file()
