@@ -5,7 +5,8 @@ with a bare rclpy echo node, same QoS, same machine, same run.
 Two processes run at the same time, each in its own namespace:
 * ``/ctl``: the ``torque_controller`` console script on the Franka Panda (URDF from
   example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
-  (controller_state and controller_terms are published after every command, diagnostics at 1 Hz);
+  (controller_state and controller_terms are published after every command, diagnostics at 1 Hz)
+  except ``state_timeout: 0`` (the pinger leaves each target alone while it pings the other);
 * ``/echo``: a bare rclpy node (this file with ``--echo``): subscribes ``joint_states``
   (sensor_msgs/JointState), publishes its positions as ``effort_commands``
   (std_msgs/Float64MultiArray), spun by ``rclpy.spin`` like every node of the package.
@@ -25,6 +26,10 @@ Writes bench/results/controller_latency.json and prints a table.
 
     python bench/bench_controller_latency.py [--pings 4000] [--warmup 300] [--block 50]
         [--period-ms 1.0] [--qos best_effort,reliable] [--json PATH]
+
+The figures are a property of the machine as much as of the code: on a shared 2-core VM both
+round trips grow with the load (read the load average printed with them), and the work the
+controller does beyond the echo (checks, law, two more messages) costs more there too.
 """
 from __future__ import annotations
 
@@ -126,6 +131,8 @@ def run_pair(reliability, args, log_dir):
     qos = qos_profile(reliability, depth)
     ctl = NodeProcess('torque_controller', log_dir=log_dir, remaps={'__ns': '/ctl'}, params={
         'model': str(panda_urdf()), 'joints': PANDA_JOINTS, 'control_law': 'computed_torque',
+        # the pinger leaves a target alone while it pings the other one: no stale-state stops
+        'state_timeout': 0.0,
         'state_qos_reliability': reliability, 'state_qos_depth': depth,
         'command_qos_reliability': reliability, 'command_qos_depth': depth})
     echo_log = open(Path(log_dir) / f'bare_echo_{reliability}.log', 'wb')
@@ -222,7 +229,7 @@ def main(argv=None) -> int:
     ap.add_argument('--depth', type=int, default=1)
     ap.add_argument('--pings', type=int, default=4000, help='measured round trips per target and QoS')
     ap.add_argument('--warmup', type=int, default=300, help='unmeasured round trips per target first')
-    ap.add_argument('--block', type=int, default=50, help='consecutive pings to one target')
+    ap.add_argument('--block', type=int, default=20, help='consecutive pings to one target')
     ap.add_argument('--period-ms', type=float, default=1.0, help='minimum time between two pings (ms)')
     ap.add_argument('--qos', default='best_effort,reliable', help='comma-separated: best_effort, reliable')
     ap.add_argument('--json', default=str(HERE / 'results' / 'controller_latency.json'))
@@ -239,6 +246,7 @@ def main(argv=None) -> int:
     rclpy.init()
     log_dir = tempfile.mkdtemp(prefix='bench_ctl_')
     results = {'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
+                           'numpy': np.__version__,
                            'loadavg_before': os.getloadavg()},
                'settings': {'pings': args.pings, 'warmup': args.warmup, 'block': args.block,
                             'period_ms': args.period_ms, 'model': 'panda (7 arm joints)',
