@@ -3,11 +3,14 @@ simulated arm, once per control law, recorded and compared.
 
 For each law (default: ``pd_gravity`` then ``computed_torque``) the demo starts, as separate
 processes on loopback DDS with a private ``ROS_DOMAIN_ID``, the ``simulated_plant`` in lock-step
-mode (it publishes ``/clock``), the ``setpoint_generator`` on that clock (a tour of trapezoidal and
-quintic moves with one fast swing) and the ``torque_controller``; the recorder runs inside this
-process. When ``duration`` seconds of simulated time have passed since the trajectory started,
-everything stops and the bag is closed. Then both bags are analysed and compared: the report
-(tables and plots) goes to ``<output>/report/``, the headline table to the terminal.
+mode, the ``setpoint_generator`` in relay mode (a tour of trapezoidal and quintic moves with one
+fast swing; the plant's states reach the controller through it, each followed by the setpoint of
+the next state, so every state is answered with the reference at its own stamp) and the
+``torque_controller``; the recorder runs inside this process and is subscribed to every topic
+before the plant publishes its first state. When ``duration`` seconds of simulated time have
+passed since the trajectory started, everything stops and the bag is closed. Then the bags are
+analysed and compared: ``<output>/report.md`` (headline table, saturation, notes, plots) and
+``<output>/report/`` (the comparison and each run's own report); the headline table is printed.
 
 Gains: both laws get the same closed-loop bandwidth ω (``--bandwidth``, rad/s), critically damped:
 computed torque K_p = ω², K_d = 2ω (1/s², 1/s, multiplied by D(q) inside the law); PD + gravity
@@ -39,6 +42,8 @@ DEFAULT_BANDWIDTH = 20.0        # rad/s
 LESSONS = {'gravity': 'robot_dynamics.lessons.gravity:main'}
 PLANT_STATES = 'joint_states_plant'   # the plant's joint_states, relayed by the generator
 DIAGNOSTICS_PERIOD = 0.25
+PUBLISHER_DEPTH = 100         # history kept by the loop's publishers, so a recorder that falls
+                              # behind for a moment still gets every message (reliable QoS)
 STATE_TIMEOUT = 10.0           # s on the controller's clock without a state: it stops commanding      # wall s: how often the plant reports its simulated time
 RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_state', 'controller_terms',
                    'trajectory')
@@ -277,10 +282,10 @@ class Demo:
         # of the next state: every state is answered with the reference at its own stamp
         generator = NodeSpec('setpoint_generator', [_resolve_executable('setpoint_generator', 'demo')], parameters={
             **common, 'trajectory_file': str(self.plan_file.resolve()), 'relay_states_from': PLANT_STATES,
-            'relay_step': float(self.o.dt)})
+            'relay_step': float(self.o.dt), 'qos_depth': PUBLISHER_DEPTH})
         controller = NodeSpec('torque_controller', [_resolve_executable('torque_controller', 'demo')], parameters={
             **common, 'control_law': law, 'kp': kp, 'kd': kd, 'use_sim_time': self.o.sim_clock,
-            'state_timeout': STATE_TIMEOUT})
+            'state_timeout': STATE_TIMEOUT, 'command_qos_depth': PUBLISHER_DEPTH})
         return plant, generator, controller, kp, kd
 
     def run_law(self, law) -> RunResult:
@@ -522,8 +527,9 @@ def build_parser():
     p = argparse.ArgumentParser(
         prog='robot-dynamics demo',
         description='Closed-loop torque control of a simulated arm, once per control law: plant '
-                    '(lock-step, /clock), setpoint generator and torque controller as processes, the '
-                    'recorder in this process; then both bags analysed and compared in a report.',
+                    '(lock-step), setpoint generator (relaying the states to the controller) and torque '
+                    'controller as processes, the recorder in this process; then the bags analysed and '
+                    'compared in <output>/report.md.',
         epilog='Example: robot-dynamics demo --model puma560 --duration 5 --output /tmp/demo')
     p.add_argument('--model', default='ur5e',
                    help='bundled model name (see `robot-dynamics models`), DH YAML or URDF file (default: ur5e)')
@@ -535,7 +541,6 @@ def build_parser():
     p.add_argument('--output', default='demo_output', help='output folder (default: demo_output)')
     p.add_argument('--trajectory', help='trajectory YAML file to play instead of the model\'s tour')
     p.add_argument('--dt', type=float, default=0.001, help='plant integration step, s (default: 0.001)')
-    p.add_argument('--rate', type=float, help='setpoint rate on the simulated clock, Hz (default: 1/dt)')
     p.add_argument('--bandwidth', type=float, default=DEFAULT_BANDWIDTH,
                    help=f'closed-loop bandwidth of both laws, rad/s (default: {DEFAULT_BANDWIDTH:g})')
     p.add_argument('--sim-clock', action='store_true',
@@ -593,8 +598,6 @@ def main(argv=None) -> int:
         v = getattr(o, name)
         if not (math.isfinite(v) and v > 0):
             parser.error(f'--{name.replace("_", "-")} must be a number > 0, got {v}')
-    if o.rate is not None and not (math.isfinite(o.rate) and o.rate > 0):
-        parser.error(f'--rate must be a number > 0, got {o.rate}')
     try:
         return Demo(o).run()
     except (DemoError, RobotDynamicsError) as exc:

@@ -572,7 +572,7 @@ def build_parser():
                         help='do not restrict DDS to loopback (for nodes on several machines)')
     parser.add_argument('--no-private-domain', action='store_true',
                         help="use the environment's ROS_DOMAIN_ID (ROS default 0 if unset) instead of a random one")
-    parser.add_argument('--domain-id', type=int, help='use this ROS_DOMAIN_ID (0-101)')
+    parser.add_argument('--domain-id', type=int, help='use this ROS_DOMAIN_ID (0-232; 0-101 keeps the default port mapping)')
     parser.add_argument('--log-dir', help='where <node>.log files and parameter files go (default: a temp folder)')
     parser.add_argument('--stop-timeout', type=float, help='seconds from SIGINT to SIGKILL (default: the file, else 10)')
     parser.add_argument('--print', dest='print_only', action='store_true',
