@@ -334,7 +334,7 @@ def test_the_shipped_ur5e_loop_runs_and_records(tmp_path):
     from robot_dynamics.bag.reader import open_bag
     bag = tmp_path / 'loop_bag'
     out = subprocess.run([executable('robot-dynamics'), 'launch', str(share_dir() / 'config' / 'launch' / 'ur5e_loop.yaml'),
-                          '--duration', '15', f'bag:={bag}'], capture_output=True, text=True, timeout=180)
+                          '--duration', '10', f'bag:={bag}'], capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stdout + out.stderr
     with open_bag(bag) as b:
         counts = {t.name: t.message_count for t in b.topics.values()}
