@@ -32,6 +32,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -231,8 +232,12 @@ class SimulatedPlant(Node):
 
         qos = topics.qos_profile(v['qos_reliability'], v['qos_depth'])
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, 10) if self._publish_clock else None
-        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        # /clock and /diagnostics without the default QoS-event handlers: each handler is one more
+        # entity the executor walks on every wake-up, i.e. on every lock-step step
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self.clock_pub = (self.create_publisher(ClockMsg, topics.CLOCK, 10, event_callbacks=quiet)
+                          if self._publish_clock else None)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10, event_callbacks=quiet)
         self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
                                                     self._on_command, qos)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)

@@ -50,20 +50,31 @@ def coulomb_projection(v0, W, M, joints, bounds, p=None, tol=1e-13):
         True where the joint sticks (v_i = 0).
     """
     p = np.zeros(len(joints)) if p is None else np.clip(p, -bounds, bounds)
-    v = v0 + W[:, joints] @ p
-    diag = W[joints, joints]
+    # the sweeps run on Python floats: a handful of joints, where numpy's per-element cost dominates
+    Wl = W.tolist()
+    vl = (v0 + W[:, joints] @ p).tolist()
+    pl = p.tolist()
+    bl = bounds.tolist()
+    idx = [int(i) for i in joints]
+    n = len(vl)
     for _ in range(MAX_SWEEPS):
         largest = 0.0
-        for k, i in enumerate(joints):
-            u = v[i] - diag[k] * p[k]
-            new = min(max(-u / diag[k], -bounds[k]), bounds[k])
-            change = new - p[k]
+        for k, i in enumerate(idx):
+            row = Wl[i]                      # W is symmetric: row i = column i
+            u = vl[i] - row[i] * pl[k]
+            new = min(max(-u / row[i], -bl[k]), bl[k])
+            change = new - pl[k]
             if change != 0.0:
-                v += W[:, i] * change
-                p[k] = new
-                largest = max(largest, abs(change) / bounds[k])
+                for j in range(n):
+                    vl[j] += row[j] * change
+                pl[k] = new
+                rel = abs(change) / bl[k]
+                if rel > largest:
+                    largest = rel
         if largest < tol:
             break
+    v = np.array(vl)
+    p = np.array(pl)
     stuck = np.abs(p) < bounds * (1.0 - 1e-12)
     v[joints[stuck]] = 0.0
     _no_energy_gain(v, v0, M)
@@ -90,37 +101,51 @@ def stop_projection(q, v, W, M, dt, lower, upper, tolerance, omega, budget=0.0):
         mean stop torque over the step), indices of the joints whose stop acted.
     """
     v0 = v
-    v = v.copy()
+    n = len(v)
+    vl, ql, Wl = v.tolist(), q.tolist(), W.tolist()
+    lo, up = lower.tolist(), upper.tolist()
     a = omega * dt
     denom = 1.0 + 2.0 * a + a * a
-    lam = np.zeros_like(v)
+    wa = omega * a
+    lam = [0.0] * n
     active, side = [], {}
     for _ in range(3):   # joints pushed into a stop by another stop's impulse join the set
-        pred = q + dt * v
-        new = [int(i) for i in np.flatnonzero((pred > upper) | (pred < lower)) if int(i) not in side]
+        new = []
+        for i in range(n):
+            if i not in side:
+                pred = ql[i] + dt * vl[i]
+                if pred > up[i]:
+                    side[i] = 1.0
+                    new.append(i)
+                elif pred < lo[i]:
+                    side[i] = -1.0
+                    new.append(i)
         if not new:
             break
-        for i in new:
-            side[i] = 1.0 if pred[i] > upper[i] else -1.0
         active += new
         for _sweep in range(MAX_SWEEPS):
             largest = 0.0
             for i in active:
                 s = side[i]
-                limit = upper[i] if s > 0 else lower[i]
-                delta = s * (q[i] - limit)                     # penetration at the start (> 0 inside the stop)
-                u = s * v[i] - s * W[i, i] * lam[i]            # velocity into the stop, own impulse removed
-                w = min(u, (u - omega * a * delta) / denom, max(0.0, (tolerance - delta) / dt))
-                new_lam = s * (w - u) / W[i, i]
+                row = Wl[i]                  # W is symmetric: row i = column i
+                wii = row[i]
+                delta = s * (ql[i] - (up[i] if s > 0 else lo[i]))   # penetration at the start (> 0 inside)
+                u = s * (vl[i] - wii * lam[i])                      # velocity into the stop, own impulse removed
+                w = min(u, (u - wa * delta) / denom, max(0.0, (tolerance - delta) / dt))
+                new_lam = s * (w - u) / wii
                 change = new_lam - lam[i]
                 if change != 0.0:
-                    v += W[:, i] * change
+                    for j in range(n):
+                        vl[j] += row[j] * change
                     lam[i] = new_lam
-                    largest = max(largest, abs(change) * W[i, i])
+                    dv = abs(change) * wii
+                    if dv > largest:
+                        largest = dv
             if largest < 1e-13:
                 break
+    v = np.array(vl)
     _no_energy_gain(v, v0, M, allow=min(max(budget, 0.0), _spring_energy(q, lower, upper, W, omega)))
-    return v, lam, active
+    return v, np.array(lam), active
 
 
 def _spring_energy(q, lower, upper, W, omega):
