@@ -207,17 +207,18 @@ class Progress:
             self.stream.write(text + '\n')
             self.stream.flush()
 
-    def update(self, label, done, total, wall):
+    def update_many(self, items, total, wall):
+        """[(label, simulated s), ...] on one line."""
         if self.quiet:
             return
-        share = max(0.0, min(1.0, done / total)) if total > 0 else 1.0
-        speed = done / wall if wall > 0 else 0.0
-        text = f'  {label:<16} {done:6.2f} / {total:.2f} s simulated  ({speed:4.2f}x real time)'
+        parts = [f'{label} {done:5.2f}/{total:.2f} s' for label, done in items]
+        slowest = min(done for _, done in items)
+        speed = slowest / wall if wall > 0 else 0.0
+        text = '  ' + ' | '.join(parts) + f' simulated  ({speed:4.2f}x real time)'
         if self.tty:
-            bar = '#' * int(round(24 * share))
-            self.stream.write(f'\r  {label:<16} [{bar:<24}] {done:6.2f} / {total:.2f} s  ({speed:4.2f}x real time)')
+            self.stream.write('\r' + text)
             self.stream.flush()
-        elif time.monotonic() - self._last >= 2.0 or share >= 1.0:
+        elif time.monotonic() - self._last >= 2.0 or slowest >= total:
             self._last = time.monotonic()
             self.say(text)
 
@@ -234,6 +235,126 @@ def _tail(path, lines=15):
         return '(no log)'
 
 
+class LoopRun:
+    """One law's closed loop: its processes (on their own ``ROS_DOMAIN_ID``), the recorder and the
+    monitor in this process, and the phases discovering → starting → running → done, advanced by
+    :meth:`poll` (which raises DemoError when something fails)."""
+
+    def __init__(self, demo, law, domain_id):
+        from robot_dynamics.launcher import Launch
+        from robot_dynamics.ros_env import localhost_environment
+
+        self.demo = demo
+        self.o = demo.o
+        self.law = law
+        self.domain_id = domain_id
+        self.env = localhost_environment(domain_id=domain_id)
+        self.plant, self.generator, self.controller, self.kp, self.kd = demo.node_specs(law)
+        self.logs = demo.out / 'logs' / law
+        self.bag_path = demo.out / 'bags' / law
+        self.launch = Launch([self.plant, self.generator, self.controller], self.env, output=None,
+                             log_dir=self.logs, stop_timeout=self.o.stop_timeout)
+        self.recorder = self.monitor = self.written = None
+        self.phase = 'new'
+        self.t0 = self.t_end = None
+        self.t_wall = self.t_run = self.sim_wall = None
+        self._deadline = None
+        self._stopped = False
+
+    def start(self):
+        """Recorder and monitor in this process; the generator and the controller first: the
+        plant (lock-step) is started once the recorder has subscribed to every topic."""
+        from robot_dynamics.nodes.mcap_recorder import Recorder
+
+        self.t_wall = time.monotonic()
+        self.recorder = Recorder(self.bag_path, RECORDED_TOPICS, model=self.demo.model_source,
+                                 domain_id=self.domain_id).start()
+        self.monitor = Monitor(self.domain_id)
+        self.launch.start_one(self.generator)
+        self.launch.start_one(self.controller)
+        self.phase = 'discovering'
+        self._deadline = time.monotonic() + self.o.start_timeout
+
+    @property
+    def simulated(self) -> float:
+        """Simulated seconds since the trajectory started (0 before)."""
+        if self.phase == 'done':
+            return self.o.duration
+        if self.t0 is None:
+            return 0.0
+        return max(0.0, (self.monitor.sim_ns - self.t0) * 1e-9)
+
+    def _all_logs(self):
+        return '\n'.join(f'--- {p.name}:\n{_tail(p.log_path)}' for p in self.launch.processes)
+
+    def poll(self):
+        if self.phase in ('new', 'done'):
+            return
+        for p in self.launch.poll():
+            raise DemoError(f'{self.law}: {p.name} {p.describe()} during the run; logs in {self.logs}\n'
+                            f'--- {p.name}:\n{_tail(p.log_path)}')
+        now = time.monotonic()
+        if self.phase == 'discovering':
+            wanted = ['/' + t for t in RECORDED_TOPICS]
+            if all(self.recorder.node.subscribed.get(t) for t in wanted):
+                self.launch.start_one(self.plant)
+                self.phase = 'starting'
+                self._deadline = now + self.o.start_timeout
+            elif now > self._deadline:
+                raise DemoError(f'{self.law}: timed out after {self.o.start_timeout:g} s waiting for the setpoint '
+                                f'generator and the controller to be discovered; logs in {self.logs}\n'
+                                + self._all_logs())
+        elif self.phase == 'starting':
+            if self.monitor.plan_start_ns is not None:
+                self.t0 = self.monitor.plan_start_ns
+                self.t_end = self.t0 + int(round(self.o.duration * 1e9))
+                self.monitor.updated = now
+                self.t_run = now
+                self.phase = 'running'
+            elif now > self._deadline:
+                raise DemoError(f'{self.law}: timed out after {self.o.start_timeout:g} s waiting for the first '
+                                f'state; logs in {self.logs}\n' + self._all_logs())
+        if self.phase == 'running':
+            m = self.monitor
+            if m.fault:
+                raise DemoError(f'{self.law}: the plant faulted: {m.fault}; logs in {self.logs}')
+            if m.sim_ns >= self.t_end:
+                self.sim_wall = now - self.t_run
+                self.phase = 'done'
+            elif now - m.updated > self.o.stall_timeout:
+                raise DemoError(f'{self.law}: simulated time stopped at {self.simulated:.3f} s for '
+                                f'{self.o.stall_timeout:g} s; logs in {self.logs}\n' + self._all_logs())
+
+    def stop(self):
+        """Stop the processes, close the bag, close the monitor (once)."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self.launch.stop()
+        if self.recorder is not None:
+            self.written = self.recorder.stop()
+        if self.monitor is not None:
+            self.monitor.close()
+
+    def result(self) -> RunResult:
+        notes = []
+        for p in self.launch.processes:
+            if p.failed and p.stopped_by_us:
+                # the run is complete and the bag closed: a node that fails while stopping is
+                # reported, not fatal (rclpy can raise from a wait interrupted by SIGINT)
+                last = _tail(p.log_path, 1)
+                notes.append(f'{p.name} {p.describe()} after the run (log: logs/{self.law}/'
+                             f'{p.log_path.name}: {last.strip()[:160]})')
+                self.demo.progress.say(f'  warning: {self.law}: {notes[-1]}')
+            elif p.failed:
+                raise DemoError(f'{self.law}: {p.name} {p.describe()}; logs in {self.logs}\n--- {p.name}:\n'
+                                f'{_tail(p.log_path)}')
+        return RunResult(law=self.law, bag=Path(self.written.path), t_start_ns=self.t0, t_end_ns=self.t_end,
+                         wall_s=time.monotonic() - self.t_wall if self.t_wall else 0.0,
+                         sim_s=self.sim_wall or float('nan'), messages=self.written.message_count,
+                         kp=self.kp, kd=self.kd, logs=self.logs, notes=notes)
+
+
 class Demo:
     """Runs the demo (see the module docstring); ``run()`` returns the exit status."""
 
@@ -245,8 +366,8 @@ class Demo:
 
     # -- set-up --
     def prepare(self):
+        from robot_dynamics.ros_env import DOMAIN_ID_RANGE, localhost_environment
         from robot_dynamics.trajectory import build_trajectory
-        from robot_dynamics.ros_env import localhost_environment
 
         self.model, self.model_source = resolve_model(self.o.model)
         spec, origin = choose_trajectory(self.model, self.o.trajectory)
@@ -263,9 +384,15 @@ class Demo:
         self.plan_file.write_text(
             f'# The trajectory the demo played ({origin}), every duration resolved.\n'
             + yaml.safe_dump(self.trajectory.to_spec(), sort_keys=False))
-        self.env = localhost_environment(domain_id=self.o.domain_id)
-        os.environ.update(self.env)          # the recorder and the monitor in this process, too
-        self.domain_id = int(self.env['ROS_DOMAIN_ID'])
+        # one private domain per law (the loops may run at the same time)
+        if self.o.domain_id is not None:
+            self.domains = [self.o.domain_id + i for i in range(len(self.o.laws))]
+        else:
+            import random
+            self.domains = random.SystemRandom().sample(range(DOMAIN_ID_RANGE[0], DOMAIN_ID_RANGE[1] + 1),
+                                                        len(self.o.laws))
+        # loopback DDS for the recorders and monitors in this process, too
+        os.environ.update(localhost_environment(domain_id=self.domains[0]))
 
     # -- the nodes of one run --
     def node_specs(self, law):
@@ -288,103 +415,49 @@ class Demo:
             'state_timeout': STATE_TIMEOUT, 'command_qos_depth': PUBLISHER_DEPTH})
         return plant, generator, controller, kp, kd
 
-    def run_law(self, law) -> RunResult:
-        from robot_dynamics.launcher import Launch
-        from robot_dynamics.nodes.mcap_recorder import Recorder
-
-        plant, generator, controller, kp, kd = self.node_specs(law)
-        logs = self.out / 'logs' / law
-        bag_path = self.out / 'bags' / law
-        launch = Launch([plant, generator, controller], self.env, output=None, log_dir=logs,
-                        stop_timeout=self.o.stop_timeout)
-        recorder = Recorder(bag_path, RECORDED_TOPICS, model=self.model_source,
-                            domain_id=self.domain_id).start()
-        monitor = Monitor(self.domain_id)
-        t_wall = time.monotonic()
-        written = None
-        try:
-            # generator and controller first, the plant last: the plant (lock-step) waits for its
-            # peers, and the recorder is subscribed to every topic before the first state
-            launch.start_one(generator)
-            launch.start_one(controller)
-            wanted = ['/' + t for t in RECORDED_TOPICS]
-            self._wait(launch, lambda: all(recorder.node.subscribed.get(t) for t in wanted),
-                       'the setpoint generator and the controller to be discovered', logs)
-            launch.start_one(plant)
-            self._wait(launch, lambda: monitor.plan_start_ns is not None,
-                       'the trajectory to start (the first state to arrive)', logs)
-            t0 = monitor.plan_start_ns
-            monitor.updated = time.monotonic()
-            t_end = t0 + int(round(self.o.duration * 1e9))
-            t_run = time.monotonic()
-            while monitor.sim_ns < t_end:
-                self._check_alive(launch, logs)
-                if monitor.fault:
-                    raise DemoError(f'{law}: the plant faulted: {monitor.fault}; logs in {logs}')
-                if time.monotonic() - monitor.updated > self.o.stall_timeout:
-                    raise DemoError(f'{law}: simulated time stopped at {(monitor.sim_ns - t0) * 1e-9:.3f} s '
-                                    f'for {self.o.stall_timeout:g} s; logs in {logs}\n'
-                                    + '\n'.join(f'--- {p.name}:\n{_tail(p.log_path)}' for p in launch.processes))
-                self.progress.update(law, (monitor.sim_ns - t0) * 1e-9, self.o.duration,
-                                     time.monotonic() - t_run)
-                time.sleep(0.1)
-            self.progress.update(law, self.o.duration, self.o.duration, time.monotonic() - t_run)
-            self.progress.end_line()
-            sim_wall = time.monotonic() - t_run
-        finally:
-            launch.stop()
-            written = recorder.stop()
-            monitor.close()
-        notes = []
-        for p in launch.processes:
-            if p.failed and p.stopped_by_us:
-                # the run is complete and the bag closed: a node that fails while stopping is
-                # reported, not fatal (rclpy can raise from a wait interrupted by SIGINT)
-                last = _tail(p.log_path, 1)
-                notes.append(f'{p.name} {p.describe()} while stopping after the run (log: logs/{law}/'
-                             f'{p.log_path.name}: {last.strip()[:160]})')
-                self.progress.say(f'  warning: {notes[-1]}')
-            elif p.failed:
-                raise DemoError(f'{law}: {p.name} {p.describe()}; logs in {logs}\n--- {p.name}:\n{_tail(p.log_path)}')
-        return RunResult(law=law, bag=Path(written.path), t_start_ns=t0, t_end_ns=t_end,
-                         wall_s=time.monotonic() - t_wall, sim_s=sim_wall, messages=written.message_count,
-                         kp=kp, kd=kd, logs=logs, notes=notes)
-
-    def _wait(self, launch, predicate, what, logs):
-        deadline = time.monotonic() + self.o.start_timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return
-            self._check_alive(launch, logs)
-            time.sleep(0.05)
-        raise DemoError(f'timed out after {self.o.start_timeout:g} s waiting for {what}; logs in {logs}\n'
-                        + '\n'.join(f'--- {p.name}:\n{_tail(p.log_path)}' for p in launch.processes))
-
-    def _check_alive(self, launch, logs):
-        for p in launch.poll():
-            raise DemoError(f'{p.name} {p.describe()} during the run; logs in {logs}\n--- {p.name}:\n'
-                            f'{_tail(p.log_path)}')
-
-    # -- everything --
     def run(self) -> int:
         t0 = time.monotonic()
         self.prepare()
+        mode = 'at the same time' if self.o.parallel and len(self.o.laws) > 1 else 'one after the other'
         self.progress.say(
-            f'robot_dynamics demo: {self.model.name} ({self.model.dof} joints), laws {", ".join(self.o.laws)}, '
-            f'{self.o.duration:g} s simulated each at dt = {self.o.dt * 1e3:g} ms (lock-step), '
+            f'robot_dynamics demo: {self.model.name} ({self.model.dof} joints), laws {", ".join(self.o.laws)} '
+            f'({mode}), {self.o.duration:g} s simulated each at dt = {self.o.dt * 1e3:g} ms (lock-step), '
             f'bandwidth {self.o.bandwidth:g} rad/s\n'
             f'  trajectory: {self.trajectory_origin}\n'
-            f'  output: {self.out}/  (ROS_DOMAIN_ID={self.domain_id}, DDS on loopback)')
-        results = []
-        for law in self.o.laws:
-            results.append(self.run_law(law))
-            r = results[-1]
-            self.progress.say(f'  {law}: {r.messages} messages recorded in {r.wall_s:.1f} s '
+            f'  output: {self.out}/  (ROS_DOMAIN_ID {", ".join(str(d) for d in self.domains)}, DDS on loopback)')
+        runs = [LoopRun(self, law, dom) for law, dom in zip(self.o.laws, self.domains)]
+        groups = [runs] if self.o.parallel else [[r] for r in runs]
+        for group in groups:
+            self.run_group(group)
+        results = [r.result() for r in runs]
+        for r in results:
+            self.progress.say(f'  {r.law}: {r.messages} messages recorded in {r.wall_s:.1f} s '
                               f'({self.o.duration / r.sim_s:.2f}x real time while running) -> {r.bag}')
         self.progress.say('analysing ...')
         status = self.analyse(results)
         self.progress.say(f'done in {time.monotonic() - t0:.1f} s: {self.out}/')
         return status
+
+    def run_group(self, group):
+        """Run these loops at the same time until each has simulated ``duration``; stop them."""
+        t_run = time.monotonic()
+        try:
+            for r in group:
+                r.start()
+            while True:
+                for r in group:
+                    r.poll()
+                    if r.phase == 'done':
+                        r.stop()           # free the CPU for the others
+                self.progress.update_many([(r.law, r.simulated) for r in group], self.o.duration,
+                                          time.monotonic() - t_run)
+                if all(r.phase == 'done' for r in group):
+                    break
+                time.sleep(0.1)
+            self.progress.end_line()
+        finally:
+            for r in group:
+                r.stop()
 
     def analyse(self, results) -> int:
         """Analyse every bag (``report/<law>/``), compare them (``report/comparison.md``), write
@@ -552,6 +625,10 @@ def build_parser():
     p.add_argument('--stall-timeout', type=float, default=20.0,
                    help='wall s without simulated time moving before the demo gives up (default: 20)')
     p.add_argument('--stop-timeout', type=float, default=10.0, help='wall s from SIGINT to SIGKILL (default: 10)')
+    p.add_argument('--sequential', dest='parallel', action='store_false',
+                   help='run the laws one after the other (default: at the same time, each on its own '
+                        'private ROS_DOMAIN_ID; the lock-step loops are paced by message latency, so '
+                        'two share the CPU well)')
     p.add_argument('--quiet', action='store_true', help='print only the headline table')
     p.add_argument('--lesson', choices=sorted(LESSONS),
                    help='run a lesson instead (gravity: plain PD vs PD + gravity on a single link); '
