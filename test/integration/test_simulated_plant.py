@@ -274,3 +274,24 @@ def test_bad_configuration_exits_with_a_message(launch, params, message):
     plant = launch(PLANT, params={'model': 'planar_2r', **params})
     assert plant.proc.wait(60) == 1
     assert message in plant.output()
+
+
+def test_the_example_parameters_file_runs_and_help_lists_every_parameter(launch, probe):
+    import subprocess
+
+    import yaml
+
+    from robot_dynamics.nodes.simulated_plant import SPECS
+    from robot_dynamics.paths import config_path
+    from robot_dynamics.testing import executable
+
+    params = yaml.safe_load(config_path('simulated_plant.yaml').read_text())[PLANT]['ros__parameters']
+    assert {s.name for s in SPECS} - set(params) <= {'robot_description', 'joints', 'gravity'}
+    plant = launch(PLANT, params=params)
+    states = probe.collect(JointState, 'joint_states')
+    wait(probe, plant, lambda: len(states) >= 3, 30)
+    assert tuple(states[-1].position) == tuple(params['initial_positions'])
+    out = subprocess.run([executable(PLANT), '--help'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    for spec in SPECS:
+        assert f'  {spec.name} (' in out.stdout
