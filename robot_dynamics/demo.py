@@ -99,7 +99,7 @@ class Monitor:
 
     PLANT_STATUS = 'simulated plant'
 
-    def __init__(self, domain_id):
+    def __init__(self, domain_id, name='demo_monitor'):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -111,7 +111,7 @@ class Monitor:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('demo_monitor', context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
         self.sim_ns = 0                 # the plant's simulated time, ns
         self.updated = time.monotonic()
         self.plant = {}                 # the plant's last diagnostics values
@@ -267,9 +267,11 @@ class LoopRun:
         from robot_dynamics.nodes.mcap_recorder import Recorder
 
         self.t_wall = time.monotonic()
-        self.recorder = Recorder(self.bag_path, RECORDED_TOPICS, model=self.demo.model_source,
-                                 domain_id=self.domain_id).start()
-        self.monitor = Monitor(self.domain_id)
+        # a namespace per law keeps the in-process node names (and their loggers) apart; the
+        # topics are absolute, so they do not move
+        self.recorder = Recorder(self.bag_path, ['/' + t for t in RECORDED_TOPICS], model=self.demo.model_source,
+                                 domain_id=self.domain_id, namespace=f'/demo_{self.law}').start()
+        self.monitor = Monitor(self.domain_id, name=f'demo_monitor_{self.law}')
         self.launch.start_one(self.generator)
         self.launch.start_one(self.controller)
         self.phase = 'discovering'
