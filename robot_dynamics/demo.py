@@ -621,7 +621,7 @@ def build_parser():
     p.add_argument('--sim-clock', action='store_true',
                    help='publish /clock and run the controller on it (costs a /clock message per step; '
                         'the loop needs no clock: it is paced by the lock-step handshake)')
-    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID to use (default: a random private one)')
+    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the first law, N+1 for the next... (default: random private ones)')
     p.add_argument('--start-timeout', type=float, default=60.0,
                    help='wall s to wait for the nodes to start and find each other (default: 60)')
     p.add_argument('--stall-timeout', type=float, default=20.0,
