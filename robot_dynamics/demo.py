@@ -1,8 +1,9 @@
 """The one-command demo (``robot-dynamics demo``, ``make demo``): closed-loop torque control of a
 simulated arm, once per control law, recorded and compared.
 
-For each law (default: ``pd_gravity`` then ``computed_torque``) the demo starts, as separate
-processes on loopback DDS with a private ``ROS_DOMAIN_ID``, the ``simulated_plant`` in lock-step
+For each law (default: ``pd_gravity`` and ``computed_torque``, side by side unless
+``--sequential``) the demo starts, as separate processes on loopback DDS with a private
+``ROS_DOMAIN_ID`` per law, the ``simulated_plant`` in lock-step
 mode, the ``setpoint_generator`` in relay mode (a tour of trapezoidal and quintic moves with one
 fast swing; the plant's states reach the controller through it, each followed by the setpoint of
 the next state, so every state is answered with the reference at its own stamp) and the
@@ -41,10 +42,10 @@ KNOWN_LAWS = ('gravity', 'pd', 'pd_gravity', 'computed_torque')
 DEFAULT_BANDWIDTH = 20.0        # rad/s
 LESSONS = {'gravity': 'robot_dynamics.lessons.gravity:main'}
 PLANT_STATES = 'joint_states_plant'   # the plant's joint_states, relayed by the generator
-DIAGNOSTICS_PERIOD = 0.25
-PUBLISHER_DEPTH = 100         # history kept by the loop's publishers, so a recorder that falls
-                              # behind for a moment still gets every message (reliable QoS)
-STATE_TIMEOUT = 10.0           # s on the controller's clock without a state: it stops commanding      # wall s: how often the plant reports its simulated time
+DIAGNOSTICS_PERIOD = 0.25             # wall s: how often the plant reports its simulated time
+PUBLISHER_DEPTH = 100                 # history kept by the loop's publishers, so a recorder that falls
+                                      # behind for a moment still gets every message (reliable QoS)
+STATE_TIMEOUT = 10.0                  # s on the controller's clock without a state: it stops commanding
 RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_state', 'controller_terms',
                    'trajectory')
 
@@ -71,7 +72,10 @@ def choose_trajectory(model, trajectory_file=None):
     from robot_dynamics.paths import config_path
     from robot_dynamics.trajectory.tour import workspace_tour
     if trajectory_file:
-        return yaml.safe_load(Path(trajectory_file).read_text()), str(trajectory_file)
+        try:
+            return yaml.safe_load(Path(trajectory_file).read_text()), str(trajectory_file)
+        except (OSError, yaml.YAMLError) as exc:
+            raise DemoError(f'--trajectory {trajectory_file}: cannot read it as YAML ({exc})') from None
     shipped = config_path('trajectories', f'{model.name}_tour.yaml')
     if shipped.is_file():
         return yaml.safe_load(shipped.read_text()), str(shipped)
