@@ -154,10 +154,13 @@ def effort_lag(series: RunSeries, max_lag: int = MAX_EFFORT_LAG):
     tau, cmd = series.tau, series.tau_cmd
     if np.isnan(tau).all() or np.isnan(cmd).all():
         return None, None
+    if tau.shape[0] > 60000:        # a few evenly spread stretches are plenty to see the lag
+        idx = (np.arange(0, tau.shape[0] - max_lag, tau.shape[0] // 20000))
+        pairs = [(tau[idx + L], cmd[idx]) for L in range(max_lag + 1)]
+    else:
+        pairs = [(tau[L:] if L else tau, cmd[:cmd.shape[0] - L] if L else cmd) for L in range(max_lag + 1)]
     best = None
-    for L in range(0, max_lag + 1):
-        a = tau[L:] if L else tau
-        b = cmd[:cmd.shape[0] - L] if L else cmd
+    for L, (a, b) in enumerate(pairs):
         d = np.abs(a - b)
         d = d[np.isfinite(d)]
         if d.size == 0:
@@ -322,15 +325,20 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
         raise JointMismatch(f'the model {model.name} has joint(s) {", ".join(missing)} that joint_states '
                             f'lacks (it has {", ".join(J)})')
     cols = np.array([where[j] for j in model.joint_names])
+    same = np.array_equal(cols, np.arange(len(J)))
     qdd, method = metrics.acceleration(series.t, series.qd, window=qdd_window)
-    q, qd, a = series.q[:, cols], series.qd[:, cols], qdd[:, cols]
+    q, qd, a = (series.q, series.qd, qdd) if same else (series.q[:, cols], series.qd[:, cols], qdd[:, cols])
     ok = np.isfinite(q).all(1) & np.isfinite(qd).all(1) & np.isfinite(a).all(1)
-    rigid = np.full(q.shape, np.nan)
-    friction = np.full(q.shape, np.nan)
     t0 = time.perf_counter()
-    rigid[ok], friction[ok] = inverse_dynamics_batch(model, q[ok], qd[ok], a[ok])
+    if ok.all():
+        rigid, friction = inverse_dynamics_batch(model, q, qd, a)
+    else:
+        rigid = np.full(q.shape, np.nan)
+        friction = np.full(q.shape, np.nan)
+        rigid[ok], friction[ok] = inverse_dynamics_batch(model, q[ok], qd[ok], a[ok])
     id_seconds = time.perf_counter() - t0
-    tau = _shift(series.tau, lag)[:, cols]
+    tau = _shift(series.tau, lag)
+    tau = tau if same else tau[:, cols]
     stats = metrics.residual_stats(tau, rigid + friction, rigid, friction)
     names = model.joint_names
     fig = {'qdd_method': method, 'rms': _per_joint(names, stats['rms']), 'mean': _per_joint(names, stats['mean']),
@@ -442,10 +450,20 @@ def headline_rows(f) -> list:
         rows.append(('energy [J] (positive work)', f"{_fmt(pw['total_energy_J'])} ({_fmt(pw['total_positive_work_J'])})",
                      per(pw['energy_J'])))
     steps = f.get('steps') or []
-    for s in steps[:8]:
-        rows.append((f"step {s['joint']} @ {s['time']:.3g} s: rise/OS/settle",
-                     f"{_fmt(s['rise_time'], 1e3, 3)} ms / {_fmt(s['overshoot'], 1, 3)} % / "
-                     f"{_fmt(s['settling_time'], 1e3, 4) + ' ms' if s['settled'] else 'not settled'}", [''] * len(J)))
+    if len(steps) <= 3:
+        for s in steps:
+            rows.append((f"step {s['joint']} @ {s['time']:.4g} s: rise/OS/settle",
+                         f"{_fmt(s['rise_time'], 1e3, 3)} ms / {_fmt(s['overshoot'], 1, 3)} % / "
+                         f"{_fmt(s['settling_time'], 1e3, 4) + ' ms' if s['settled'] else 'not settled'}",
+                         [''] * len(J)))
+    else:
+        def med(key, scale=1.0):
+            v = [s[key] for s in steps if s[key] is not None]
+            return _fmt(float(np.median(v)) if v else None, scale, 3)
+        settled = sum(1 for s in steps if s['settled'])
+        rows.append((f'{len(steps)} steps: median rise / OS / settle',
+                     f"{med('rise_time', 1e3)} ms / {med('overshoot')} % / {med('settling_time', 1e3)} ms "
+                     f"({settled} settled)", [''] * len(J)))
     return rows
 
 

@@ -35,5 +35,8 @@ def inverse_dynamics_batch(model, q, qd, qdd, threads: int = 1):
         data = model.model.createData()
         m, rnea = model.model, pin.rnea
         rigid = np.array([rnea(m, data, a, b, c) for a, b, c in zip(q, qd, qdd)]).reshape(N, n)
-    friction = np.asarray(model.damping) * qd + np.asarray(model.friction) * np.sign(qd)
+    friction = qd * np.asarray(model.damping)
+    coulomb = np.asarray(model.friction)
+    if np.any(coulomb):
+        friction += coulomb * np.sign(qd)
     return rigid, friction

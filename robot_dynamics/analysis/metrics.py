@@ -43,8 +43,18 @@ def _finite_rows(*arrays):
 
 
 def rms(x, axis=0):
+    """√(mean x²) along axis 0 of a (N, n) array, NaN rows ignored (without a copy when none)."""
     x = np.asarray(x, dtype=float)
-    return np.sqrt(np.nanmean(x * x, axis=axis)) if x.size else np.full(x.shape[1:], np.nan)
+    if not x.size:
+        return np.full(x.shape[1:], np.nan)
+    if x.ndim == 2 and axis == 0 and np.isfinite(x).all():
+        return np.sqrt(np.einsum('ij,ij->j', x, x) / x.shape[0])
+    return np.sqrt(np.nanmean(x * x, axis=axis))
+
+
+def _take(a, ok):
+    """a[ok] without a copy when every row is wanted."""
+    return a if ok.all() else a[ok]
 
 
 # --- tracking -----------------------------------------------------------------------------------
@@ -54,14 +64,15 @@ def tracking_error(q, q_d) -> dict:
     RMS over every joint and sample, the largest |e|, the largest final |e|); ``samples`` used."""
     e = np.asarray(q_d, float) - np.asarray(q, float)
     ok = _finite_rows(e)
-    e = e[ok]
+    e = _take(e, ok)
     if e.shape[0] == 0:
         n = q.shape[1]
         nan = np.full(n, np.nan)
         return {'rms': nan, 'max': nan, 'final': nan, 'overall_rms': math.nan, 'overall_max': math.nan,
                 'overall_final': math.nan, 'samples': 0}
     a = np.abs(e)
-    return {'rms': rms(e), 'max': a.max(axis=0), 'final': a[-1], 'overall_rms': float(np.sqrt(np.mean(e * e))),
+    return {'rms': rms(e), 'max': a.max(axis=0), 'final': a[-1],
+            'overall_rms': float(np.sqrt(np.einsum('ij,ij->', e, e) / e.size)),
             'overall_max': float(a.max()), 'overall_final': float(a[-1].max()), 'samples': int(e.shape[0])}
 
 
@@ -160,7 +171,8 @@ def torque_stats(tau) -> dict:
     if not ok.any():
         n = tau.shape[1]
         return {'peak': np.full(n, np.nan), 'rms': np.full(n, np.nan), 'samples': 0}
-    return {'peak': np.abs(tau[ok]).max(axis=0), 'rms': rms(tau[ok]), 'samples': int(ok.sum())}
+    t = _take(tau, ok)
+    return {'peak': np.maximum(t.max(axis=0), -t.min(axis=0)), 'rms': rms(t), 'samples': int(ok.sum())}
 
 
 def saturation_share(active) -> dict:
@@ -226,7 +238,7 @@ def power_energy(t, tau, qd) -> dict:
     t = np.asarray(t, float)
     P = np.asarray(tau, float) * np.asarray(qd, float)
     ok = _finite_rows(P)
-    t, P = t[ok], P[ok]
+    t, P = _take(t, ok), _take(P, ok)
     if t.size < 2:
         n = P.shape[1]
         z = np.full(n, np.nan)
@@ -266,8 +278,11 @@ def savgol_derivative(y, window: int, polyorder: int, delta: float, deriv: int =
     W = savgol_weights(window, polyorder, deriv, delta)
     h = window // 2
     out = np.empty_like(y)
-    view = np.lib.stride_tricks.sliding_window_view(y, window, axis=0)      # (N-w+1, ..., w)
-    out[h:N - h] = view @ W[h]
+    flat = y.reshape(N, -1)
+    kernel = W[h][::-1]
+    inner = out.reshape(N, -1)
+    for j in range(flat.shape[1]):          # one C convolution per column: no (N, w) temporary
+        inner[h:N - h, j] = np.convolve(flat[:, j], kernel, mode='valid')
     out[:h] = np.tensordot(W[:h], y[:window], axes=(1, 0))
     out[N - h:] = np.tensordot(W[h + 1:], y[N - window:], axes=(1, 0))
     return out
@@ -309,7 +324,7 @@ def residual_stats(tau, tau_model, tau_rigid=None, tau_friction=None) -> dict:
     tau = np.asarray(tau, float)
     r = tau - np.asarray(tau_model, float)
     ok = _finite_rows(r, tau)
-    r, tau_ok = r[ok], tau[ok]
+    r, tau_ok = _take(r, ok), _take(tau, ok)
     if r.shape[0] == 0:
         n = tau.shape[1]
         z = np.full(n, np.nan)
@@ -318,14 +333,16 @@ def residual_stats(tau, tau_model, tau_rigid=None, tau_friction=None) -> dict:
     out = {'rms': rms(r), 'mean': r.mean(axis=0), 'max': np.abs(r).max(axis=0),
            'median_abs': np.median(np.abs(r), axis=0),
            'relative_rms': rms(r) / np.where(rms(tau_ok) > 0, rms(tau_ok), np.nan),
-           'overall_rms': float(np.sqrt(np.mean(r * r))),
-           'overall_relative_rms': float(np.sqrt(np.mean(r * r)) / np.sqrt(np.mean(tau_ok * tau_ok)))
+           'overall_rms': float(np.sqrt(np.einsum('ij,ij->', r, r) / r.size)),
+           'overall_relative_rms': float(np.sqrt(np.einsum('ij,ij->', r, r) / np.einsum('ij,ij->', tau_ok, tau_ok)))
            if np.any(tau_ok) else math.nan,
            'mass_scale': math.nan, 'samples': int(r.shape[0])}
     if tau_rigid is not None:
-        rb = np.asarray(tau_rigid, float)[ok]
-        fr = np.zeros_like(rb) if tau_friction is None else np.asarray(tau_friction, float)[ok]
-        den = float(np.sum(rb * rb))
+        rb = _take(np.asarray(tau_rigid, float), ok)
+        den = float(np.einsum('ij,ij->', rb, rb))
         if den > 0:
-            out['mass_scale'] = float(np.sum((tau_ok - fr) * rb) / den)
+            num = float(np.einsum('ij,ij->', tau_ok, rb))
+            if tau_friction is not None:
+                num -= float(np.einsum('ij,ij->', _take(np.asarray(tau_friction, float), ok), rb))
+            out['mass_scale'] = num / den
     return out

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-MAX_POINTS = 20000
+MAX_POINTS = 8000
 
 
 def _plt():

@@ -17,6 +17,8 @@ import numpy as np
 
 from robot_dynamics.analysis.analyze import Summary, _fmt, format_table, headline_rows
 
+MAX_STEP_ROWS = 100
+
 
 def _md_table(head, rows) -> list:
     lines = ['| ' + ' | '.join(str(h) for h in head) + ' |', '|' + '|'.join('---' for _ in head) + '|']
@@ -78,7 +80,9 @@ def write_report(summary: Summary, out_dir, plots=True, csv_rows=20000) -> Path:
                            [(s['joint'], f"{s['time']:.4g}", f"{s['start']:.4g}", f"{s['target']:.4g}",
                              _fmt(s['rise_time'], 1e3), _fmt(s['overshoot'], 1, 3),
                              _fmt(s['settling_time'], 1e3) if s['settled'] else 'not settled')
-                            for s in f['steps']])
+                            for s in f['steps'][:MAX_STEP_ROWS]])
+        if len(f['steps']) > MAX_STEP_ROWS:
+            lines += ['', f'({len(f["steps"]) - MAX_STEP_ROWS} more in summary.json)']
     lat = f.get('latency')
     if lat:
         lines += ['', '## Controller latency', '', f'{lat["method"]}; {lat["count"]} answers.', '']

@@ -92,6 +92,14 @@ def joint_table(cols, joints=None) -> JointTable:
     joints = tuple(joints)
     where = {name: i for i, name in enumerate(joints)}
     N, n = len(cols), len(joints)
+    name_sets = [(tuple(g.strings.get('name', ())), int(g.index.size)) for g in groups]
+    stamps = _stamps(cols) if N else np.zeros(0, np.int64)
+    if len(groups) == 1 and name_sets[0][0] == joints and np.array_equal(groups[0].index, np.arange(N)):
+        g = groups[0]       # the usual case: one layout, the wanted order: the decoded arrays as they are
+        arrays = {f: g.arrays[f] if g.arrays.get(f) is not None and g.arrays[f].shape == (N, n)
+                  else np.full((N, n), np.nan) for f in ('position', 'velocity', 'effort')}
+        return JointTable(joints, stamps, cols.log_time, arrays['position'], arrays['velocity'],
+                          arrays['effort'], name_sets)
     arrays = {f: np.full((N, n), np.nan) for f in ('position', 'velocity', 'effort')}
     name_sets = []
     for g in groups:
@@ -107,8 +115,8 @@ def joint_table(cols, joints=None) -> JointTable:
             if a is None or a.shape[1] == 0 or a.shape[1] != len(names):
                 continue
             arrays[f][g.index[:, None], dst[None, :]] = a[:, src]
-    return JointTable(joints, _stamps(cols) if N else np.zeros(0, np.int64), cols.log_time,
-                      arrays['position'], arrays['velocity'], arrays['effort'], name_sets)
+    return JointTable(joints, stamps, cols.log_time, arrays['position'], arrays['velocity'], arrays['effort'],
+                      name_sets)
 
 
 def terms_table(cols, joints):
@@ -193,13 +201,16 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
     if rows.size < js.stamp_ns.size:
         notes.append(f'{js.stamp_ns.size - rows.size} joint_states messages repeat a stamp (republished '
                      f'states): counted once')
-    stamp = js.stamp_ns[rows]
-    N, n = stamp.size, len(js.joints)
-    nan = np.full((N, n), np.nan)
+    N, n = rows.size, len(js.joints)
+    identity = N == js.stamp_ns.size and bool(np.all(np.diff(rows) == 1)) if N > 1 else True
+
+    def pick(a):           # rows of the base, without a copy when the messages are in stamp order already
+        return a if identity else a[rows]
+    stamp = pick(js.stamp_ns)
     series = RunSeries(
-        joints=js.joints, stamp_ns=stamp, t=(stamp - stamp[0]) / 1e9, js_log_ns=js.log_ns[rows],
-        q=js.position[rows], qd=js.velocity[rows], tau=js.effort[rows], q_d=nan.copy(), qd_d=nan.copy(),
-        tau_cmd=nan.copy(), cs_log_ns=np.full(N, -1, np.int64), reference_source=None, notes=notes)
+        joints=js.joints, stamp_ns=stamp, t=(stamp - stamp[0]) / 1e9, js_log_ns=pick(js.log_ns),
+        q=pick(js.position), qd=pick(js.velocity), tau=pick(js.effort), q_d=None, qd_d=None,
+        tau_cmd=None, cs_log_ns=np.full(N, -1, np.int64), reference_source=None, notes=notes)
     series.counts = {bag.topic(t).name: len(by[t]) for t in wanted}
     series.topic_log_ns = {bag.topic(t).name: np.sort(by[t].log_time) for t in wanted}
     if np.isnan(series.qd).all():
@@ -210,9 +221,14 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
     if CONTROLLER_STATE in by:
         cs = joint_table(by[CONTROLLER_STATE], js.joints)
         keep, pos, unmatched = _match_stamps(stamp, cs.stamp_ns, cs.log_ns)
-        series.q_d[pos] = cs.position[keep]
-        series.qd_d[pos] = cs.velocity[keep]
-        series.tau_cmd[pos] = cs.effort[keep]
+        direct = pos.size == N and np.array_equal(pos, np.arange(N)) and np.array_equal(keep, np.arange(N))
+        for attr, src in (('q_d', cs.position), ('qd_d', cs.velocity), ('tau_cmd', cs.effort)):
+            if direct:       # one answer per state, in order: the decoded arrays as they are
+                setattr(series, attr, src)
+            else:
+                full = np.full((N, n), np.nan)
+                full[pos] = src[keep]
+                setattr(series, attr, full)
         series.cs_log_ns[pos] = cs.log_ns[keep]
         series.reference_source = 'controller_state'
         if unmatched:
@@ -239,4 +255,7 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
         notes.append('no controller_state: the reference is the setpoint topic, held between messages')
     else:
         notes.append('neither controller_state nor setpoint: no reference, no tracking figures')
+    for attr in ('q_d', 'qd_d', 'tau_cmd'):
+        if getattr(series, attr) is None:
+            setattr(series, attr, np.full((N, n), np.nan))
     return series

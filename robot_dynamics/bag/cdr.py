@@ -275,13 +275,23 @@ class ColumnDecoder:
                     self._add_group(layout_of(self.types, self.root, rows[i]), rows[i:i + 1], index[i:i + 1])
                 return
             first = rows[remaining[0]]
-            layout = layout_of(self.types, self.root, first)
+            layout = self._known(first)
+            if layout is None:
+                layout = layout_of(self.types, self.root, first)
             sub = rows[remaining]
             same = (sub[:, layout.struct_pos] == first[layout.struct_pos]).all(axis=1)
             take = remaining[same]
             self._add_group(layout, rows[take], index[take])
             remaining = remaining[~same]
             scans += 1
+
+    def _known(self, row):
+        """A layout seen before that this message has (same length and structural bytes)."""
+        for g in self.groups.values():
+            lay = g.layout
+            if lay.length == row.shape[0] and row[lay.struct_pos].tobytes() == lay.struct_bytes:
+                return lay
+        return None
 
     def _add_group(self, layout, rows, index):
         g = self.groups.get(layout.key)

@@ -431,10 +431,11 @@ class Bag:
             if offs.size == 0:
                 continue
             t = chan[(fi, cid)]
-            lens = _gather(arr, offs + 1, 8).view('<u8').ravel().astype(np.int64) - 22
-            seq = _gather(arr, offs + 11, 4).view('<u4').ravel().astype(np.int64)
-            lt = _gather(arr, offs + 15, 8).view('<u8').ravel().astype(np.int64)
-            pt = _gather(arr, offs + 23, 8).view('<u8').ravel().astype(np.int64)
+            hdr = _gather(arr, offs, MSG_HEADER)        # opcode, length, channel, sequence, log, publish
+            lens = np.ascontiguousarray(hdr[:, 1:9]).view('<u8').ravel().astype(np.int64) - 22
+            seq = np.ascontiguousarray(hdr[:, 11:15]).view('<u4').ravel().astype(np.int64)
+            lt = np.ascontiguousarray(hdr[:, 15:23]).view('<u8').ravel().astype(np.int64)
+            pt = np.ascontiguousarray(hdr[:, 23:31]).view('<u8').ravel().astype(np.int64)
             self._add_rows(t.name, arr, offs + MSG_HEADER, lens, lt, pt, seq, decoders, meta)
 
     def _columns_from_records(self, recs, fi, chan, decoders, meta):

@@ -41,6 +41,7 @@ DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFOR
                   topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
 HIDDEN = {'/rosout', '/parameter_events'}
 METADATA_RECORD = 'robot_dynamics'
+DRAIN = 256        # messages taken per callback beyond the first (rclpy's Subscription.handle.take_message)
 _ADD = object()
 
 
@@ -178,23 +179,37 @@ def make_recorder_node(**kwargs):
             self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
             if len(infos) == 1:
                 self._single_publisher.add(name)
-            self.create_subscription(cls, name, self._callback(name), qos, raw=True)
+            holder = []
+            holder.append(self.create_subscription(cls, name, self._callback(name, holder), qos, raw=True))
             self.subscribed[name] = type_name
             self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
                                    f'{req["reliability"]})')
 
-        def _callback(self, name):
+        def _callback(self, name, holder):
+            """The subscription callback: queue (topic, bytes, log time, publish time, sequence),
+            then take whatever else is already waiting on this subscription (up to DRAIN): one
+            executor wake-up per batch instead of per message when messages pile up."""
             put = self._queue.put
-            if self.use_sim_time:
-                clock = self.get_clock()
+            clock = self.get_clock() if self.use_sim_time else None
 
-                def on_message(data, info):
-                    put((name, data, clock.now().nanoseconds, info.get('source_timestamp') or 0,
-                         info.get('publication_sequence_number') or 0))
-            else:
-                def on_message(data, info):
-                    put((name, data, info.get('received_timestamp') or time.time_ns(),
-                         info.get('source_timestamp') or 0, info.get('publication_sequence_number') or 0))
+            def record(data, info):
+                log = clock.now().nanoseconds if clock is not None else (info.get('received_timestamp')
+                                                                          or time.time_ns())
+                put((name, data, log, info.get('source_timestamp') or 0,
+                     info.get('publication_sequence_number') or 0))
+
+            def on_message(data, info):
+                record(data, info)
+                sub = holder[0] if holder else None
+                take = getattr(getattr(sub, 'handle', None), 'take_message', None)
+                if take is None:
+                    return
+                for _ in range(DRAIN):
+                    with sub.handle:
+                        got = take(sub.msg_type, True)
+                    if got is None:
+                        return
+                    record(*got)
             return on_message
 
         def _time_up(self):

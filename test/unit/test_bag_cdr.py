@@ -53,11 +53,14 @@ def test_float64_multi_array_matches_rclpy(dims, offset, data):
     m.layout.data_offset = offset
     m.data = data
     raw = serialize_message(m)
+    ref = deserialize_message(raw, Float64MultiArray)      # (a label with a NUL is cut there by rclpy)
     t = 'std_msgs/msg/Float64MultiArray'
     v = cdr.values(cdr.layout_of(decoder(t), t, raw), raw)
     assert int(v['layout.data_offset']) == offset
-    for i, (a, b, c) in enumerate(dims):
-        assert (v[f'layout.dim[{i}].label'], int(v[f'layout.dim[{i}].size']), int(v[f'layout.dim[{i}].stride'])) == (a, b, c)
+    for i, d in enumerate(ref.layout.dim):
+        assert (v[f'layout.dim[{i}].label'], int(v[f'layout.dim[{i}].size']), int(v[f'layout.dim[{i}].stride'])) == \
+            (d.label, d.size, d.stride)
+    assert len(ref.layout.dim) == len(dims)
     np.testing.assert_array_equal(v['data'], np.array(data, dtype=float))
 
 
