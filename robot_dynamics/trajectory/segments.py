@@ -67,12 +67,14 @@ class Segment:
         return self.kind
 
 
-class Hold(Segment):
-    kind = 'hold'
+class _AtRest(Segment):
+    """A segment that holds one position, ``_held``, with q̇ = q̈ = 0."""
+
+    _held: np.ndarray
 
     def sample(self, t):
         t, scalar = _rows(t)
-        q = np.broadcast_to(self.start, (t.size, self.start.size)).copy()
+        q = np.broadcast_to(self._held, (t.size, self._held.size)).copy()
         zero = np.zeros_like(q)
         return _out(q, zero, zero.copy(), scalar)
 
@@ -80,11 +82,19 @@ class Hold(Segment):
         z = np.zeros_like(self.start)
         return z, z.copy()
 
+
+class Hold(_AtRest):
+    kind = 'hold'
+
+    def __init__(self, start, duration, name=None):
+        super().__init__(start, duration, name)
+        self._held = self.start
+
     def position_range(self):
         return self.start.copy(), self.start.copy()
 
 
-class Step(Segment):
+class Step(_AtRest):
     """Jump to ``target`` at t = 0 and stay there (q̇ = q̈ = 0: the reference is discontinuous)."""
 
     kind = 'step'
@@ -92,20 +102,11 @@ class Step(Segment):
     def __init__(self, start, target, duration, name=None):
         super().__init__(start, duration, name)
         self._target = np.array(target, dtype=float)
+        self._held = self._target
 
     @property
     def target(self):
         return self._target.copy()
-
-    def sample(self, t):
-        t, scalar = _rows(t)
-        q = np.broadcast_to(self._target, (t.size, self._target.size)).copy()
-        zero = np.zeros_like(q)
-        return _out(q, zero, zero.copy(), scalar)
-
-    def peaks(self):
-        z = np.zeros_like(self.start)
-        return z, z.copy()
 
     def position_range(self):
         return np.minimum(self.start, self._target), np.maximum(self.start, self._target)
