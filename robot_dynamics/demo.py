@@ -566,12 +566,12 @@ def reference_alignment(bag_path, tolerance=1e-9) -> dict:
 
 def headline(results, summaries) -> str:
     """The demo's headline table: one column per law, and the ratio of the tracking errors."""
-    def g(f, *keys):
+    def g(figures, *keys):
+        """figures[k1][k2]..., or None where a level is missing."""
+        value = figures
         for k in keys:
-            if not isinstance(f, dict) or f.get(k) is None:
-                return None
-            f = f[k]
-        return f
+            value = value.get(k) if isinstance(value, dict) else None
+        return value
 
     def peak(f):
         tq = f.get('torque') or {}
@@ -645,14 +645,7 @@ def build_parser():
 def _run_lesson(name, rest) -> int:
     import importlib
     module_name, func = LESSONS[name].split(':')
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith('robot_dynamics'):
-            print(f'robot-dynamics demo --lesson {name}: not built yet ({module_name} is missing)', file=sys.stderr)
-            return 1
-        raise
-    return int(getattr(module, func)(rest) or 0)
+    return int(getattr(importlib.import_module(module_name), func)(rest) or 0)
 
 
 def main(argv=None) -> int:
