@@ -302,7 +302,7 @@ class SimulatedPlant(Node):
         if self.clock_pub is not None:
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
-        x = self.sim._x
+        x = self.sim.state
         n, p = self.n, self._perm
         msg = self._state_msg
         msg.header.stamp = stamp

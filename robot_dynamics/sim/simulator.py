@@ -151,6 +151,8 @@ class Simulator:
         self._p_friction = None          # warm start of the stick–slip impulses
         self._pin_model, self._pin_data = model.model, model.data
         self._x = np.zeros(2 * n)        # the state, one buffer: q = x[:n], qd = x[n:]
+        self._view = self._x.view()
+        self._view.flags.writeable = False
         self.set_initial_state(q0, qd0)
         self.reset()
 
@@ -211,6 +213,12 @@ class Simulator:
     def qd(self) -> np.ndarray:
         """Joint velocities (n,), a copy."""
         return self._x[self.n:].copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """(2n,) read-only view of the state [q; q̇], updated in place by each step (no copy:
+        for a publisher that reads it every step)."""
+        return self._view
 
     @property
     def t(self) -> float:

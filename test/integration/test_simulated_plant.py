@@ -219,9 +219,9 @@ def test_reset_puts_the_plant_back_and_time_runs_on(launch, probe):
     ctl = Answerer(probe, lambda msg: [5.0, -3.0])
     wait(probe, plant, lambda: len(ctl.states) >= 300, 60)
     assert ctl.states[-1][1] != (0.3, -0.4)
+    n = len(ctl.states)                        # before the call: the probe spins while it waits
     result = call_reset(probe)
     assert result.success, result.message
-    n = len(ctl.states)
     assert probe.wait_until(lambda: any(s[1] == (0.3, -0.4) for s in ctl.states[n:]), 15)
     back = next(s for s in ctl.states[n:] if s[1] == (0.3, -0.4))
     assert back[0] > ctl.states[n - 1][0] and back[2] == (0.0, 0.0)
@@ -232,8 +232,8 @@ def test_reset_puts_the_plant_back_and_time_runs_on(launch, probe):
     assert not refused[0].successful and 'outside the joint limits' in refused[0].reason
     refused = probe.set_parameters(PLANT, {'dt': 0.01})
     assert not refused[0].successful and 'read-only' in refused[0].reason
-    assert call_reset(probe).success
     n = len(ctl.states)
+    assert call_reset(probe).success
     assert probe.wait_until(lambda: any(s[1] == (0.1, 0.2) for s in ctl.states[n:]), 15)
 
 

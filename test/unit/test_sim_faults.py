@@ -90,6 +90,16 @@ def test_reset_returns_to_the_initial_state_and_can_keep_the_clock():
     assert sim.steps == 0 and sim.q.tolist() == [0.0, -0.3] and sim.qd.tolist() == [0.0, 0.0]
 
 
+def test_state_is_a_read_only_live_view():
+    sim = Simulator(rd.load_model('planar_2r'), q0=[0.1, 0.2], qd0=[0.3, 0.0])
+    view = sim.state
+    assert view.tolist() == [0.1, 0.2, 0.3, 0.0]
+    sim.step(np.zeros(2))
+    assert view.tolist() == sim.q.tolist() + sim.qd.tolist()
+    with pytest.raises(ValueError):
+        view[0] = 1.0
+
+
 def test_run_returns_the_visited_states():
     sim = Simulator(rd.load_model('planar_2r'), q0=[0.1, 0.2])
     t, q, qd = sim.run(10)
