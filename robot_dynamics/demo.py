@@ -211,14 +211,15 @@ class Progress:
             self.stream.write(text + '\n')
             self.stream.flush()
 
-    def update_many(self, items, total, wall):
-        """[(label, simulated s), ...] on one line."""
+    def update_many(self, items, total):
+        """[(label, simulated s, wall s since it started moving), ...] on one line."""
         if self.quiet:
             return
-        parts = [f'{label} {done:5.2f}/{total:.2f} s' for label, done in items]
-        slowest = min(done for _, done in items)
-        speed = slowest / wall if wall > 0 else 0.0
-        text = '  ' + ' | '.join(parts) + f' simulated  ({speed:4.2f}x real time)'
+        parts = [f'{label} {done:5.2f}/{total:.2f} s' for label, done, _ in items]
+        slowest = min(done for _, done, _ in items)
+        rates = [done / wall for _, done, wall in items if wall > 0 and 0 < done < total]
+        speed = f'  ({min(rates):4.2f}x real time)' if rates else ''
+        text = '  ' + ' | '.join(parts) + f' simulated{speed}'
         if self.tty:
             self.stream.write('\r' + text)
             self.stream.flush()
@@ -275,11 +276,18 @@ class LoopRun:
         # topics are absolute, so they do not move
         self.recorder = Recorder(self.bag_path, ['/' + t for t in RECORDED_TOPICS], model=self.demo.model_source,
                                  domain_id=self.domain_id, namespace=f'/demo_{self.law}').start()
+        from rclpy.logging import LoggingSeverity
+        self.recorder.node.get_logger().set_level(LoggingSeverity.WARN)   # the demo prints the progress
         self.monitor = Monitor(self.domain_id, name=f'demo_monitor_{self.law}')
         self.launch.start_one(self.generator)
         self.launch.start_one(self.controller)
         self.phase = 'discovering'
         self._deadline = time.monotonic() + self.o.start_timeout
+
+    @property
+    def running_for(self) -> float:
+        """Wall s since the trajectory started (0 before)."""
+        return 0.0 if self.t_run is None else time.monotonic() - self.t_run
 
     @property
     def simulated(self) -> float:
@@ -446,7 +454,6 @@ class Demo:
 
     def run_group(self, group):
         """Run these loops at the same time until each has simulated ``duration``; stop them."""
-        t_run = time.monotonic()
         try:
             for r in group:
                 r.start()
@@ -455,8 +462,8 @@ class Demo:
                     r.poll()
                     if r.phase == 'done':
                         r.stop()           # free the CPU for the others
-                self.progress.update_many([(r.law, r.simulated) for r in group], self.o.duration,
-                                          time.monotonic() - t_run)
+                self.progress.update_many([(r.law, r.simulated, r.running_for) for r in group],
+                                          self.o.duration)
                 if all(r.phase == 'done' for r in group):
                     break
                 time.sleep(0.1)
