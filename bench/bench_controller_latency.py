@@ -19,6 +19,9 @@ bursts of load on the shared machine hit both alike; pings are paced (``--period
 one). A ping without an answer within 100 ms counts as lost and the pinger drains late answers
 before going on.
 
+Before the round trips, the CPU cost of one callback of each node is measured in this process
+(no transport): what the controller adds to the echo's work, independent of the load.
+
 The issue's bar: the controller's median round trip ≤ 1.3 × the echo's, and its p99 ≤ 2 ms
 (bare echo here ≈ 0.35 ms best-effort, see shared/notes/performance-anchors.md). Runs each QoS
 given (default: best_effort depth 1, then reliable depth 10) with a fresh pair of processes.
@@ -221,6 +224,59 @@ def run_pair(reliability, args, log_dir):
     return res
 
 
+def callback_cost(args) -> dict:
+    """CPU time of one joint_states callback, in this process, without DDS transport: the
+    controller's (built with make_node on a private context, no subscribers on its outputs)
+    next to the bare echo's, on the same deserialized messages, interleaved in batches of 100;
+    median over the batches of the thread's CPU time per call (robust to other processes)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.nodes.torque_controller import make_node
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = make_node(context=ctx, parameter_overrides=[
+            Parameter('model', value=str(panda_urdf())), Parameter('joints', value=PANDA_JOINTS),
+            Parameter('control_law', value='computed_torque'), Parameter('state_timeout', value=0.0)])
+        ctl_cb = next(s.callback for s in node.subscriptions if s.topic_name.endswith('/joint_states'))
+        echo_pub = node.create_publisher(Float64MultiArray, '/bench_echo_out', 1)
+        out = Float64MultiArray()
+
+        def echo_cb(msg):
+            out.data = msg.position
+            echo_pub.publish(out)
+
+        m = JointState(name=list(PANDA_JOINTS), position=[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+                       velocity=[0.0] * 7)
+        raw = serialize_message(m)
+        batch, rounds = 100, max(20, args.pings // 100)
+        per = {'controller': [], 'echo': []}
+        for _ in range(rounds + 2):
+            for name, cb in (('controller', ctl_cb), ('echo', echo_cb)):
+                msgs = [deserialize_message(raw, JointState) for _ in range(batch)]
+                c0 = time.thread_time_ns()
+                for msg in msgs:
+                    cb(msg)
+                per[name].append((time.thread_time_ns() - c0) / batch * 1e-3)
+        # the node's own split of its callback: up to the publication of effort_commands
+        loop = next(st for st in node.diagnostics().status if st.name.endswith(': control loop'))
+        own = {kv.key: kv.value for kv in loop.values}
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    res = {name: {'median_us': float(np.median(v[2:])), 'p10_us': float(np.percentile(v[2:], 10)),
+                  'p90_us': float(np.percentile(v[2:], 90))} for name, v in per.items()}
+    res['extra_us'] = res['controller']['median_us'] - res['echo']['median_us']
+    res['controller_before_publish_wall_us'] = float(own['compute_time_median_us'])
+    return res
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -252,6 +308,8 @@ def main(argv=None) -> int:
                             'period_ms': args.period_ms, 'model': 'panda (7 arm joints)',
                             'law': 'computed_torque'},
                'bars': {'median_ratio_max': MEDIAN_BAR, 'p99_max_ms': P99_BAR_MS}, 'runs': {}}
+    print('callback CPU cost in-process ...', flush=True)
+    results['callback_cpu'] = callback_cost(args)
     try:
         for rel in [q.strip() for q in args.qos.split(',') if q.strip()]:
             if rel not in DEPTH:
@@ -282,6 +340,11 @@ def main(argv=None) -> int:
             print(f'{"":<12} controller self-report (its diagnostics): receipt -> publish median '
                   f'{sr.get("compute_time_median_us", math.nan):.1f} us, whole callback median '
                   f'{sr.get("callback_time_median_us", math.nan):.1f} us')
+    cc = results['callback_cpu']
+    print(f'joint_states callback, CPU time per call in-process (no transport, median of batches): '
+          f'controller {cc["controller"]["median_us"]:.1f} us, bare echo {cc["echo"]["median_us"]:.1f} us '
+          f'(extra work {cc["extra_us"]:.1f} us; of the controller\'s, {cc["controller_before_publish_wall_us"]:.1f} us '
+          f'before effort_commands is published, wall time)')
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2))

@@ -274,8 +274,9 @@ class SerializedTemplate:
         publisher.publish(bytes(self.buf))
 
 
-def make_node():
-    """Build the node (imports rclpy lazily so ``--help`` stays fast)."""
+def make_node(**node_kwargs):
+    """Build the node (imports rclpy lazily so ``--help`` stays fast). ``node_kwargs`` go to
+    ``rclpy.node.Node`` (e.g. ``context=``, ``parameter_overrides=`` to run it in-process)."""
     import rclpy.node
     from rclpy.clock import Clock, ClockType
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -290,7 +291,7 @@ def make_node():
         controller_terms and /diagnostics (see the module docstring)."""
 
         def __init__(self):
-            super().__init__(NAME)
+            super().__init__(NAME, **node_kwargs)
             values = declare_parameters(self, SPECS)
             model = load_controller_model(values)
             self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
