@@ -325,11 +325,12 @@ def main(argv=None) -> int:
     print(f'Round trip joint_states -> effort_commands, Panda computed_torque, {args.pings} pings per target, '
           f'paced at >= {args.period_ms} ms, load avg {results["machine"]["loadavg_before"][0]:.2f} '
           f'-> {results["machine"]["loadavg_after"][0]:.2f} on {os.cpu_count()} CPUs')
-    print(f'{"qos":<12} {"target":<11} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} {"lost":>5}  (ms)')
+    print(f'{"qos":<12} {"target":<11} {"min":>7} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} '
+          f'{"lost":>5}  (ms)')
     for rel, r in results['runs'].items():
         for name in ('echo', 'controller'):
             s = r[name]
-            print(f'{rel:<12} {name:<11} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
+            print(f'{rel:<12} {name:<11} {s["min_ms"]:7.3f} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
                   f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
         ok_m = 'ok' if r['bar_median_ok'] else 'MISSED'
         ok_p = 'ok' if r['bar_p99_ok'] else 'MISSED'
