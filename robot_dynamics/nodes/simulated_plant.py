@@ -111,8 +111,8 @@ SPECS = [
     ParamSpec('start_on_first_command', Type.BOOL, True,
               'realtime: hold still (time stopped, state published) until the first good command',
               read_only=True),
-    ParamSpec('publish_clock', Type.BOOL, True, 'publish /clock (simulated time) with each joint_states',
-              read_only=True),
+    ParamSpec('publish_clock', Type.BOOL, True, 'publish /clock (simulated time) with each joint_states '
+              '(while /clock has a subscriber)', read_only=True),
     ParamSpec('lockstep_timeout', Type.DOUBLE, 0.5,
               'lockstep: wall s without an answer before the state is published again; also the quiet '
               'period that ends a drain of duplicate answers', validate=positive),
@@ -238,6 +238,9 @@ class SimulatedPlant(Node):
         self.clock_pub = (self.create_publisher(ClockMsg, topics.CLOCK, 10, event_callbacks=quiet)
                           if self._publish_clock else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10, event_callbacks=quiet)
+        # /clock goes out only while someone listens (checked every 50 ms in lockstep, every 100
+        # steps in realtime): a publication nobody reads still costs ~12 µs a step
+        self._clock_listeners = self.clock_pub is not None
         self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
                                                     self._on_command, qos)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
@@ -299,7 +302,7 @@ class SimulatedPlant(Node):
 
     def _publish_state(self):
         stamp = self._stamp()
-        if self.clock_pub is not None:
+        if self._clock_listeners:
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
         x = self.sim.state
@@ -409,8 +412,13 @@ class SimulatedPlant(Node):
             return
         self._publish_and_wait()
 
+    def _refresh_clock_listeners(self):
+        if self.clock_pub is not None:
+            self._clock_listeners = self.clock_pub.get_subscription_count() > 0
+
     def _lockstep_tick(self):
         now = time.monotonic()
+        self._refresh_clock_listeners()
         if self.sync.phase == WAITING_FOR_PEERS:
             if (self.state_pub.get_subscription_count() >= self.values['lockstep_subscribers']
                     and self.command_sub.get_publisher_count() >= 1):
@@ -455,6 +463,8 @@ class SimulatedPlant(Node):
             self._report_fault()
             self._publish_state()      # the state it stopped at
             return
+        if self.sim.steps % 100 == 0:
+            self._refresh_clock_listeners()
         if self.sim.steps % self.steps_per_publish == 0:
             self._publish_state()
             self.loop_stats.state_published()

@@ -266,10 +266,9 @@ class Simulator:
                 if self._has_friction:
                     t_net = t_net - self._friction * np.sign(v)
                 a0 = pin.aba(self._pin_model, self._pin_data, q, v, t_net)    # = self._accel
-                new = np.empty(2 * n)
-                vn = v + self.dt * a0
-                new[n:] = vn
-                new[:n] = q + self.dt * vn
+                dt = self.dt
+                vn = v + dt * a0
+                new = x + dt * np.concatenate((vn, a0))        # [q + Δt q̇ₖ₊₁; q̇ + Δt q̈]
                 if self._has_friction and not self._same_direction(v, vn):
                     new = None
             # fast path: positions inside the limits, speeds inside the bound, all finite (a NaN
