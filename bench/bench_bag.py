@@ -144,6 +144,9 @@ def bench_recorder(work: Path, rate: float, seconds: float, depth: int = 10, cat
                               '--ticks', str(work / f'{topic}.npy'), *extra],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(env), text=True,
                              start_new_session=True) for topic, kind in TOPICS.items()]
+    deadline = time.monotonic() + 120        # the recorder's CPU is counted from its last subscription on
+    while time.monotonic() < deadline and rec.output().count('recording /') < len(TOPICS):
+        time.sleep(0.05)
     cpu0 = cpu_seconds(rec.proc.pid)
     t0 = time.monotonic()
     reports = []
@@ -162,6 +165,7 @@ def bench_recorder(work: Path, rate: float, seconds: float, depth: int = 10, cat
             last, still = n, time.monotonic()
         time.sleep(0.5)
     cpu = cpu_seconds(rec.proc.pid) - cpu0
+    received = sum(readable(out) for _ in [0])
     rc = rec.stop(timeout=30)
     from robot_dynamics.bag.reader import open_bag
     per_topic = {}
@@ -183,7 +187,8 @@ def bench_recorder(work: Path, rate: float, seconds: float, depth: int = 10, cat
     return {'rate_hz': rate, 'seconds': seconds, 'publisher_depth': depth, 'catch_up': catch_up,
             'recorder_summary': next((x for x in log.splitlines() if 'wrote' in x), ''),
             'publish_wall_s': wall, 'recorder_exit': rc, 'closed': closed,
-            'recorder_cpu_s': cpu, 'recorder_cpu_share': cpu / wall if wall else None, 'topics': per_topic,
+            'recorder_cpu_s': cpu, 'recorder_cpu_share': cpu / wall if wall else None,
+            'recorder_cpu_us_per_message': cpu / received * 1e6 if received else None, 'topics': per_topic,
             'lost': int(sum(t['missing'] for t in per_topic.values())),
             'bag_bytes': sum(p.stat().st_size for p in out.glob('*.mcap'))}
 
@@ -326,8 +331,9 @@ def main(argv=None) -> int:
             print(f'  {topic:18s} sent {v["sent"]:6d}  recorded {v["recorded"]:6d}  missing {v["missing"]:4d} '
                   f'(longest run {v["longest_gap"]})  publisher: {pub.get("skipped", 0)} ticks skipped, late max '
                   f'{pub.get("late_max_ms", float("nan")):.0f} ms, acked {pub.get("acked")}')
-        print(f'  lost {r["lost"]}; recorder CPU {r["recorder_cpu_s"]:.1f} s = {100 * r["recorder_cpu_share"]:.0f} % '
-              f'of one core; bag {r["bag_bytes"] / 1e6:.1f} MB, closed {r["closed"]}')
+        print(f'  lost {r["lost"]}; recorder CPU while recording {r["recorder_cpu_s"]:.1f} s = '
+              f'{100 * r["recorder_cpu_share"]:.0f} % of one core ({r["recorder_cpu_us_per_message"]:.0f} us a message); '
+              f'bag {r["bag_bytes"] / 1e6:.1f} MB, closed {r["closed"]}')
         ok &= r['lost'] == 0 and r['closed']
     a = result.get('analysis')
     if a:

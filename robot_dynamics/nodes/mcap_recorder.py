@@ -41,7 +41,8 @@ DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFOR
                   topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
 HIDDEN = {'/rosout', '/parameter_events'}
 METADATA_RECORD = 'robot_dynamics'
-DRAIN = 256        # messages taken per callback beyond the first (rclpy's Subscription.handle.take_message)
+DRAIN = 256          # most messages taken from one ready subscription per wake-up
+WRITER_POLL = 0.005   # s the writer thread sleeps when its queue is empty
 _ADD = object()
 
 
@@ -84,6 +85,32 @@ def _specs():
 
 
 TOPICS_HELP = ['<topics> (in, any type): recorded as they are published']
+
+
+class _Record:
+    """Callback of one recorded topic; ``drain`` takes what else waits on the subscription
+    (rclpy's ``Subscription.handle.take_message``, as its executor does)."""
+
+    __slots__ = ('name', 'put', 'clock')
+
+    def __init__(self, name, put, clock):
+        self.name, self.put, self.clock = name, put, clock
+
+    def __call__(self, data, info):
+        log = self.clock.now().nanoseconds if self.clock is not None else (info.get('received_timestamp')
+                                                                            or time.time_ns())
+        self.put((self.name, data, log, info.get('source_timestamp') or 0,
+                  info.get('publication_sequence_number') or 0))
+
+    def drain(self, sub):
+        handle = sub.handle
+        take = handle.take_message
+        for _ in range(DRAIN):
+            with handle:
+                got = take(sub.msg_type, True)
+            if got is None:
+                return
+            self(*got)
 
 
 def make_recorder_node(**kwargs):
@@ -129,14 +156,12 @@ def make_recorder_node(**kwargs):
             self.gaps = {}                  # topic -> publication sequence numbers never received
             self._single_publisher = set()
             self._queue = queue.SimpleQueue()
+            self._recorded = []        # (subscription, _Record)
             self._error = None
             self._closed = False
             self._started = time.monotonic()
             self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
             self._thread.start()
-            self.create_timer(p['discovery_period'], self._discover)
-            if p['max_duration'] > 0:
-                self.create_timer(p['max_duration'], self._time_up)
             self._discover()
             self.get_logger().info(f'recording to {self.writer.path} '
                                    f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
@@ -179,42 +204,80 @@ def make_recorder_node(**kwargs):
             self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
             if len(infos) == 1:
                 self._single_publisher.add(name)
-            holder = []
-            holder.append(self.create_subscription(cls, name, self._callback(name, holder), qos, raw=True))
+            cb = self._callback(name)
+            sub = self.create_subscription(cls, name, cb, qos, raw=True)
+            self._recorded.append((sub, cb))
             self.subscribed[name] = type_name
             self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
                                    f'{req["reliability"]})')
 
-        def _callback(self, name, holder):
-            """The subscription callback: queue (topic, bytes, log time, publish time, sequence),
-            then take whatever else is already waiting on this subscription (up to DRAIN): one
-            executor wake-up per batch instead of per message when messages pile up."""
-            put = self._queue.put
-            clock = self.get_clock() if self.use_sim_time else None
-
-            def record(data, info):
-                log = clock.now().nanoseconds if clock is not None else (info.get('received_timestamp')
-                                                                          or time.time_ns())
-                put((name, data, log, info.get('source_timestamp') or 0,
-                     info.get('publication_sequence_number') or 0))
-
-            def on_message(data, info):
-                record(data, info)
-                sub = holder[0] if holder else None
-                take = getattr(getattr(sub, 'handle', None), 'take_message', None)
-                if take is None:
-                    return
-                for _ in range(DRAIN):
-                    with sub.handle:
-                        got = take(sub.msg_type, True)
-                    if got is None:
-                        return
-                    record(*got)
-            return on_message
+        def _callback(self, name):
+            """The subscription callback: queue (topic, bytes, log time, publish time, sequence).
+            ``drain(sub)`` takes every message already waiting on the subscription."""
+            return _Record(name, self._queue.put, self.get_clock() if self.use_sim_time else None)
 
         def _time_up(self):
             self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
             self.context.try_shutdown()
+
+        # --- the receive loop -----------------------------------------------------------
+
+        def spin(self, stop=None):
+            """Receive until the context shuts down (or ``stop``, a threading.Event, is set).
+
+            rclpy's executor costs ~100 µs of CPU per message here (it rebuilds its wait set
+            around every callback): at three 1 kHz topics that is a third of a core, and a
+            starved recorder loses what the publishers' keep-last queues drop meanwhile. This
+            loop waits on the subscriptions only, with one wait set, and takes every waiting
+            message of a ready subscription at once (~30 µs a message). The parameter and type
+            services, and the graph checks, are served between waits (at most every 0.1 s).
+            Falls back to rclpy's executor if rclpy's wait-set API is not there.
+            """
+            from rclpy.executors import SingleThreadedExecutor
+            helper = SingleThreadedExecutor(context=self.context)
+            helper.add_node(self)
+            try:
+                from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+                wait_set_type = _rclpy.WaitSet
+            except (ImportError, AttributeError):
+                wait_set_type = None
+            period = self.params['discovery_period']
+            end = self._started + self.params['max_duration'] if self.params['max_duration'] > 0 else None
+            next_chores = time.monotonic()
+            ws, ws_subs = None, None
+            try:
+                while self.context.ok() and not (stop is not None and stop.is_set()):
+                    now = time.monotonic()
+                    if end is not None and now >= end:
+                        self._time_up()
+                        break
+                    if now >= next_chores:
+                        self._discover()
+                        helper.spin_once(timeout_sec=0)       # services, parameter events
+                        next_chores = now + min(period, 0.1)
+                    if wait_set_type is None:
+                        helper.spin_once(timeout_sec=0.05)
+                        continue
+                    subs = self._recorded
+                    if ws is None or ws_subs != len(subs):
+                        ws = wait_set_type(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+                        ws_subs = len(subs)
+                    if not subs:
+                        time.sleep(0.02)
+                        continue
+                    ws.clear_entities()
+                    for sub, _cb in subs:
+                        ws.add_subscription(sub.handle)
+                    ws.wait(int(max(0.001, min(0.05, next_chores - time.monotonic())) * 1e9))
+                    ready = ws.get_ready_entities('subscription')
+                    for sub, cb in subs:
+                        if sub.handle.pointer in ready:
+                            cb.drain(sub)
+            except Exception:
+                if self.context.ok():
+                    raise
+            finally:
+                helper.shutdown()
 
         # --- writing --------------------------------------------------------------------
 
@@ -225,12 +288,14 @@ def make_recorder_node(**kwargs):
             q, w = self._queue, self.writer
             topics = w.topics
             last_seq = {}
+            get = q.get_nowait
             try:
                 while True:
                     try:
-                        item = q.get(timeout=0.1)
-                    except queue.Empty:
+                        item = get()
+                    except queue.Empty:        # poll: no thread wake-up per message
                         w.flush_if_older(self._now())
+                        time.sleep(WRITER_POLL)
                         continue
                     if item is None:
                         break
@@ -316,7 +381,6 @@ class Recorder:
 
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
 
         self.context = Context()
@@ -329,22 +393,10 @@ class Recorder:
         except Exception:
             rclpy.try_shutdown(context=self.context)
             raise
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, name='recorder', daemon=True)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self.node.spin, args=(self._stop,), name='recorder', daemon=True)
         self._thread.start()
         return self
-
-    def _spin(self):
-        from rclpy.executors import ExternalShutdownException
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.1)
-        except ExternalShutdownException:
-            pass
-        except Exception as exc:          # the context went away under us: stop quietly
-            if self.context.ok():
-                raise exc
 
     def wait_for_topics(self, topics=None, timeout=10.0) -> bool:
         """Wait until the given topics (default: all requested) are subscribed."""
@@ -364,10 +416,10 @@ class Recorder:
         import rclpy
         if self.node is None:
             return self.written
-        rclpy.try_shutdown(context=self.context)
+        self._stop.set()
         self._thread.join(10.0)
-        self.executor.shutdown()
         self.written = self.node.close()
+        rclpy.try_shutdown(context=self.context)
         self.node.destroy_node()
         self.node = None
         return self.written
@@ -429,12 +481,28 @@ def main(argv=None) -> int:
     if args.overwrite:
         overrides['overwrite'] = True
 
-    def make():
-        from rclpy.parameter import Parameter
-        return make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    # run_node's contract (one-line error and status 1 on a bad configuration, close() on the way
+    # out), with the recorder's own receive loop instead of rclpy.spin
+    import rclpy
+    from rclpy.parameter import Parameter
 
-    from robot_dynamics.ros.node_main import run_node
-    return run_node(make, [NAME] + ros, _param_help, NAME)
+    from robot_dynamics.exceptions import RobotDynamicsError
+    rclpy.init(args=[NAME] + ros)
+    node = None
+    try:
+        node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        node.spin()
+    except KeyboardInterrupt:
+        pass
+    except RobotDynamicsError as exc:
+        print(f'{NAME}: error: {exc}', file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':
