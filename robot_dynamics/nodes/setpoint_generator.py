@@ -124,33 +124,9 @@ PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Reli
 
 
 def declare_all(node, specs) -> dict:
-    """:func:`robot_dynamics.ros.params.declare`, except that an empty-list default is declared
-    by its type (rclpy infers BYTE_ARRAY from ``[]`` and would then refuse a DOUBLE_ARRAY from a
-    parameters file); not overridden, such a parameter reads as ``[]``."""
-    from rclpy.exceptions import ParameterUninitializedException
-
-    from robot_dynamics.ros.params import ParameterError
-
-    plain = [s for s in specs if not (isinstance(s.default, list) and not s.default)]
-    values = declare(node, plain)
-    for spec in specs:
-        if spec in plain:
-            continue
-        try:
-            node.declare_parameter(spec.name, spec.type, spec.descriptor())
-        except Exception as exc:
-            raise ParameterError(f'parameter {spec.name!r}: {exc} (expected {spec.type.name}: '
-                                 f'{spec.description})') from exc
-        try:
-            value = list(node.get_parameter(spec.name).value)
-        except ParameterUninitializedException:
-            value = []
-        if spec.validate is not None:
-            reason = spec.validate(value)
-            if reason:
-                raise ParameterError(f'parameter {spec.name!r} {reason} ({spec.description})')
-        values[spec.name] = value
-    return {s.name: values[s.name] for s in specs}
+    """Kept for the plant's import: :func:`robot_dynamics.ros.params.declare` now declares
+    empty-list defaults by type itself."""
+    return declare(node, specs)
 
 
 _STAMP = struct.Struct('<iI')

@@ -143,33 +143,10 @@ def make_help() -> str:
     return help_text(f'{NAME}: robot_dynamics torque controller', DESCRIPTION, SPECS, TOPICS)
 
 
-def _empty_default(spec) -> bool:
-    return isinstance(spec.default, (list, tuple)) and len(spec.default) == 0
-
-
 def declare_parameters(node, specs) -> dict:
-    """``params.declare`` for the specs, except that array parameters with an empty default are
-    declared by type (an empty default would make rclpy infer BYTE_ARRAY) and read as []
-    when no value was given."""
-    from rclpy.exceptions import ParameterUninitializedException
-
-    values = declare(node, [s for s in specs if not _empty_default(s)])
-    for spec in specs:
-        if not _empty_default(spec):
-            continue
-        try:
-            node.declare_parameter(spec.name, spec.type, spec.descriptor())
-        except Exception as exc:   # wrong type from a params file or the command line
-            raise ParameterError(f'parameter {spec.name!r}: {exc} (expected {spec.type.name}: '
-                                 f'{spec.description})') from exc
-        try:
-            value = list(node.get_parameter(spec.name).value)
-        except ParameterUninitializedException:
-            value = []
-        if spec.validate is not None and (reason := spec.validate(value)):
-            raise ParameterError(f'parameter {spec.name!r} {reason} ({spec.description})')
-        values[spec.name] = value
-    return values
+    """:func:`robot_dynamics.ros.params.declare` (which declares empty-list defaults by type,
+    so a DOUBLE_ARRAY from a parameters file is not refused as a BYTE_ARRAY)."""
+    return declare(node, specs)
 
 
 def load_controller_model(values):

@@ -15,13 +15,18 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     argv = list(sys.argv if argv is None else argv)
     own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
     if '-h' in own or '--help' in own:
-        print(help_text() if callable(help_text) else (help_text or f'{name}: a robot_dynamics node'))
+        try:
+            print(help_text() if callable(help_text) else (help_text or f'{name}: a robot_dynamics node'))
+            sys.stdout.flush()
+        except BrokenPipeError:          # `node --help | head`
+            sys.stdout = None
         return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=argv)
     node = None
+    status = 0
     try:
         node = make_node()
         rclpy.spin(node)
@@ -29,12 +34,22 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
         pass
     except RobotDynamicsError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr, flush=True)
-        return 1
+        status = 1
+    except Exception:
+        # A callback that was running when SIGINT/SIGTERM shut the context down can raise
+        # (RCLError, RuntimeError: "context is not valid"): that is a clean stop, not a failure.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
-            close = getattr(node, 'close', None)
-            if callable(close):
-                close()
-            node.destroy_node()
+            for step in (getattr(node, 'close', None), node.destroy_node):
+                if not callable(step):
+                    continue
+                try:
+                    step()
+                except Exception as exc:   # cleanup after a signal may find the context gone
+                    if rclpy.ok():
+                        print(f'{name}: error while stopping: {exc}', file=sys.stderr, flush=True)
+                        status = status or 1
         rclpy.try_shutdown()
-    return 0
+    return status

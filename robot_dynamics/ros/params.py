@@ -72,15 +72,22 @@ def one_of(*choices):
 def declare(node, specs) -> dict:
     """Declare every spec on ``node``; return {name: value}. Raises ParameterError for a bad
     initial value (wrong type from a YAML/command line, or refused by its validator)."""
+    from rclpy.exceptions import ParameterUninitializedException
+
     values = {}
     for spec in specs:
+        # Jazzy infers a parameter's type from its default, and an empty list becomes a BYTE_ARRAY:
+        # declare those (and None) by type, so overrides are checked against the right type.
+        by_type = spec.default is None or (isinstance(spec.default, (list, tuple)) and not spec.default)
         try:
-            node.declare_parameter(spec.name, spec.default if spec.default is not None else spec.type,
-                                   spec.descriptor())
+            node.declare_parameter(spec.name, spec.type if by_type else spec.default, spec.descriptor())
         except Exception as exc:   # InvalidParameterTypeException and friends
             raise ParameterError(f'parameter {spec.name!r}: {exc} (expected {spec.type.name}: '
                                  f'{spec.description})') from exc
-        value = node.get_parameter(spec.name).value
+        try:
+            value = node.get_parameter(spec.name).value
+        except ParameterUninitializedException:
+            value = list(spec.default) if isinstance(spec.default, (list, tuple)) else spec.default
         if spec.validate is not None:
             reason = spec.validate(value)
             if reason:
