@@ -30,3 +30,4 @@ torque_controller:
     setpoint_qos_depth: 10
     command_qos_reliability: reliable
     command_qos_depth: 10
+    output_qos_depth: 10             # controller_state / controller_terms (raise for recording under load)

@@ -426,7 +426,8 @@ class Demo:
             'relay_step': float(self.o.dt), 'qos_depth': PUBLISHER_DEPTH})
         controller = NodeSpec('torque_controller', [_resolve_executable('torque_controller', 'demo')], parameters={
             **common, 'control_law': law, 'kp': kp, 'kd': kd, 'use_sim_time': self.o.sim_clock,
-            'state_timeout': STATE_TIMEOUT, 'command_qos_depth': PUBLISHER_DEPTH})
+            'state_timeout': STATE_TIMEOUT, 'command_qos_depth': PUBLISHER_DEPTH,
+            'output_qos_depth': PUBLISHER_DEPTH})
         return plant, generator, controller, kp, kd
 
     def run(self) -> int:

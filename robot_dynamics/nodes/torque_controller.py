@@ -118,6 +118,10 @@ SPECS = [
               'subscribers).', read_only=True, validate=_RELIABILITY),
     ParamSpec('command_qos_depth', Type.INTEGER, 10, 'QoS depth of the effort_commands publisher.',
               read_only=True, validate=_depth_check),
+    ParamSpec('output_qos_depth', Type.INTEGER, 10,
+              'QoS depth (reliable, keep last) of the controller_state and controller_terms publishers: '
+              'raise it (e.g. 1000) when a recorder must not lose a message under CPU load.',
+              read_only=True, validate=_depth_check),
 ]
 
 TOPICS = [
@@ -308,8 +312,9 @@ def make_node(**node_kwargs):
             qos_sp = topics.qos_profile(values['setpoint_qos_reliability'], values['setpoint_qos_depth'])
             qos_cmd = topics.qos_profile(values['command_qos_reliability'], values['command_qos_depth'])
             self._pub_cmd = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos_cmd)
-            self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, topics.DEFAULT_QOS)
-            self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, topics.DEFAULT_QOS)
+            qos_out = topics.qos_profile('reliable', values['output_qos_depth'])
+            self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
+            self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
             self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
             self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
             self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
