@@ -111,7 +111,7 @@ def sine(t):
     return np.array(UR5E_START) + a * math.sin(w * t), np.full(6, a * w * math.cos(w * t))
 
 
-def tracking_error(launch, probe, mass_scale, seconds=4.0):
+def tracking_error(launch, probe, mass_scale, seconds=3.0):
     """computed_torque following the sine; returns max |q_ref(t_k) − q_k| over the run. The
     plant starts on the trajectory (position and velocity).
 

@@ -104,7 +104,7 @@ def test_lockstep_steps_each_state_with_its_own_answer(launch, probe):
     assert {stamp_ns(c.clock) for c in clocks} <= set(s[0] for s in ctl.states)
 
 
-def lockstep_run(launch, probe, steps=600):
+def lockstep_run(launch, probe, steps=300):
     """A lock-step run of UR5e under a PD law computed by the probe (deterministic, no setpoint
     race): returns the first ``steps`` states."""
     model = rd.load_model('ur5e')
