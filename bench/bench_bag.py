@@ -16,7 +16,8 @@
    latency, median 0.35 ms, 0.5 % slow outliers). ``robot_dynamics.analysis.write_run_bag`` writes
    joint_states, controller_state and effort_commands (1.8 M messages, zstd) with the package's
    BagWriter; ``analyze_bag`` then reads and analyses the whole bag and writes the report (plots,
-   CSV). Bars: analysis ≤ 30 s; model-residual recomputation ≥ 0.5 M samples/s.
+   CSV). Bars: analysis ≤ 30 s; model-residual recomputation (q̈, batch inverse dynamics,
+   friction, statistics) ≥ 0.5 M samples/s.
    Side by side, for scale: rclpy ``deserialize_message`` of 20 000 of the JointStates.
 
 Writes bench/results/bag.json and prints a table.
@@ -265,9 +266,9 @@ def bench_analysis(work: Path, minutes: float) -> dict:
             deserialize_message(d, JointState)
         rclpy_rate = len(sample) / (time.perf_counter() - t0)
     report = work / 'report'
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     summary = analyze_bag(bag, out_dir=report)
-    analysis_s = time.perf_counter() - t0
+    analysis_s, analysis_cpu = time.perf_counter() - t0, time.process_time() - c0
     f = summary.figures
     res = f['residual']
     return {'states': n, 'messages': written.message_count, 'bag_bytes': written.mcap_path.stat().st_size,
@@ -275,6 +276,8 @@ def bench_analysis(work: Path, minutes: float) -> dict:
             'columns_only_s': columns_s, 'columns_rate': written.message_count / columns_s,
             'rclpy_deserialize_rate': rclpy_rate, 'analysis_s': analysis_s, 'timing': f['timing'],
             'residual_rate': res['inverse_dynamics_rate'], 'residual_seconds': res['inverse_dynamics_seconds'],
+            'residual_total_rate': n / res['seconds'], 'residual_total_seconds': res['seconds'],
+            'analysis_cpu_s': analysis_cpu,
             'figures': {'tracking_rms': f['tracking']['overall_rms'], 'latency_p50_ms': f['latency']['p50_ms'],
                         'latency_p99_ms': f['latency']['p99_ms'], 'saturation_any': (f['saturation'] or {}).get('any'),
                         'residual_relative_rms': res['overall_relative_rms'], 'mass_scale': res['mass_scale'],
@@ -344,12 +347,14 @@ def main(argv=None) -> int:
               f'figures+residual {tm["metrics_s"]:.1f} s, report {tm.get("report_s", 0):.1f} s')
         print(f'  columns alone {a["columns_only_s"]:.1f} s = {a["columns_rate"] / 1e3:.0f} k msgs/s; rclpy '
               f'deserialize_message {a["rclpy_deserialize_rate"] / 1e3:.0f} k msgs/s')
-        print(f'  residual recomputation {a["residual_rate"] / 1e6:.2f} M samples/s (bar {RESIDUAL_BAR / 1e6:g} M/s)')
+        print(f'  model residual recomputation (q̈, inverse dynamics, friction, statistics): '
+              f'{a["residual_total_rate"] / 1e6:.2f} M samples/s (bar {RESIDUAL_BAR / 1e6:g} M/s); the batch '
+              f'inverse dynamics alone {a["residual_rate"] / 1e6:.2f} M/s; analysis CPU {a["analysis_cpu_s"]:.1f} s')
         fg = a['figures']
         print(f'  figures: tracking RMS {fg["tracking_rms"]:.4g} rad, latency p50/p99 {fg["latency_p50_ms"]:.3g}/'
               f'{fg["latency_p99_ms"]:.3g} ms, {fg["steps"]} steps, residual {100 * fg["residual_relative_rms"]:.2g} % '
               f'of RMS(tau), mass scale {fg["mass_scale"]:.4f}, effort lag {fg["effort_lag"]}')
-        ok &= a['analysis_s'] <= ANALYSIS_BAR_S and a['residual_rate'] >= RESIDUAL_BAR
+        ok &= a['analysis_s'] <= ANALYSIS_BAR_S and a['residual_total_rate'] >= RESIDUAL_BAR
     print(f'results: {args.json}')
     return 0 if ok else 1
 

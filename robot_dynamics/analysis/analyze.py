@@ -339,7 +339,10 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
     id_seconds = time.perf_counter() - t0
     tau = _shift(series.tau, lag)
     tau = tau if same else tau[:, cols]
-    stats = metrics.residual_stats(tau, rigid + friction, rigid, friction)
+    tau_model = rigid
+    tau_model += friction                    # in place: the rigid part is not needed apart
+    r = tau - tau_model
+    stats = metrics.residual_stats(tau, tau_model, friction, r=r)
     names = model.joint_names
     fig = {'qdd_method': method, 'rms': _per_joint(names, stats['rms']), 'mean': _per_joint(names, stats['mean']),
            'max': _per_joint(names, stats['max']), 'median_abs': _per_joint(names, stats['median_abs']),
@@ -349,9 +352,10 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
            'inverse_dynamics_seconds': id_seconds,
            'inverse_dynamics_rate': int(ok.sum()) / id_seconds if id_seconds > 0 else None}
     back = np.argsort(cols)
-    full = lambda x: x[:, back] if len(cols) == len(J) else x   # noqa: E731  (model order == series order when complete)
-    return fig, {'qdd': qdd, 'tau_model': full(rigid + friction), 'residual': full(tau - (rigid + friction)),
-                 'residual_joints': list(names)}
+
+    def full(x):             # back to the series' joint order (the model's order when it covers fewer)
+        return x if same or len(cols) != len(J) else x[:, back]
+    return fig, {'qdd': qdd, 'tau_model': full(tau_model), 'residual': full(r), 'residual_joints': list(names)}
 
 
 # --- entry point ----------------------------------------------------------------------------------

@@ -53,8 +53,23 @@ def rms(x, axis=0):
 
 
 def _take(a, ok):
-    """a[ok] without a copy when every row is wanted."""
-    return a if ok.all() else a[ok]
+    """a[ok]; a view, not a copy, when the wanted rows are one contiguous block (e.g. all but
+    the last, after a shift)."""
+    if ok.all():
+        return a
+    idx = np.flatnonzero(ok)
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return a[idx[0]:idx[-1] + 1]
+    return a[ok]
+
+
+MEDIAN_SAMPLES = 200000
+
+
+def _median_abs(x):
+    """median |x| per column (from at most MEDIAN_SAMPLES evenly spaced rows)."""
+    step = max(1, x.shape[0] // MEDIAN_SAMPLES)
+    return np.median(np.abs(x[::step]), axis=0)
 
 
 # --- tracking -----------------------------------------------------------------------------------
@@ -316,33 +331,38 @@ def acceleration(t, qd, window: int = 11, polyorder: int = 3):
     return g, f'np.gradient on non-uniform stamps, Savitzky-Golay smoothed (window {window})'
 
 
-def residual_stats(tau, tau_model, tau_rigid=None, tau_friction=None) -> dict:
+def residual_stats(tau, tau_model, tau_friction=None, r=None) -> dict:
     """Statistics of r = τ − τ_model per joint (rms, mean, max |r|, median |r| (robust to the
     transients a sudden torque change leaves in a smoothed q̈), relative rms = rms(r)/rms(τ))
-    and overall; with the rigid-body part τ_rigid (and friction part), the least-squares mass
-    scale s minimising ‖τ − τ_friction − s τ_rigid‖ over every joint and sample."""
+    and overall; and the least-squares mass scale s minimising ‖τ − τ_f − s (τ_model − τ_f)‖
+    over every joint and sample (τ_f = the friction part of τ_model, zero if not given):
+    s = Σ (τ − τ_f)(τ_model − τ_f) / Σ (τ_model − τ_f)², summed without temporaries. ``r`` may
+    be given if already computed (rows with a NaN in r are left out)."""
     tau = np.asarray(tau, float)
-    r = tau - np.asarray(tau_model, float)
-    ok = _finite_rows(r, tau)
-    r, tau_ok = _take(r, ok), _take(tau, ok)
+    tau_model = np.asarray(tau_model, float)
+    r = tau - tau_model if r is None else r
+    ok = _finite_rows(r)
+    r, tau_ok, tm = _take(r, ok), _take(tau, ok), _take(tau_model, ok)
     if r.shape[0] == 0:
         n = tau.shape[1]
         z = np.full(n, np.nan)
         return {'rms': z, 'mean': z, 'max': z, 'median_abs': z, 'relative_rms': z, 'overall_rms': math.nan,
                 'overall_relative_rms': math.nan, 'mass_scale': math.nan, 'samples': 0}
-    out = {'rms': rms(r), 'mean': r.mean(axis=0), 'max': np.abs(r).max(axis=0),
-           'median_abs': np.median(np.abs(r), axis=0),
-           'relative_rms': rms(r) / np.where(rms(tau_ok) > 0, rms(tau_ok), np.nan),
-           'overall_rms': float(np.sqrt(np.einsum('ij,ij->', r, r) / r.size)),
-           'overall_relative_rms': float(np.sqrt(np.einsum('ij,ij->', r, r) / np.einsum('ij,ij->', tau_ok, tau_ok)))
-           if np.any(tau_ok) else math.nan,
+    k = r.shape[0]                            # every row left is finite (NaN propagates into r)
+    r2, t2 = np.einsum('ij,ij->j', r, r), np.einsum('ij,ij->j', tau_ok, tau_ok)
+    r_rms, t_rms = np.sqrt(r2 / k), np.sqrt(t2 / k)
+    rr, tt = float(r2.sum()), float(t2.sum())
+    out = {'rms': r_rms, 'mean': r.mean(axis=0), 'max': np.maximum(r.max(axis=0), -r.min(axis=0)),
+           'median_abs': _median_abs(r),
+           'relative_rms': r_rms / np.where(t_rms > 0, t_rms, np.nan),
+           'overall_rms': math.sqrt(rr / r.size), 'overall_relative_rms': math.sqrt(rr / tt) if tt > 0 else math.nan,
            'mass_scale': math.nan, 'samples': int(r.shape[0])}
-    if tau_rigid is not None:
-        rb = _take(np.asarray(tau_rigid, float), ok)
-        den = float(np.einsum('ij,ij->', rb, rb))
-        if den > 0:
-            num = float(np.einsum('ij,ij->', tau_ok, rb))
-            if tau_friction is not None:
-                num -= float(np.einsum('ij,ij->', _take(np.asarray(tau_friction, float), ok), rb))
-            out['mass_scale'] = num / den
+    dot = lambda a, b: float(np.einsum('ij,ij->', a, b))       # noqa: E731
+    num, den = dot(tau_ok, tm), dot(tm, tm)
+    if tau_friction is not None:
+        f = _take(np.asarray(tau_friction, float), ok)
+        tf, mf, ff = dot(tau_ok, f), dot(tm, f), dot(f, f)
+        num, den = num - tf - mf + ff, den - 2 * mf + ff
+    if den > 0:
+        out['mass_scale'] = num / den
     return out

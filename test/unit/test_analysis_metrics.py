@@ -134,7 +134,7 @@ def test_residual_statistics_and_mass_scale():
     rigid = rng.normal(size=(500, 3)) * [5.0, 2.0, 1.0]
     friction = 0.1 * np.sign(rng.normal(size=(500, 3)))
     tau = 0.9 * rigid + friction                     # the arm is 0.9 x the model
-    r = metrics.residual_stats(tau, rigid + friction, rigid, friction)
+    r = metrics.residual_stats(tau, rigid + friction, friction)
     assert r['mass_scale'] == pytest.approx(0.9, rel=1e-12)
     np.testing.assert_allclose(r['rms'], 0.1 * np.sqrt(np.mean(rigid**2, axis=0)), rtol=1e-12)
     np.testing.assert_allclose(r['mean'], -0.1 * rigid.mean(axis=0), rtol=1e-9)
