@@ -94,8 +94,17 @@ def build_entries(m):
     assert np.allclose(m.gravity_torque(q), pin.computeGeneralizedGravity(model, data, q), atol=1e-12)
     assert np.allclose(m.jacobian(q), pin.computeFrameJacobian(model, data, q, tool, LWA), atol=1e-12)
 
+    # the same arm with its URDF joint damping set to zero: the API's own overhead, no extra physics
+    pm0 = model.copy()
+    pm0.damping[:] = 0.0
+    m0 = rd.RobotModel(pm0, name='panda (damping 0)', link_names=m.link_names, tool_frame=m.tool_frame,
+                       limits=m.limits)
+    assert np.allclose(m0.inverse_dynamics(q, qd, qdd), pin.rnea(m0.model, m0.data, q, qd, qdd), atol=1e-12)
+
     return [
         ('inverse_dynamics', 'api', m.inverse_dynamics, (q, qd, qdd)),
+        ('inverse_dyn. (damping 0)', 'api', m0.inverse_dynamics, (q, qd, qdd)),
+        ('inverse_dyn. (damping 0)', 'raw', pin.rnea, (m0.model, m0.data, q, qd, qdd)),
         ('inverse_dynamics', 'raw', pin.rnea, (model, data, q, qd, qdd)),
         ('inverse_dynamics', 'raw+damping', rnea_damped, (model, data, q, qd, qdd)),
         ('mass_matrix', 'api', m.mass_matrix, (q,)),

@@ -71,6 +71,45 @@ class RobotModel:
         self._frame_ids = {f.name: i for i, f in enumerate(pin_model.frames)}
         self._tool_id = self._frame_ids[tool_frame]
         self._textbook = None
+        self._bind_hot_paths()
+
+    def _bind_hot_paths(self):
+        """Per-instance fast versions of the hot calls (closures over this model's pin.Model/Data:
+        no attribute look-ups, no method binding); anything unusual falls back to the checked
+        class method, which says what was wrong. Called again whenever ``data`` is replaced."""
+        model, data, rnea, isfinite = self.model, self.data, _rnea, _isfinite
+        checked = RobotModel.inverse_dynamics.__get__(self)
+        if self._has_friction:
+            self.__dict__.pop('inverse_dynamics', None)   # rare: the class method does it all
+            return
+        if self._has_damping:
+            damping, buf, mul, add = self._damping, np.empty(self.dof), np.multiply, np.add
+
+            def inverse_dynamics(q, qd, qdd):
+                try:
+                    if q.ndim + qd.ndim + qdd.ndim != 3:
+                        raise ValueError
+                    tau = rnea(model, data, q, qd, qdd)
+                    mul(damping, qd, buf)
+                    add(tau, buf, tau)
+                except Exception:
+                    return checked(q, qd, qdd)
+                if not isfinite(sum(tau.tolist())):
+                    return checked(q, qd, qdd)      # raises, naming the bad input
+                return tau
+        else:
+            def inverse_dynamics(q, qd, qdd):
+                try:
+                    if q.ndim + qd.ndim + qdd.ndim != 3:
+                        raise ValueError
+                    tau = rnea(model, data, q, qd, qdd)
+                except Exception:
+                    return checked(q, qd, qdd)
+                if not isfinite(sum(tau.tolist())):
+                    return checked(q, qd, qdd)
+                return tau
+        inverse_dynamics.__doc__ = RobotModel.inverse_dynamics.__doc__
+        self.inverse_dynamics = inverse_dynamics
 
     # --- description --------------------------------------------------------------------
 
@@ -138,6 +177,7 @@ class RobotModel:
             m.inertias[tool.parentJoint] += pin.Inertia(payload_mass, c, np.zeros((3, 3)))
         new.data = m.createData()
         new._textbook = None
+        new._bind_hot_paths()
         return new
 
     # --- input checks ---------------------------------------------------------------------
