@@ -134,16 +134,14 @@ def _bare_node(name, joints, qos_depth=10):
 
 
 def role_echo(args) -> int:
-    rclpy, node, qos, _, JointState, Float64MultiArray = _bare_node('bare_echo', args.joints)
+    """The project's bare echo (the one bench_controller_latency.py measures the controller
+    against): answers each JointState with its positions as a Float64MultiArray."""
+    from bench_controller_latency import run_echo
+    return run_echo('reliable', 10)
+
+
+def _spin(rclpy, node) -> int:
     from rclpy.executors import ExternalShutdownException
-    pub = node.create_publisher(Float64MultiArray, 'effort_commands', qos)
-    out = Float64MultiArray()
-
-    def echo(msg):
-        out.data = msg.position
-        pub.publish(out)
-
-    node.create_subscription(JointState, 'joint_states', echo, qos)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -162,7 +160,6 @@ def role_lockstep_plant(args) -> int:
     """Publish a state, wait for the answer, publish the next; reports its count of round trips
     every 0.25 s (JSON lines) until stopped."""
     rclpy, node, qos, state, JointState, Float64MultiArray = _bare_node('bare_lockstep_plant', args.joints)
-    from rclpy.executors import ExternalShutdownException
     pub = node.create_publisher(JointState, 'joint_states', qos)
     info = {'k': 0, 'started': False, 'last': 0.0, 'republished': 0}
 
@@ -191,14 +188,7 @@ def role_lockstep_plant(args) -> int:
 
     node.create_timer(0.05, tick)
     node.create_timer(0.25, report)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return _spin(rclpy, node)
 
 
 def role_realtime_plant(args) -> int:
@@ -206,7 +196,6 @@ def role_realtime_plant(args) -> int:
     before the next tick with the plant's own statistics class; reports the cumulative figures
     every 0.25 s (JSON lines) until stopped."""
     from rclpy.clock import Clock, ClockType
-    from rclpy.executors import ExternalShutdownException
 
     from robot_dynamics.sim.stats import LoopStats
 
@@ -236,14 +225,7 @@ def role_realtime_plant(args) -> int:
     node.create_subscription(Float64MultiArray, 'effort_commands', on_command, qos)
     node.create_timer(args.period, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     node.create_timer(0.25, report, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return _spin(rclpy, node)
 
 
 # --- running pairs ----------------------------------------------------------------------------------

@@ -40,7 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robot_dynamics import load_model
-from robot_dynamics.exceptions import JointMismatch, RobotDynamicsError
+from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.nodes.setpoint_generator import declare_all
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node

@@ -7,7 +7,6 @@ crosses its republication, a controller that never answers a copy.
 import math
 from collections import deque
 
-import numpy as np
 import pytest
 
 from robot_dynamics.sim.command import FRESH, NEVER, TIMED_OUT, CommandInput
