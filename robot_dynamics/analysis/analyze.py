@@ -40,6 +40,7 @@ from robot_dynamics.analysis.run import RunSeries, load_run
 DEFAULT_STEP_THRESHOLD = 0.01     # rad (m) per sample
 DEFAULT_QDD_WINDOW = 11           # samples
 MAX_EFFORT_LAG = 3
+BLOCK = 32768                     # rows per block of the residual computation
 
 
 @dataclass
@@ -315,8 +316,10 @@ def _loop(series: RunSeries) -> dict:
 
 
 def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, lag=0):
-    """Residual figures and arrays: r = τ_applied − ID(q, q̇, q̈), per joint in series order."""
-    from robot_dynamics.analysis.dynamics import inverse_dynamics_batch
+    """Residual figures and arrays: r = τ_applied − ID(q, q̇, q̈), per joint in series order.
+    Computed in blocks of BLOCK rows (inverse dynamics, model torque, residual and the sums of
+    the statistics while a block is in the cache)."""
+    from robot_dynamics.analysis.dynamics import InverseDynamicsBatch
     J = series.joints
     where = {j: i for i, j in enumerate(J)}
     missing = [j for j in model.joint_names if j not in where]
@@ -328,21 +331,33 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
     same = np.array_equal(cols, np.arange(len(J)))
     qdd, method = metrics.acceleration(series.t, series.qd, window=qdd_window)
     q, qd, a = (series.q, series.qd, qdd) if same else (series.q[:, cols], series.qd[:, cols], qdd[:, cols])
-    ok = np.isfinite(q).all(1) & np.isfinite(qd).all(1) & np.isfinite(a).all(1)
-    t0 = time.perf_counter()
-    if ok.all():
-        rigid, friction = inverse_dynamics_batch(model, q, qd, a)
-    else:
-        rigid = np.full(q.shape, np.nan)
-        friction = np.full(q.shape, np.nan)
-        rigid[ok], friction[ok] = inverse_dynamics_batch(model, q[ok], qd[ok], a[ok])
-    id_seconds = time.perf_counter() - t0
     tau = _shift(series.tau, lag)
     tau = tau if same else tau[:, cols]
-    tau_model = rigid
-    tau_model += friction                    # in place: the rigid part is not needed apart
-    r = tau - tau_model
-    stats = metrics.residual_stats(tau, tau_model, friction, r=r)
+    N, n = q.shape
+    ident = InverseDynamicsBatch(model)
+    tau_model = np.empty((N, n))
+    r = np.empty((N, n))
+    acc = metrics.ResidualStats(n, rows=N)
+    id_seconds = 0.0
+    for start in range(0, N, BLOCK):
+        sl = slice(start, min(N, start + BLOCK))
+        qb, qdb, ab = q[sl], qd[sl], a[sl]
+        ok = np.isfinite(qb).all(1) & np.isfinite(qdb).all(1) & np.isfinite(ab).all(1)
+        t0 = time.perf_counter()
+        if ok.all():
+            rigid, friction = ident(qb, qdb, ab)
+        else:
+            rigid = np.full(qb.shape, np.nan)
+            friction = np.full(qb.shape, np.nan)
+            if ok.any():
+                rigid[ok], friction[ok] = ident(qb[ok], qdb[ok], ab[ok])
+        id_seconds += time.perf_counter() - t0
+        rigid += friction                    # in place: the model torque
+        tau_model[sl] = rigid
+        np.subtract(tau[sl], rigid, out=r[sl])
+        acc.add(r[sl], tau[sl], rigid, friction)
+    stats = acc.result()
+    samples = int(np.isfinite(q).all(1).sum())
     names = model.joint_names
     fig = {'qdd_method': method, 'rms': _per_joint(names, stats['rms']), 'mean': _per_joint(names, stats['mean']),
            'max': _per_joint(names, stats['max']), 'median_abs': _per_joint(names, stats['median_abs']),
@@ -350,7 +365,7 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
            'overall_rms': stats['overall_rms'], 'overall_relative_rms': stats['overall_relative_rms'],
            'mass_scale': stats['mass_scale'], 'samples': stats['samples'],
            'inverse_dynamics_seconds': id_seconds,
-           'inverse_dynamics_rate': int(ok.sum()) / id_seconds if id_seconds > 0 else None}
+           'inverse_dynamics_rate': samples / id_seconds if id_seconds > 0 else None}
     back = np.argsort(cols)
 
     def full(x):             # back to the series' joint order (the model's order when it covers fewer)

@@ -66,12 +66,6 @@ def _take(a, ok):
 MEDIAN_SAMPLES = 200000
 
 
-def _median_abs(x):
-    """median |x| per column (from at most MEDIAN_SAMPLES evenly spaced rows)."""
-    step = max(1, x.shape[0] // MEDIAN_SAMPLES)
-    return np.median(np.abs(x[::step]), axis=0)
-
-
 # --- tracking -----------------------------------------------------------------------------------
 
 def tracking_error(q, q_d) -> dict:
@@ -331,6 +325,61 @@ def acceleration(t, qd, window: int = 11, polyorder: int = 3):
     return g, f'np.gradient on non-uniform stamps, Savitzky-Golay smoothed (window {window})'
 
 
+class ResidualStats:
+    """Residual statistics accumulated block by block (each block is used while it is in the
+    cache; see :func:`residual_stats` for the figures). ``add`` takes r = τ − τ_model, τ, τ_model
+    and the friction part τ_f of τ_model (or None) for a block of rows; rows with a NaN in r
+    are left out."""
+
+    def __init__(self, n, rows=None):
+        z = np.zeros(n)
+        self.stride = max(1, (rows or 0) // MEDIAN_SAMPLES)    # rows kept for the median
+        self.k = 0
+        self.sum, self.r2, self.t2 = z.copy(), z.copy(), z.copy()
+        self.max, self.min = np.full(n, -np.inf), np.full(n, np.inf)
+        self.dots = np.zeros(5)     # τ·τm, τm·τm, τ·τf, τm·τf, τf·τf
+        self.samples = []
+
+    def add(self, r, tau, tau_model, tau_friction=None):
+        ok = _finite_rows(r)
+        r, tau, tm = _take(r, ok), _take(tau, ok), _take(tau_model, ok)
+        if r.shape[0] == 0:
+            return
+        self.k += r.shape[0]
+        self.sum += r.sum(axis=0)
+        self.r2 += np.einsum('ij,ij->j', r, r)
+        self.t2 += np.einsum('ij,ij->j', tau, tau)
+        np.maximum(self.max, r.max(axis=0), out=self.max)
+        np.minimum(self.min, r.min(axis=0), out=self.min)
+        dot = lambda a, b: float(np.einsum('ij,ij->', a, b))      # noqa: E731
+        self.dots[0] += dot(tau, tm)
+        self.dots[1] += dot(tm, tm)
+        if tau_friction is not None:
+            f = _take(np.asarray(tau_friction, float), ok)
+            self.dots[2] += dot(tau, f)
+            self.dots[3] += dot(tm, f)
+            self.dots[4] += dot(f, f)
+        self.samples.append(np.abs(r[::self.stride]))
+
+    def result(self) -> dict:
+        if self.k == 0:
+            n = self.sum.size
+            z = np.full(n, np.nan)
+            return {'rms': z, 'mean': z, 'max': z, 'median_abs': z, 'relative_rms': z, 'overall_rms': math.nan,
+                    'overall_relative_rms': math.nan, 'mass_scale': math.nan, 'samples': 0}
+        r_rms, t_rms = np.sqrt(self.r2 / self.k), np.sqrt(self.t2 / self.k)
+        rr, tt = float(self.r2.sum()), float(self.t2.sum())
+        num = self.dots[0] - self.dots[2] - self.dots[3] + self.dots[4]
+        den = self.dots[1] - 2 * self.dots[3] + self.dots[4]
+        sample = np.concatenate(self.samples)
+        return {'rms': r_rms, 'mean': self.sum / self.k, 'max': np.maximum(self.max, -self.min),
+                'median_abs': np.median(sample, axis=0),
+                'relative_rms': r_rms / np.where(t_rms > 0, t_rms, np.nan),
+                'overall_rms': math.sqrt(rr / (self.k * self.sum.size)),
+                'overall_relative_rms': math.sqrt(rr / tt) if tt > 0 else math.nan,
+                'mass_scale': num / den if den > 0 else math.nan, 'samples': int(self.k)}
+
+
 def residual_stats(tau, tau_model, tau_friction=None, r=None) -> dict:
     """Statistics of r = τ − τ_model per joint (rms, mean, max |r|, median |r| (robust to the
     transients a sudden torque change leaves in a smoothed q̈), relative rms = rms(r)/rms(τ))
@@ -341,28 +390,6 @@ def residual_stats(tau, tau_model, tau_friction=None, r=None) -> dict:
     tau = np.asarray(tau, float)
     tau_model = np.asarray(tau_model, float)
     r = tau - tau_model if r is None else r
-    ok = _finite_rows(r)
-    r, tau_ok, tm = _take(r, ok), _take(tau, ok), _take(tau_model, ok)
-    if r.shape[0] == 0:
-        n = tau.shape[1]
-        z = np.full(n, np.nan)
-        return {'rms': z, 'mean': z, 'max': z, 'median_abs': z, 'relative_rms': z, 'overall_rms': math.nan,
-                'overall_relative_rms': math.nan, 'mass_scale': math.nan, 'samples': 0}
-    k = r.shape[0]                            # every row left is finite (NaN propagates into r)
-    r2, t2 = np.einsum('ij,ij->j', r, r), np.einsum('ij,ij->j', tau_ok, tau_ok)
-    r_rms, t_rms = np.sqrt(r2 / k), np.sqrt(t2 / k)
-    rr, tt = float(r2.sum()), float(t2.sum())
-    out = {'rms': r_rms, 'mean': r.mean(axis=0), 'max': np.maximum(r.max(axis=0), -r.min(axis=0)),
-           'median_abs': _median_abs(r),
-           'relative_rms': r_rms / np.where(t_rms > 0, t_rms, np.nan),
-           'overall_rms': math.sqrt(rr / r.size), 'overall_relative_rms': math.sqrt(rr / tt) if tt > 0 else math.nan,
-           'mass_scale': math.nan, 'samples': int(r.shape[0])}
-    dot = lambda a, b: float(np.einsum('ij,ij->', a, b))       # noqa: E731
-    num, den = dot(tau_ok, tm), dot(tm, tm)
-    if tau_friction is not None:
-        f = _take(np.asarray(tau_friction, float), ok)
-        tf, mf, ff = dot(tau_ok, f), dot(tm, f), dot(f, f)
-        num, den = num - tf - mf + ff, den - 2 * mf + ff
-    if den > 0:
-        out['mass_scale'] = num / den
-    return out
+    acc = ResidualStats(tau.shape[1], rows=tau.shape[0])
+    acc.add(r, tau, tau_model, tau_friction)
+    return acc.result()
