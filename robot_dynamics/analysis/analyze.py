@@ -331,17 +331,18 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
     same = np.array_equal(cols, np.arange(len(J)))
     qdd, method = metrics.acceleration(series.t, series.qd, window=qdd_window)
     q, qd, a = (series.q, series.qd, qdd) if same else (series.q[:, cols], series.qd[:, cols], qdd[:, cols])
-    tau = _shift(series.tau, lag)
-    tau = tau if same else tau[:, cols]
+    tau_all = series.tau if same else series.tau[:, cols]
     N, n = q.shape
     ident = InverseDynamicsBatch(model)
-    tau_model = np.empty((N, n))
     r = np.empty((N, n))
     acc = metrics.ResidualStats(n, rows=N)
     id_seconds = 0.0
     for start in range(0, N, BLOCK):
         sl = slice(start, min(N, start + BLOCK))
         qb, qdb, ab = q[sl], qd[sl], a[sl]
+        tb = tau_all[start + lag:sl.stop + lag]          # the torque that acted on these states
+        if tb.shape[0] < qb.shape[0]:                   # past the last sample: none
+            tb = np.vstack([tb, np.full((qb.shape[0] - tb.shape[0], n), np.nan)])
         ok = np.isfinite(qb).all(1) & np.isfinite(qdb).all(1) & np.isfinite(ab).all(1)
         t0 = time.perf_counter()
         if ok.all():
@@ -353,9 +354,8 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
                 rigid[ok], friction[ok] = ident(qb[ok], qdb[ok], ab[ok])
         id_seconds += time.perf_counter() - t0
         rigid += friction                    # in place: the model torque
-        tau_model[sl] = rigid
-        np.subtract(tau[sl], rigid, out=r[sl])
-        acc.add(r[sl], tau[sl], rigid, friction)
+        np.subtract(tb, rigid, out=r[sl])
+        acc.add(r[sl], tb, rigid, friction)
     stats = acc.result()
     samples = int(np.isfinite(q).all(1).sum())
     names = model.joint_names
@@ -370,7 +370,7 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
 
     def full(x):             # back to the series' joint order (the model's order when it covers fewer)
         return x if same or len(cols) != len(J) else x[:, back]
-    return fig, {'qdd': qdd, 'tau_model': full(tau_model), 'residual': full(r), 'residual_joints': list(names)}
+    return fig, {'qdd': qdd, 'residual': full(r), 'residual_joints': list(names)}
 
 
 # --- entry point ----------------------------------------------------------------------------------

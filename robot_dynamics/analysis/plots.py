@@ -71,8 +71,11 @@ def write_plots(summary, out_dir) -> list:
             ax.plot(t, s.tau[::k, i], lw=1.0, label='applied (joint_states)')
         if not np.isnan(s.tau_cmd[:, i]).all():
             ax.plot(t, s.tau_cmd[::k, i], lw=0.8, ls='--', label='commanded (controller_state)')
-        if 'tau_model' in d:
-            ax.plot(t, d['tau_model'][::k, i], lw=0.8, ls=':', label='model ID(q, qd, qdd)')
+        if 'residual' in d and len(d.get('residual_joints', J)) == len(J):
+            lag = d.get('effort_lag', 0) or 0     # τ_model = τ_applied (shifted by the lag) − r
+            applied = s.tau[lag::k, i][:t.size]
+            model = applied - d['residual'][::k, i][:applied.size]
+            ax.plot(t[:model.size], model, lw=0.8, ls=':', label='model ID(q, qd, qdd)')
         ax.set_ylabel(f'{J[i]}\n[N m]')
     axes[0].legend(loc='upper right', fontsize=8)
     axes[-1].set_xlabel('t [s]')
