@@ -121,7 +121,7 @@ def write_report(summary: Summary, out_dir, plots=True, csv_rows=20000) -> Path:
                   f'peak total power {_fmt(pw["peak_total_power_W"])} W.', '']
     if plot_paths:
         lines += ['', '## Plots', ''] + [f'![{p.stem}]({p.name})' for p in plot_paths]
-    lines += ['', '## Files', '', '- `summary.json`: every figure', f'- `series.csv`: the aligned series'
+    lines += ['', '## Files', '', '- `summary.json`: every figure', '- `series.csv`: the aligned series'
               + (f' (every {k}th state)' if k > 1 else '')]
     if f.get('notes'):
         lines += ['', '## Notes', ''] + [f'- {n}' for n in f['notes']]

@@ -57,7 +57,6 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         model, model_joints: stored in the ``robot_dynamics`` metadata record.
     """
     stamp_ns = np.asarray(stamp_ns, np.int64)
-    N = stamp_ns.size
     log_ns = stamp_ns if log_ns is None else np.asarray(log_ns, np.int64)
     streams = []       # (topic, type, log times, rows)
     streams.append(('/joint_states', 'sensor_msgs/msg/JointState', log_ns,

@@ -766,36 +766,48 @@ def _scan_data_section(h, f: McapFile):
         f.problems.append('no Header record at the start of the file')
 
 
-def _deep_scan(f: McapFile):
-    """Find schemas and channels written inside chunks (a file without a summary) and which
-    channels each chunk holds."""
+def _chunk_records(f: McapFile):
+    """(chunk, records) for every chunk of a file, records = [(opcode, position, length)] of its
+    uncompressed data (None where the chunk cannot be decompressed, with the error)."""
     bag = Bag.__new__(Bag)
     bag.files, bag.validate_crcs, bag._handles = [f], False, {}
-    from mcap.opcode import Opcode as Op
     try:
         for c in f.chunks:
             try:
                 buf = bag.chunk_bytes(c)
             except BagError as exc:
-                f.problems.append(str(exc))
-                c.channels = set()
+                yield c, None, None, exc
                 continue
-            pos, end, chans = 0, len(buf), set()
+            recs, pos, end = [], 0, len(buf)
             while pos + 9 <= end:
                 op, length = _REC.unpack_from(buf, pos)
-                if op == Op.MESSAGE:
-                    chans.add(buf[pos + 9] | (buf[pos + 10] << 8))
-                elif op == Op.SCHEMA:
-                    s = _parse(Schema, buf[pos + 9:pos + 9 + length])
-                    f.schemas.setdefault(s.id, s)
-                elif op == Op.CHANNEL:
-                    ch = _parse(Channel, buf[pos + 9:pos + 9 + length])
-                    f.channels.setdefault(ch.id, ch)
+                recs.append((op, pos, length))
                 pos += 9 + length
-            if c.channels is None:
-                c.channels = chans
+            yield c, buf, recs, None
     finally:
         bag.close()
+
+
+def _deep_scan(f: McapFile):
+    """Find schemas and channels written inside chunks (a file without a summary) and which
+    channels each chunk holds."""
+    for c, buf, recs, exc in _chunk_records(f):
+        if exc is not None:
+            f.problems.append(str(exc))
+            c.channels = set()
+            continue
+        chans = set()
+        for op, pos, length in recs:
+            if op == Opcode.MESSAGE:
+                chans.add(buf[pos + 9] | (buf[pos + 10] << 8))
+            elif op == Opcode.SCHEMA:
+                sch = _parse(Schema, buf[pos + 9:pos + 9 + length])
+                f.schemas.setdefault(sch.id, sch)
+            elif op == Opcode.CHANNEL:
+                ch = _parse(Channel, buf[pos + 9:pos + 9 + length])
+                f.channels.setdefault(ch.id, ch)
+        if c.channels is None:
+            c.channels = chans
 
 
 def _count_messages(f: McapFile):
@@ -807,23 +819,11 @@ def _count_messages(f: McapFile):
             for cid, (times, _offs) in c.index.items():
                 counts[cid] = counts.get(cid, 0) + times.size
     elif f.chunks:
-        bag = Bag.__new__(Bag)
-        bag.files, bag.validate_crcs, bag._handles = [f], False, {}
-        try:
-            for c in f.chunks:
-                try:
-                    buf = bag.chunk_bytes(c)
-                except BagError:
-                    continue
-                pos, end = 0, len(buf)
-                while pos + 9 <= end:
-                    op, length = _REC.unpack_from(buf, pos)
-                    if op == Opcode.MESSAGE:
-                        cid = buf[pos + 9] | (buf[pos + 10] << 8)
-                        counts[cid] = counts.get(cid, 0) + 1
-                    pos += 9 + length
-        finally:
-            bag.close()
+        for _c, buf, recs, exc in _chunk_records(f):
+            for op, pos, _length in recs or ():
+                if op == Opcode.MESSAGE:
+                    cid = buf[pos + 9] | (buf[pos + 10] << 8)
+                    counts[cid] = counts.get(cid, 0) + 1
     if f.loose:
         with open(f.path, 'rb') as h:
             for off, _length in f.loose:

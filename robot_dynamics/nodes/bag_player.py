@@ -36,8 +36,8 @@ def _specs():
                   validate=positive),
         ParamSpec('clock', Type.DOUBLE, 0.0, 'Hz: publish /clock (bag time) at this rate; 0: no /clock',
                   read_only=True, validate=non_negative),
-        ParamSpec('topics', Type.STRING_ARRAY, None, 'topics to play (default: all)', read_only=True),
-        ParamSpec('remap', Type.STRING_ARRAY, None, 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
+        ParamSpec('topics', Type.STRING_ARRAY, [], 'topics to play (default: all)', read_only=True),
+        ParamSpec('remap', Type.STRING_ARRAY, [], 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
                   read_only=True),
         ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True, validate=non_negative),
         ParamSpec('loop', Type.BOOL, False, 'play again from the start when the bag ends', read_only=True),
@@ -281,27 +281,9 @@ def _argparser():
 
 
 def _param_help() -> str:
-    lines = ['Parameters:']
-    for s in _specs():
-        lines.append(f'  {s.name} ({s.type.name.lower()}, default {s.default!r})')
-        lines.append(f'      {s.description}')
-    return '\n'.join(lines)
-
-
-def _declare(node) -> dict:
-    from rclpy.exceptions import ParameterUninitializedException
-
-    from robot_dynamics.ros.params import declare
-    specs = _specs()
-    values = declare(node, [s for s in specs if s.default is not None])
-    for s in specs:
-        if s.default is None:          # empty-list default: declared by type
-            node.declare_parameter(s.name, s.type, s.descriptor())
-            try:
-                values[s.name] = list(node.get_parameter(s.name).value or [])
-            except ParameterUninitializedException:
-                values[s.name] = []
-    return values
+    from robot_dynamics.ros.params import help_text
+    return help_text(f'The {NAME} node', __doc__.split('\n\n')[0], _specs(),
+                     ['<the bag\'s topics> (out, their types): the recorded messages', '/clock (out, with --clock)'])
 
 
 def _spin_services(executor):
@@ -345,7 +327,8 @@ def main(argv=None) -> int:
     node = player = executor = spinner = None
     try:
         node = rclpy.create_node(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        params = _declare(node)
+        from robot_dynamics.ros.params import declare
+        params = declare(node, _specs())
         player = Player(node, params)
         import threading
 

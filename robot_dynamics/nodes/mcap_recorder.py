@@ -31,7 +31,6 @@ import queue
 import sys
 import threading
 import time
-from pathlib import Path
 
 from robot_dynamics.bag.writer import BagWriter, model_record
 from robot_dynamics.ros import qos as topics_mod
@@ -75,7 +74,7 @@ def _specs():
         ParamSpec('model', Type.STRING, '',
                   'robot model of the run (bundled name, DH YAML or URDF path), stored in the bag for '
                   '`robot-dynamics analyze`', read_only=True),
-        ParamSpec('model_joints', Type.STRING_ARRAY, None,
+        ParamSpec('model_joints', Type.STRING_ARRAY, [],
                   'URDF models: the joints of the model (the others locked), stored with `model`',
                   read_only=True),
         ParamSpec('overwrite', Type.BOOL, False, 'replace an existing bag folder of that name', read_only=True),
@@ -115,7 +114,6 @@ class _Record:
 
 def make_recorder_node(**kwargs):
     """Create the rclpy node (import deferred so ``--help`` does not need rclpy)."""
-    from rclpy.exceptions import ParameterUninitializedException
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -130,16 +128,7 @@ def make_recorder_node(**kwargs):
         def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
             super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                              namespace=namespace)
-            specs = _specs()
-            plain = [s for s in specs if s.default is not None]
-            self.params = declare(self, plain)
-            for spec in specs:         # empty-list defaults are declared by type (rclpy infers [] as bytes)
-                if spec.default is None:
-                    self.declare_parameter(spec.name, spec.type, spec.descriptor())
-                    try:
-                        self.params[spec.name] = list(self.get_parameter(spec.name).value or [])
-                    except ParameterUninitializedException:
-                        self.params[spec.name] = []
+            self.params = declare(self, _specs())
             p = self.params
             out = p['output'] or time.strftime('rd_%Y%m%d_%H%M%S')
             try:
@@ -334,7 +323,7 @@ def make_recorder_node(**kwargs):
             if missing:
                 line += f'; never published: {", ".join(missing)}'
             if self.gaps:
-                line += f'; publisher sequence gaps (messages lost before reaching the recorder): ' \
+                line += '; publisher sequence gaps (messages lost before reaching the recorder): ' \
                         + ', '.join(f'{k} {v}' for k, v in self.gaps.items())
             if self._error is not None:
                 line += f'; ERROR: {self._error}'
@@ -453,11 +442,8 @@ def _argparser():
 
 
 def _param_help() -> str:
-    lines = ['Parameters:']
-    for s in _specs():
-        lines.append(f'  {s.name} ({s.type.name.lower()}, default {s.default!r})')
-        lines.append(f'      {s.description}')
-    return '\n'.join(lines)
+    from robot_dynamics.ros.params import help_text
+    return help_text(f'The {NAME} node', __doc__.split('\n\n')[0], _specs(), TOPICS_HELP)
 
 
 def main(argv=None) -> int:

@@ -9,7 +9,6 @@ import signal
 import time
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
