@@ -123,12 +123,6 @@ PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Reli
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def declare_all(node, specs) -> dict:
-    """Kept for the plant's import: :func:`robot_dynamics.ros.params.declare` now declares
-    empty-list defaults by type itself."""
-    return declare(node, specs)
-
-
 _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 
@@ -170,7 +164,7 @@ class SetpointGenerator(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NAME, **kwargs)
-        self.values = declare_all(self, SPECS)
+        self.values = declare(self, SPECS)
         self.table = ParameterTable(self, SPECS, self.values)
         self.trajectory = load_plan(self.values)
         v = self.values

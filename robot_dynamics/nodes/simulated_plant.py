@@ -41,10 +41,9 @@ from std_srvs.srv import Trigger
 
 from robot_dynamics import load_model
 from robot_dynamics.exceptions import JointMismatch
-from robot_dynamics.nodes.setpoint_generator import declare_all
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, finite_list, help_text,
+from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
                                        non_negative, one_of, positive)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
 from robot_dynamics.sim.command import TIMED_OUT, CommandInput
@@ -190,7 +189,7 @@ class SimulatedPlant(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NAME, **kwargs)
-        self.values = v = declare_all(self, SPECS)
+        self.values = v = declare(self, SPECS)
         self.model, self.order, self.joint_names = build_model(v)
         n = self.model.dof
         self.n = n

@@ -147,12 +147,6 @@ def make_help() -> str:
     return help_text(f'{NAME}: robot_dynamics torque controller', DESCRIPTION, SPECS, TOPICS)
 
 
-def declare_parameters(node, specs) -> dict:
-    """:func:`robot_dynamics.ros.params.declare` (which declares empty-list defaults by type,
-    so a DOUBLE_ARRAY from a parameters file is not refused as a BYTE_ARRAY)."""
-    return declare(node, specs)
-
-
 def load_controller_model(values):
     """The RobotModel from the ``model`` / ``robot_description`` / ``joints`` / ``tool_frame``
     parameters. Raises ModelLoadError or ParameterError naming the parameter and the problem."""
@@ -273,7 +267,7 @@ def make_node(**node_kwargs):
 
         def __init__(self):
             super().__init__(NAME, **node_kwargs)
-            values = declare_parameters(self, SPECS)
+            values = declare(self, SPECS)
             model = load_controller_model(values)
             self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
                                              **{k: values[k] for k in SETTINGS})
