@@ -9,6 +9,9 @@ from robot_dynamics.exceptions import RobotDynamicsError
 def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     """Create the node, spin it until Ctrl-C/SIGTERM/shutdown, clean up; return an exit code.
 
+    The node is served by :func:`robot_dynamics.ros.spin.spin` (rclpy's executor semantics for
+    one node, without its per-callback wait-set rebuild).
+
     A configuration error raised while constructing the node (bad model, bad parameter) is
     printed as one line naming the problem, and the exit status is 1.
     """
@@ -24,12 +27,14 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    from robot_dynamics.ros.spin import spin
+
     rclpy.init(args=argv)
     node = None
     status = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RobotDynamicsError as exc:
