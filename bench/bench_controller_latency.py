@@ -13,7 +13,8 @@ Two processes run at the same time, each in its own namespace:
 
 The pinger (this process) publishes a 7-joint JointState (names, positions, velocities; stamped
 with the wall clock) and waits for the Float64MultiArray that answers it, timing the round trip
-with ``perf_counter_ns``. Pings alternate between the two targets in blocks (``--block``), so
+with ``perf_counter_ns``; it waits on an rclpy wait set of its own and takes the answer directly
+(rclpy's executor would add 0.1–0.2 ms of the pinger's own to every figure). Pings alternate between the two targets in blocks (``--block``), so
 bursts of load on the shared machine hit both alike; pings are paced (``--period-ms``, like a
 1 kHz plant in lockstep: the next state is sent no earlier than one period after the previous
 one). A ping without an answer within 100 ms counts as lost and the pinger drains late answers
@@ -37,6 +38,7 @@ controller does beyond the echo (checks, law, two more messages) costs more ther
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -106,13 +108,47 @@ class Target:
         from std_msgs.msg import Float64MultiArray
         self.ns = ns
         self.pub = node.create_publisher(JointState, f'{ns}/joint_states', qos)
-        self.sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_commands', self._got, qos)
-        self.got = None
+        self.sub = node.create_subscription(Float64MultiArray, f'{ns}/effort_commands', lambda m: None, qos)
         self.rtt_ns = []
         self.lost = 0
 
-    def _got(self, msg):
-        self.got = time.perf_counter_ns()
+
+class Receiver:
+    """The pinger's receive side: one rclpy wait set on the answer subscriptions and /diagnostics,
+    messages taken directly (rclpy's executor would add 0.1–0.2 ms of its own to every round trip
+    it times, the same for both targets)."""
+
+    def __init__(self, node, targets, diag_sub, diag_list):
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        self.subs = [t.sub for t in targets] + [diag_sub]
+        self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
+        self.diag_sub, self.diag = diag_sub, diag_list
+
+    def wait_answer(self, target, limit_ns):
+        """perf_counter_ns when ``target``'s answer was taken, or None at ``limit_ns``."""
+        ws, subs = self.ws, self.subs
+        while True:
+            left = limit_ns - time.perf_counter_ns()
+            if left <= 0:
+                return None
+            ws.clear_entities()
+            for s in subs:
+                ws.add_subscription(s.handle)
+            ws.wait(min(left, 50_000_000))
+            ready = ws.get_ready_entities('subscription')
+            got = None
+            for s in subs:
+                if s.handle.pointer in ready:
+                    with s.handle:
+                        m = s.handle.take_message(s.msg_type, False)
+                    if m is None:
+                        continue
+                    if s is target.sub:
+                        got = time.perf_counter_ns()
+                    elif s is self.diag_sub:
+                        self.diag.append(m[0])
+            if got is not None:
+                return got
 
 
 def percentiles(rtt_ns) -> dict:
@@ -147,8 +183,9 @@ def run_pair(reliability, args, log_dir):
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     diag = []
-    node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+    diag_sub = node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
     targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos)}
+    rx = Receiver(node, targets.values(), diag_sub, diag)
     try:
         deadline = time.monotonic() + 60
         while not all(t.pub.get_subscription_count() and t.sub.get_publisher_count() for t in targets.values()):
@@ -168,6 +205,8 @@ def run_pair(reliability, args, log_dir):
                     order.append((name, k + i))
             k += args.block
         last_pub = 0
+        gc.collect()
+        gc.freeze()      # the pinger's own heap out of the collector's full passes while it times
         for name, seq in order:
             t = targets[name]
             q = q0 + 1e-6 * (seq % 1000)
@@ -178,21 +217,16 @@ def run_pair(reliability, args, log_dir):
                 time.sleep(wait * 1e-9)
             now = time.time_ns()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-            t.got = None
             t0 = time.perf_counter_ns()
             t.pub.publish(msg)
             last_pub = t0
-            limit = t0 + 100_000_000
-            while t.got is None and time.perf_counter_ns() < limit:
-                ex.spin_once(timeout_sec=0.05)
-            if t.got is None:
+            got = rx.wait_answer(t, t0 + 100_000_000)
+            if got is None:
                 t.lost += 1
-                end = time.perf_counter_ns() + 200_000_000
-                while time.perf_counter_ns() < end:    # drain a late answer
-                    ex.spin_once(timeout_sec=0.02)
+                rx.wait_answer(t, time.perf_counter_ns() + 200_000_000)    # drain a late answer
                 continue
             if seq >= args.warmup:
-                t.rtt_ns.append(t.got - t0)
+                t.rtt_ns.append(got - t0)
         # the controller's own view of its callback: its /diagnostics reports during the run
         own = {}
         for arr in diag:
