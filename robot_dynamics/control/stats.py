@@ -34,9 +34,19 @@ class Window:
             self.i = 0
         if k == 0:
             return None
-        a = self.buf[:k]
-        return {'count': count, 'mean': float(a.mean()), 'median': float(np.median(a)),
-                'p99': float(np.percentile(a, 99)), 'max': float(a.max())}
+        # one sort, then numpy's default (linear) quantile by hand: np.median + np.percentile cost
+        # ~0.25 ms a window here, and the report is built in the control thread
+        a = np.sort(self.buf[:k])
+        return {'count': count, 'mean': float(a.mean()), 'median': _quantile(a, 0.5),
+                'p99': _quantile(a, 0.99), 'max': float(a[-1])}
+
+
+def _quantile(sorted_a: np.ndarray, q: float) -> float:
+    """``np.quantile(a, q)`` (method 'linear') of an already sorted, non-empty array."""
+    pos = q * (sorted_a.size - 1)
+    lo = int(pos)
+    hi = min(lo + 1, sorted_a.size - 1)
+    return float(sorted_a[lo] + (sorted_a[hi] - sorted_a[lo]) * (pos - lo))
 
 
 class Period:

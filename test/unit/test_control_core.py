@@ -283,3 +283,15 @@ def test_stats_windows():
         p.tick(t * 1_000_000)
     s = p.summary()
     assert s['count'] == 3 and s['max'] == pytest.approx(0.011) and s['min'] == pytest.approx(0.010)
+
+
+@pytest.mark.parametrize('k', [1, 2, 3, 100, 101, 4096])
+def test_stats_window_quantiles_match_numpy(k):
+    x = np.random.default_rng(k).exponential(50.0, k)
+    w = Window(capacity=4096)
+    for v in x:
+        w.add(float(v))
+    s = w.summary()
+    assert s['median'] == pytest.approx(np.median(x), rel=1e-12)
+    assert s['p99'] == pytest.approx(np.percentile(x, 99), rel=1e-12)
+    assert s['mean'] == pytest.approx(x.mean(), rel=1e-12) and s['max'] == x.max()
