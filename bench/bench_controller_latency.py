@@ -261,7 +261,9 @@ def run_pair(reliability, args, log_dir):
 def callback_cost(args) -> dict:
     """CPU time of one joint_states callback, in this process, without DDS transport: the
     controller's (built with make_node on a private context, no subscribers on its outputs)
-    next to the bare echo's, on the same deserialized messages, interleaved in batches of 100;
+    next to the bare echo's, both from the same serialized message (the echo's time includes
+    rclpy's deserialization, which its executor does before the callback), interleaved in
+    batches of 100;
     median over the batches of the thread's CPU time per call (robust to other processes)."""
     import rclpy
     from rclpy.context import Context
@@ -291,9 +293,14 @@ def callback_cost(args) -> dict:
         raw = serialize_message(m)
         batch, rounds = 100, max(20, args.pings // 100)
         per = {'controller': [], 'echo': []}
+        def echo_from_bytes(data):     # what rclpy does for the echo: deserialize, then its callback
+            echo_cb(deserialize_message(data, JointState))
+
         for _ in range(rounds + 2):
-            for name, cb in (('controller', ctl_cb), ('echo', echo_cb)):
-                msgs = [deserialize_message(raw, JointState) for _ in range(batch)]
+            # both from the serialized message: the controller's subscription is raw (it reads
+            # the bytes itself), the echo's gets rclpy's deserialized message
+            for name, cb in (('controller', ctl_cb), ('echo', echo_from_bytes)):
+                msgs = [bytes(raw) for _ in range(batch)]
                 c0 = time.thread_time_ns()
                 for msg in msgs:
                     cb(msg)
@@ -376,7 +383,8 @@ def main(argv=None) -> int:
                   f'{sr.get("compute_time_median_us", math.nan):.1f} us, whole callback median '
                   f'{sr.get("callback_time_median_us", math.nan):.1f} us')
     cc = results['callback_cpu']
-    print(f'joint_states callback, CPU time per call in-process (no transport, median of batches): '
+    print(f'joint_states callback from the serialized message, CPU time per call in-process (no transport, '
+          f'median of batches): '
           f'controller {cc["controller"]["median_us"]:.1f} us, bare echo {cc["echo"]["median_us"]:.1f} us '
           f'(extra work {cc["extra_us"]:.1f} us; of the controller\'s, {cc["controller_before_publish_wall_us"]:.1f} us '
           f'before effort_commands is published, wall time)')

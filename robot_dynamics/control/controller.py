@@ -92,7 +92,7 @@ def counter_names() -> list:
     """Every counter key of :attr:`TorqueControllerCore.counters`, in a stable order."""
     keys = ['joint_states.received', 'joint_states.accepted']
     keys += [f'joint_states.rejected.{c}' for c in CAUSES if c != 'unknown_joint']
-    keys += ['joint_states.rejected.command_not_finite']
+    keys += ['joint_states.rejected.command_not_finite', 'joint_states.rejected.malformed']
     keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped']
     keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
@@ -220,6 +220,11 @@ class TorqueControllerCore:
         return law, ref, gravity, tuple(timeouts)
 
     # --- inputs ----------------------------------------------------------------------------
+
+    def count_malformed(self, topic: str = 'joint_states'):
+        """A message on ``topic`` that could not be read as its type at all (counted)."""
+        self.counters[f'{topic}.received'] += 1
+        self.counters[f'{topic}.rejected.malformed'] += 1
 
     def on_state(self, names, position, velocity, effort, now_ns: int) -> Output:
         """A measured state (message-like arrays) received at ``now_ns``: returns the command

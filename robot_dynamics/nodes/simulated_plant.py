@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -43,6 +44,7 @@ from robot_dynamics import load_model
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
+from robot_dynamics.ros.raw import NotColumnar, SerializedTemplate, raw_decoder
 from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
                                        non_negative, one_of, positive)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
@@ -240,11 +242,23 @@ class SimulatedPlant(Node):
         # /clock goes out only while someone listens (checked every 50 ms in lockstep, every 100
         # steps in realtime): a publication nobody reads still costs ~12 µs a step
         self._clock_listeners = self.clock_pub is not None
-        self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
-                                                    self._on_command, qos)
+        # effort_commands arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
+        # ~2 µs instead of rclpy's ~9 µs deserialization, on every step); rclpy's path if the
+        # message definition is not installed
+        self._command_decoder = raw_decoder('std_msgs/msg/Float64MultiArray', ['data'])
+        if self._command_decoder is not None:
+            self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
+                                                        self._on_command_raw, qos, raw=True)
+        else:
+            self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
+                                                        self._on_command, qos)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
-        self._state_msg = JointState()
-        self._state_msg.name = list(self.joint_names)
+        # joint_states serialized once, numbers patched per step (SerializedTemplate: rclpy's
+        # per-publish serialization of the names is the larger part of a publish)
+        state = JointState()
+        state.name = list(self.joint_names)
+        self._state_tpl = SerializedTemplate(state, {'position': n, 'velocity': n, 'effort': n})
+        self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
         self._clock_msg = ClockMsg()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
@@ -295,28 +309,25 @@ class SimulatedPlant(Node):
 
     # --- publishing ----------------------------------------------------------------------------
 
-    def _stamp(self) -> Time:
-        sec, nsec = divmod(self.sim.steps * self.dt_ns, 1_000_000_000)
-        return Time(sec=sec, nanosec=nsec)
-
     def _publish_state(self):
-        stamp = self._stamp()
+        sec, nsec = divmod(self.sim.steps * self.dt_ns, 1_000_000_000)
         if self._clock_listeners:
-            self._clock_msg.clock = stamp
+            self._clock_msg.clock = Time(sec=sec, nanosec=nsec)
             self.clock_pub.publish(self._clock_msg)
         x = self.sim.state
         n, p = self.n, self._perm
-        msg = self._state_msg
-        msg.header.stamp = stamp
+        tpl = self._state_tpl
+        tpl.set_stamp(sec, nsec)
+        pv, vv, ev = self._state_views
         if p is None:
-            msg.position = x[:n].tolist()
-            msg.velocity = x[n:].tolist()
-            msg.effort = self.sim.applied_torque.tolist()
+            pv[:] = x[:n]
+            vv[:] = x[n:]
+            ev[:] = self.sim.applied_torque
         else:
-            msg.position = x[:n][p].tolist()
-            msg.velocity = x[n:][p].tolist()
-            msg.effort = self.sim.applied_torque[p].tolist()
-        self.state_pub.publish(msg)
+            pv[:] = x[:n][p]
+            vv[:] = x[n:][p]
+            ev[:] = self.sim.applied_torque[p]
+        tpl.publish(self.state_pub)
 
     def _report_commands(self):
         for kind, age in self.commands.events:
@@ -343,9 +354,23 @@ class SimulatedPlant(Node):
 
     # --- inputs ----------------------------------------------------------------------------------
 
+    def _on_command_raw(self, buf):
+        try:
+            data = self._command_decoder.decode(buf)['data']
+        except NotColumnar:
+            try:
+                data = deserialize_message(buf, Float64MultiArray).data
+            except Exception as exc:       # not CDR of this type at all
+                self._command(None, self.commands.malformed(str(exc) or type(exc).__name__))
+                return
+        self._command(data)
+
     def _on_command(self, msg):
+        self._command(msg.data)
+
+    def _command(self, data, reason=None):
         now = time.monotonic()
-        tau = self.commands.check(msg.data)
+        tau = self.commands.check(data) if reason is None else reason
         if isinstance(tau, str):
             self.get_logger().warn(f'{topics.EFFORT_COMMANDS} rejected: {tau} (joints: '
                                    f'{", ".join(self.joint_names)})', throttle_duration_sec=1.0)

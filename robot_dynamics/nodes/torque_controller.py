@@ -26,6 +26,7 @@ from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.exceptions import ModelLoadError
 from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.raw import NotColumnar, SerializedTemplate, raw_decoder
 from robot_dynamics.ros.params import (ParameterError, ParamSpec, Type, declare, finite_list,
                                        help_text, non_negative, one_of, positive)
 
@@ -143,6 +144,10 @@ a throttled warning and counted in /diagnostics; nothing non-finite is ever publ
 """
 
 
+# the fields of joint_states the controller reads (robot_dynamics.ros.raw.LayoutDecoder paths)
+STATE_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
+
+
 def make_help() -> str:
     return help_text(f'{NAME}: robot_dynamics torque controller', DESCRIPTION, SPECS, TOPICS)
 
@@ -188,71 +193,11 @@ class _Throttle:
         log(text + (f' ({n} more since the last report)' if n else ''))
 
 
-class SerializedTemplate:
-    """A message serialized once and republished with new numbers written into its bytes.
-
-    rclpy serialises a message in Python-wrapped C code on every ``publish`` (14 µs for the
-    56-name controller_terms here); the names never change, only the stamp and the float64
-    arrays. The template is serialised by rclpy itself with sentinel values in those fields;
-    their byte offsets are found by searching for the sentinels, and the arrays are exposed as
-    numpy views (``self.arrays[field]``) into the buffer. ``publish(pub)`` hands the bytes to
-    ``Publisher.publish`` (which accepts serialized messages).
-
-    Args:
-        msg: the message with every constant field set (names...).
-        arrays: {field name: length} of the float64[] fields to be written per message.
-        stamp: the message has ``header.stamp`` to be written per message.
-    """
-
-    _SEC, _NSEC = 1_234_567_891, 987_654_321
-
-    def __init__(self, msg, arrays: dict, stamp: bool = True):
-        import struct
-
-        from rclpy.serialization import serialize_message
-
-        self._struct = struct
-        for k, (field, n) in enumerate(arrays.items()):
-            setattr(msg, field, [self._sentinel(k, i) for i in range(n)])
-        if stamp:
-            msg.header.stamp.sec, msg.header.stamp.nanosec = self._SEC, self._NSEC
-        buf = bytearray(serialize_message(msg))
-        self.buf = buf
-        self.arrays = {}
-        for k, (field, n) in enumerate(arrays.items()):
-            if n == 0:
-                continue
-            expected = b''.join(struct.pack('<d', self._sentinel(k, i)) for i in range(n))
-            off = buf.find(expected)
-            if off < 0 or buf.find(expected, off + 1) >= 0:
-                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.{field}')
-            self.arrays[field] = np.frombuffer(buf, dtype='<f8', count=n, offset=off)
-        self._stamp_off = None
-        if stamp:
-            off = buf.find(struct.pack('<iI', self._SEC, self._NSEC))
-            if off < 0:
-                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.header.stamp')
-            self._stamp_off = off
-        for view in self.arrays.values():
-            view[:] = 0.0
-
-    @staticmethod
-    def _sentinel(k, i) -> float:
-        # 8 distinctive bytes, a finite (tiny, positive) double: b'RD', field, index, 0x0f, 0x00
-        import struct
-        return struct.unpack('<d', b'RD' + bytes([k]) + i.to_bytes(3, 'little') + b'\x0f\x00')[0]
-
-    def set_stamp(self, sec: int, nanosec: int):
-        self._struct.pack_into('<iI', self.buf, self._stamp_off, sec, nanosec)
-
-    def publish(self, publisher):
-        publisher.publish(bytes(self.buf))
-
-
 def make_node(**node_kwargs):
     """Build the node (imports rclpy lazily so ``--help`` stays fast). ``node_kwargs`` go to
     ``rclpy.node.Node`` (e.g. ``context=``, ``parameter_overrides=`` to run it in-process)."""
     import rclpy.node
+    from rclpy.serialization import deserialize_message
     from rclpy.clock import Clock, ClockType
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import WrenchStamped
@@ -310,7 +255,14 @@ def make_node(**node_kwargs):
             self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
             self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
             self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
-            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
+            # joint_states arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
+            # ~4 µs instead of rclpy's ~11 µs per message); rclpy's path if the definition is missing
+            self._state_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
+            if self._state_decoder is not None:
+                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
+            else:
+                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
+            self._JointState = JointState
             self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
             self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
 
@@ -365,13 +317,33 @@ def make_node(**node_kwargs):
 
         # --- callbacks (hot path first) ------------------------------------------------------
 
+        def _on_state_raw(self, buf):
+            try:
+                f = self._state_decoder.decode(buf)
+            except NotColumnar:
+                try:
+                    msg = deserialize_message(buf, self._JointState)
+                except Exception as exc:      # not CDR of this type at all
+                    self.core.count_malformed('joint_states')
+                    self._throttle(('joint_states', 'malformed'), self._log.warning,
+                                   f'joint_states: not a readable JointState ({exc}): message dropped')
+                    return
+                self._on_state(msg)
+                return
+            self._state(f['name'], f['position'], f['velocity'], f['effort'],
+                        f['header.stamp.sec'], f['header.stamp.nanosec'])
+
         def _on_state(self, msg):
+            stamp = msg.header.stamp
+            self._state(msg.name, msg.position, msg.velocity, msg.effort, stamp.sec, stamp.nanosec)
+
+        def _state(self, names, position, velocity, effort, sec, nsec):
             # the hot path: check, compute, publish effort_commands; everything else after
             t0 = time.perf_counter_ns()
             # the node clock: /clock with use_sim_time, else the system clock (= time.time_ns)
             now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
             try:
-                out = self.core.on_state(msg.name, msg.position, msg.velocity, msg.effort, now)
+                out = self.core.on_state(names, position, velocity, effort, now)
             except InputRejected as exc:
                 self._reject('joint_states', exc)
                 return
@@ -379,18 +351,18 @@ def make_node(**node_kwargs):
             t1 = time.perf_counter_ns()
             self._cmd_tpl.publish(self._pub_cmd)
             t2 = time.perf_counter_ns()
-            stamp = msg.header.stamp
+            stamp = (sec, nsec)
             self._publish_side(out, stamp)
             self._last_stamp = stamp
             self._period.tick(t0)
             self._compute_us.add((t1 - t0) * 1e-3)
-            self._latency_ms.add((now + (t2 - t0) - stamp.sec * 1_000_000_000 - stamp.nanosec) * 1e-6)
+            self._latency_ms.add((now + (t2 - t0) - sec * 1_000_000_000 - nsec) * 1e-6)
             self._callback_us.add((time.perf_counter_ns() - t0) * 1e-3)
             if out.event is not None:
                 self._log.info(out.event)
 
         def _publish_side(self, out, stamp):
-            sec, nsec = stamp.sec, stamp.nanosec
+            sec, nsec = stamp
             tpl = self._state_tpl
             tpl.set_stamp(sec, nsec)
             pv, vv, ev = self._state_views

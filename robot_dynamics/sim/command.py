@@ -35,7 +35,13 @@ class CommandInput:
         self.status = NEVER
         self.events = []          # ('timed_out', age) / ('resumed', None): say-once messages
         self.counters = {'received': 0, 'accepted': 0, 'wrong_length': 0, 'non_finite': 0,
-                         'timeouts': 0}
+                         'malformed': 0, 'timeouts': 0}
+
+    def malformed(self, detail: str) -> str:
+        """A message that could not be read as a Float64MultiArray at all: counted; the reason."""
+        self.counters['received'] += 1
+        self.counters['malformed'] += 1
+        return f'not a readable Float64MultiArray ({detail})'
 
     def check(self, data):
         """A command in model order (n,) ndarray, or a reason string (counted)."""

@@ -11,7 +11,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 from std_srvs.srv import Trigger
 
 import robot_dynamics as rd
@@ -196,10 +196,15 @@ def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launc
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     pub = probe.publisher(Float64MultiArray, 'effort_commands')
     assert probe.wait_for_subscribers(pub, timeout=30) and probe.wait_until(lambda: states, 30)
+    # a layout with a dimension label: read like any other (the plant reads commands by byte layout)
+    pub.publish(Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label='joints', size=2, stride=2)]),
+                                  data=[0.5, 0.25]))
+    assert probe.wait_until(lambda: states[-1].effort and tuple(states[-1].effort) == (0.5, 0.25), 10)
     pub.publish(Float64MultiArray(data=[1.0, 2.0]))
     assert probe.wait_until(lambda: states[-1].effort and tuple(states[-1].effort) == (1.0, 2.0), 10)
     for bad in ([1.0], [1.0, 2.0, 3.0], [math.nan, 0.0], [0.0, math.inf]):
         pub.publish(Float64MultiArray(data=bad))
+    pub.publish(b'\x00\x01\x00\x00\x00\x00\x00\x00\x07')    # not a whole Float64MultiArray
     n = len(states)
     assert probe.wait_until(lambda: len(states) > n + 3, 10)
     assert all(tuple(s.effort) in ((1.0, 2.0), (0.0, 0.0)) for s in states[n:])
@@ -208,7 +213,8 @@ def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launc
     wait(probe, plant, lambda: 'applying zero torque' in plant.output(), 10)
     assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and int(d['commands_non_finite']) == 2, 10)
     d = latest_diagnostics(diags)
-    assert int(d['commands_wrong_length']) == 2 and int(d['commands_accepted']) == 1
+    assert int(d['commands_wrong_length']) == 2 and int(d['commands_accepted']) == 2
+    assert int(d['commands_malformed']) == 1
     assert d['_level'] == b'\x01' or d['_level'] == 1          # WARN: zero torque
     assert 'effort_commands rejected: wrong length' in plant.output()
     assert plant.output().count('applying zero torque') == 1

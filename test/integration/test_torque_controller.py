@@ -313,6 +313,9 @@ def test_bad_input_is_dropped_counted_logged_and_never_published(rig):
     for cause, bad in BAD_STATES:
         a.state_pub.publish(js(bad['names'], bad['q'], bad['qd'], bad.get('effort', ()), stamp=a.stamp()))
         a.exchange(*good)             # answered; the bad one before it was not
+    # bytes that are no JointState at all (the controller reads joint_states serialized)
+    a.state_pub.publish(b'\x00\x01\x00\x00\x07\x00\x00\x00')
+    a.exchange(*good)
     for cause, bad in BAD_SETPOINTS:
         a.sp_pub.publish(js(bad['names'], bad['q'], bad.get('qd', ()), stamp=a.stamp()))
         st, _ = a.exchange(*good)
@@ -320,7 +323,7 @@ def test_bad_input_is_dropped_counted_logged_and_never_published(rig):
     # setpoint outside the limits (joint2 in [-2.8, 2.8]): clamped, counted, tracked
     st = a.set_setpoint(PLANAR, [0.4, 3.5], [0.1, 0.7], expect_q=[2.8, 0.4])
     np.testing.assert_array_equal(st.velocity, [0.0, 0.1])     # the clamped joint's velocity is 0
-    n_good = len(BAD_STATES) + len(BAD_SETPOINTS)
+    n_good = len(BAD_STATES) + 1 + len(BAD_SETPOINTS)
     after = a.fresh_diagnostics(probe, diag)
     inputs = after['inputs'][2]
     delta = {k: int(inputs[k]) - int(base[k]) for k in base if k.startswith(('joint_states.', 'setpoint.', 'commands'))}
@@ -329,6 +332,7 @@ def test_bad_input_is_dropped_counted_logged_and_never_published(rig):
     for cause in {c for c, _ in BAD_SETPOINTS}:
         assert delta[f'setpoint.rejected.{cause}'] == sum(1 for c, _ in BAD_SETPOINTS if c == cause), cause
     assert delta['setpoint.clamped'] == 1
+    assert delta['joint_states.rejected.malformed'] == 1
     # exactly one effort_commands message per accepted joint_states message
     assert delta['joint_states.accepted'] == delta['commands'] == len(a.cmds) - n_cmds
     assert delta['joint_states.accepted'] >= n_good
@@ -337,7 +341,8 @@ def test_bad_input_is_dropped_counted_logged_and_never_published(rig):
     out = a.proc.output()
     for text in ('joint_states: non-finite value(s)', 'joint_states: 2 names but 1 positions',
                  "joint_states: duplicate joint name(s) ['joint1']", "joint_states: joint(s) ['joint2'] missing",
-                 'joint_states: velocity is empty', "setpoint: unknown joint name(s) ['gripper']",
+                 'joint_states: velocity is empty', 'joint_states: not a readable JointState',
+                 "setpoint: unknown joint name(s) ['gripper']",
                  "setpoint: position of ['joint2'] outside the joint limits: clamped"):
         assert text in out, text
     # the reports of the periods with bad input said so (WARN, naming the counters)

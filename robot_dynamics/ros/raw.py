@@ -1,0 +1,157 @@
+"""Serialized messages, in and out: read by their byte layout (numpy views) on the nodes' 1 kHz
+inputs, written by patching a template on their outputs.
+
+rclpy turns every received message into Python objects (``deserialize_message``: ~9 µs for a
+7-value Float64MultiArray, ~11 µs for a 7-joint JointState here, several times that when the
+process has just woken up). The plant's ``effort_commands`` and the controller's
+``joint_states`` repeat one byte layout message after message (same joint names, same array
+lengths), so :class:`LayoutDecoder` walks the first message with the type's schema
+(:mod:`robot_dynamics.bag.cdr`, the bag reader's CDR walker), keeps where every field sits and
+which bytes define that layout, and reads the next messages that share it with
+``np.frombuffer`` at the known offsets (~2 µs). A message with another layout is walked again;
+one the walker cannot read raises :class:`~robot_dynamics.bag.cdr.NotColumnar`, and the caller
+falls back to rclpy's deserializer. :class:`SerializedTemplate` is the other direction.
+
+No rclpy import at module level (only :class:`SerializedTemplate` uses rclpy's serializer, when
+one is built).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from robot_dynamics.bag.cdr import NotColumnar, layout_of, parse_schema
+from robot_dynamics.bag.errors import UnknownMessageType
+from robot_dynamics.bag.msgdefs import message_definition, normalize_type
+
+__all__ = ['LayoutDecoder', 'NotColumnar', 'SerializedTemplate', 'raw_decoder']
+
+
+def raw_decoder(type_name: str, fields):
+    """A :class:`LayoutDecoder`, or None when the type's ``.msg`` definition is not installed
+    (the caller then subscribes the usual way)."""
+    try:
+        return LayoutDecoder(type_name, fields)
+    except UnknownMessageType:
+        return None
+
+
+class LayoutDecoder:
+    """Decode serialized messages of one type into ``{path: value}``.
+
+    Args:
+        type_name: ``pkg/msg/Type`` (its ``.msg`` files are read from the ament prefixes).
+        fields: the paths wanted (``'data'``, ``'position'``, ``'header.stamp.sec'``, ``'name'``).
+            Numeric sequences come back as read-only float arrays viewing the buffer, numeric
+            scalars as Python numbers, strings as ``str`` and string sequences as one ``list``
+            object per layout (the same list while the layout repeats: compare it cheaply, never
+            modify it).
+
+    Raises:
+        UnknownMessageType: the type's definition is not installed.
+    """
+
+    def __init__(self, type_name: str, fields):
+        self.root = normalize_type(type_name)
+        self.types = parse_schema(message_definition(self.root), self.root)
+        self.fields = tuple(fields)
+        self._layout = None
+        self._plan = None
+        self.walks = 0          # layouts walked (1 while the input keeps its shape)
+
+    def _learn(self, buf):
+        lay = layout_of(self.types, self.root, buf)
+        plan = []
+        for path in self.fields:
+            if path in lay.numbers:
+                dtype, off, count, shape = lay.numbers[path]
+                if shape == ():
+                    plan.append((path, struct.Struct(dtype[0] + np.dtype(dtype).char), off, None))
+                else:
+                    plan.append((path, np.dtype(dtype), off, count))
+            elif path in lay.strings:
+                value = lay.strings[path]
+                plan.append((path, None, list(value) if isinstance(value, tuple) else value, None))
+            else:
+                raise NotColumnar(f'{self.root} has no field {path!r}')
+        self._layout, self._plan = lay, plan
+        self.walks += 1
+        return lay
+
+    def decode(self, buf) -> dict:
+        """The wanted fields of one serialized message (bytes)."""
+        lay = self._layout
+        if lay is None or lay.length != len(buf) or \
+                np.frombuffer(buf, np.uint8)[lay.struct_pos].tobytes() != lay.struct_bytes:
+            self._learn(buf)
+        out = {}
+        for path, kind, where, count in self._plan:
+            if kind is None:
+                out[path] = where
+            elif count is None:
+                out[path] = kind.unpack_from(buf, where)[0]
+            else:
+                out[path] = np.frombuffer(buf, kind, count, where)
+        return out
+
+
+class SerializedTemplate:
+    """A message serialized once and republished with new numbers written into its bytes.
+
+    rclpy serialises a message in Python-wrapped C code on every ``publish`` (14 µs for the
+    56-name controller_terms here); the names never change, only the stamp and the float64
+    arrays. The template is serialised by rclpy itself with sentinel values in those fields;
+    their byte offsets are found by searching for the sentinels, and the arrays are exposed as
+    numpy views (``self.arrays[field]``) into the buffer. ``publish(pub)`` hands the bytes to
+    ``Publisher.publish`` (which accepts serialized messages).
+
+    Args:
+        msg: the message with every constant field set (names...).
+        arrays: {field name: length} of the float64[] fields to be written per message.
+        stamp: the message has ``header.stamp`` to be written per message.
+    """
+
+    _SEC, _NSEC = 1_234_567_891, 987_654_321
+
+    def __init__(self, msg, arrays: dict, stamp: bool = True):
+        import struct
+
+        from rclpy.serialization import serialize_message
+
+        self._struct = struct
+        for k, (field, n) in enumerate(arrays.items()):
+            setattr(msg, field, [self._sentinel(k, i) for i in range(n)])
+        if stamp:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = self._SEC, self._NSEC
+        buf = bytearray(serialize_message(msg))
+        self.buf = buf
+        self.arrays = {}
+        for k, (field, n) in enumerate(arrays.items()):
+            if n == 0:
+                continue
+            expected = b''.join(struct.pack('<d', self._sentinel(k, i)) for i in range(n))
+            off = buf.find(expected)
+            if off < 0 or buf.find(expected, off + 1) >= 0:
+                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.{field}')
+            self.arrays[field] = np.frombuffer(buf, dtype='<f8', count=n, offset=off)
+        self._stamp_off = None
+        if stamp:
+            off = buf.find(struct.pack('<iI', self._SEC, self._NSEC))
+            if off < 0:
+                raise RuntimeError(f'SerializedTemplate: cannot locate {type(msg).__name__}.header.stamp')
+            self._stamp_off = off
+        for view in self.arrays.values():
+            view[:] = 0.0
+
+    @staticmethod
+    def _sentinel(k, i) -> float:
+        # 8 distinctive bytes, a finite (tiny, positive) double: b'RD', field, index, 0x0f, 0x00
+        import struct
+        return struct.unpack('<d', b'RD' + bytes([k]) + i.to_bytes(3, 'little') + b'\x0f\x00')[0]
+
+    def set_stamp(self, sec: int, nanosec: int):
+        self._struct.pack_into('<iI', self.buf, self._stamp_off, sec, nanosec)
+
+    def publish(self, publisher):
+        publisher.publish(bytes(self.buf))

@@ -1,0 +1,91 @@
+"""robot_dynamics.ros.raw: serialized messages read by byte layout, and written from a template,
+checked against rclpy's own serializer (the reference both ways)."""
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout  # noqa: E402
+
+from robot_dynamics.ros.raw import LayoutDecoder, NotColumnar, SerializedTemplate, raw_decoder  # noqa: E402
+
+FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
+
+
+def joint_state(rng, names, with_velocity=True, with_effort=False, frame=''):
+    m = JointState(name=list(names))
+    m.header.frame_id = frame
+    m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(0, 2**31 - 1)), int(rng.integers(0, 10**9))
+    m.position = rng.normal(size=len(names)).tolist()
+    m.velocity = rng.normal(size=len(names)).tolist() if with_velocity else []
+    m.effort = rng.normal(size=len(names)).tolist() if with_effort else []
+    return m
+
+
+def assert_decoded(f, m):
+    assert f['header.stamp.sec'] == m.header.stamp.sec and f['header.stamp.nanosec'] == m.header.stamp.nanosec
+    assert f['name'] == list(m.name)
+    for key in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(f[key], np.asarray(getattr(m, key), dtype=float))
+
+
+def test_joint_states_decode_like_rclpy_and_walk_once_per_layout():
+    rng = np.random.default_rng(7)
+    d = LayoutDecoder('sensor_msgs/msg/JointState', FIELDS)
+    panda = [f'panda_joint{i}' for i in range(1, 8)]
+    for _ in range(50):                                # one layout: walked once
+        m = joint_state(rng, panda)
+        assert_decoded(d.decode(serialize_message(m)), m)
+    assert d.walks == 1
+    # every change of layout is noticed: other names (same lengths), another frame, empty or
+    # filled arrays, another joint count, odd name lengths that shift the alignment
+    variants = [joint_state(rng, ['a', 'bb', 'ccc']), joint_state(rng, ['x', 'yy', 'zzz']),
+                joint_state(rng, panda, frame='base_link'), joint_state(rng, panda, with_velocity=False),
+                joint_state(rng, panda, with_effort=True), joint_state(rng, panda[:2]),
+                joint_state(rng, ['j' * k for k in range(1, 8)], with_effort=True), joint_state(rng, [])]
+    for m in variants:
+        assert_decoded(d.decode(serialize_message(m)), m)
+    assert d.walks == 1 + len(variants)
+
+
+def test_float64_multi_array_with_and_without_a_layout():
+    d = LayoutDecoder('std_msgs/msg/Float64MultiArray', ['data'])
+    for msg in (Float64MultiArray(data=[1.5, -2.0, 3.25]), Float64MultiArray(data=[]),
+                Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label='joints', size=3, stride=3)],
+                                                          data_offset=0), data=[0.1, 0.2, 0.3])):
+        np.testing.assert_array_equal(d.decode(serialize_message(msg))['data'], np.asarray(msg.data, dtype=float))
+
+
+def test_truncated_bytes_are_refused_not_misread():
+    d = LayoutDecoder('std_msgs/msg/Float64MultiArray', ['data'])
+    good = serialize_message(Float64MultiArray(data=[1.0, 2.0]))
+    d.decode(good)
+    for bad in (good[:-8], b'\x00\x01\x00\x00\x07\x00\x00\x00', b'\x00'):
+        with pytest.raises(NotColumnar):
+            d.decode(bad)
+    with pytest.raises(NotColumnar):
+        LayoutDecoder('std_msgs/msg/Float64MultiArray', ['no_such_field']).decode(good)
+
+
+def test_missing_definitions_give_no_decoder():
+    assert raw_decoder('no_such_pkg/msg/Nothing', ['data']) is None
+    assert isinstance(raw_decoder('sensor_msgs/msg/JointState', FIELDS), LayoutDecoder)
+
+
+def test_serialized_template_round_trips_through_rclpy():
+    names = [f'joint{i}' for i in range(1, 7)]
+    tpl = SerializedTemplate(JointState(name=list(names)), {'position': 6, 'velocity': 6, 'effort': 6})
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        values = rng.normal(size=(3, 6))
+        for view, v in zip((tpl.arrays['position'], tpl.arrays['velocity'], tpl.arrays['effort']), values):
+            view[:] = v
+        tpl.set_stamp(12345, 678_000_001)
+        m = deserialize_message(bytes(tpl.buf), JointState)
+        assert list(m.name) == names and (m.header.stamp.sec, m.header.stamp.nanosec) == (12345, 678_000_001)
+        np.testing.assert_array_equal([m.position, m.velocity, m.effort], values)
+    cmd = SerializedTemplate(Float64MultiArray(), {'data': 4}, stamp=False)
+    cmd.arrays['data'][:] = [1.0, 2.0, 3.0, 4.0]
+    assert list(deserialize_message(bytes(cmd.buf), Float64MultiArray).data) == [1.0, 2.0, 3.0, 4.0]
