@@ -2,33 +2,38 @@
 """Round trip joint_states → effort_commands through the torque_controller process, side by side
 with a bare rclpy echo node, same QoS, same machine, same run.
 
-Two processes run at the same time, each in its own namespace:
+Three processes run at the same time, each in its own namespace:
 * ``/ctl``: the ``torque_controller`` console script on the Franka Panda (URDF from
   example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
   (controller_state and controller_terms are published after every command, diagnostics at 1 Hz)
   except ``state_timeout: 0`` (the pinger leaves each target alone while it pings the other);
 * ``/echo``: a bare rclpy node (this file with ``--echo``): subscribes ``joint_states``
   (sensor_msgs/JointState), publishes its positions as ``effort_commands``
-  (std_msgs/Float64MultiArray), spun by ``rclpy.spin`` like every node of the package.
+  (std_msgs/Float64MultiArray), spun by ``rclpy.spin``: the issue's reference;
+* ``/lean``: the floor (this file with ``--lean-echo``): the same echo with no executor at all
+  (one wait set, the message taken and answered directly): the least any rclpy process can add,
+  i.e. what the machine and DDS cost by themselves.
 
 The pinger (this process) publishes a 7-joint JointState (names, positions, velocities; stamped
 with the wall clock) and waits for the Float64MultiArray that answers it, timing the round trip
 with ``perf_counter_ns``; it waits on an rclpy wait set of its own and takes the answer directly
-(rclpy's executor would add 0.1–0.2 ms of the pinger's own to every figure). Pings alternate between the two targets in blocks (``--block``), so
-bursts of load on the shared machine hit both alike; pings are paced (``--period-ms``, like a
-1 kHz plant in lockstep: the next state is sent no earlier than one period after the previous
-one). A ping without an answer within 100 ms counts as lost and the pinger drains late answers
+(rclpy's executor would add 0.1–0.2 ms of the pinger's own to every figure). Pings alternate
+between the targets in blocks (``--block``), so bursts of load on the shared machine hit all
+three alike; pings are paced (``--period-ms``, like a 1 kHz plant in lockstep: the next state is
+sent no earlier than one period after the previous one). A ping without an answer within 100 ms counts as lost and the pinger drains late answers
 before going on.
 
 Before the round trips, the CPU cost of one callback of each node is measured in this process
-(no transport): what the controller adds to the echo's work, independent of the load.
+(no transport): what the controller adds to the echo's work, independent of the load; back to
+back (warm) and one call after each idle period (as in the loop: on a VM the second is several
+times the first).
 
 The issue's bar: the controller's median round trip ≤ 1.3 × the echo's, and its p99 ≤ 2 ms
 (bare echo here ≈ 0.35 ms best-effort, see shared/notes/performance-anchors.md). Runs each QoS
-given (default: best_effort depth 1, then reliable depth 10) with a fresh pair of processes.
+given (default: best_effort depth 1, then reliable depth 10) with fresh processes.
 Writes bench/results/controller_latency.json and prints a table.
 
-    python bench/bench_controller_latency.py [--pings 4000] [--warmup 300] [--block 50]
+    python bench/bench_controller_latency.py [--pings 4000] [--warmup 300] [--block 20]
         [--period-ms 1.0] [--qos best_effort,reliable] [--json PATH]
 
 The figures are a property of the machine as much as of the code: on a shared 2-core VM both
@@ -58,6 +63,7 @@ PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3
 P99_BAR_MS = 2.0
 DEPTH = {'best_effort': 1, 'reliable': 10}
+TARGETS = ('controller', 'echo', 'floor')
 
 
 def panda_urdf() -> Path:
@@ -94,6 +100,48 @@ def run_echo(reliability: str, depth: int) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run_lean_echo(reliability: str, depth: int) -> int:
+    """The floor: the least an rclpy process can do per message (its own wait set, the message
+    taken and answered directly, no executor). Not a node design: a measure of the machine."""
+    import gc
+
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.ros.qos import qos_profile
+
+    rclpy.init()
+    node = rclpy.create_node('lean_echo')
+    qos = qos_profile(reliability, depth)
+    pub = node.create_publisher(Float64MultiArray, 'effort_commands', qos)
+    sub = node.create_subscription(JointState, 'joint_states', lambda m: None, qos)
+    out = Float64MultiArray()
+    ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    gc.collect()
+    gc.freeze()
+    try:
+        while rclpy.ok():
+            ws.clear_entities()
+            ws.add_subscription(sub.handle)
+            ws.wait(100_000_000)
+            with sub.handle:
+                got = sub.handle.take_message(JointState, False)
+            if got is not None:
+                out.data = got[0].position
+                pub.publish(out)
+    except KeyboardInterrupt:
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -174,22 +222,26 @@ def run_pair(reliability, args, log_dir):
         'state_timeout': 0.0,
         'state_qos_reliability': reliability, 'state_qos_depth': depth,
         'command_qos_reliability': reliability, 'command_qos_depth': depth})
-    echo_log = open(Path(log_dir) / f'bare_echo_{reliability}.log', 'wb')
     import subprocess
-    echo = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo', '--reliability', reliability,
-                             '--depth', str(depth), '--ros-args', '-r', '__ns:=/echo'],
-                            stdout=echo_log, stderr=subprocess.STDOUT, start_new_session=True)
+    helpers, logs = [], []
+    for role, ns in (('--echo', '/echo'), ('--lean-echo', '/lean')):
+        logs.append(open(Path(log_dir) / f'{role[2:]}_{reliability}.log', 'wb'))
+        helpers.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), role, '--reliability',
+                                         reliability, '--depth', str(depth), '--ros-args', '-r', f'__ns:={ns}'],
+                                        stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
     node = rclpy.create_node(f'latency_pinger_{reliability}')
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     diag = []
     diag_sub = node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
-    targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos)}
+    targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos),
+               'floor': Target(node, '/lean', qos)}
     rx = Receiver(node, targets.values(), diag_sub, diag)
     try:
         deadline = time.monotonic() + 60
         while not all(t.pub.get_subscription_count() and t.sub.get_publisher_count() for t in targets.values()):
-            if time.monotonic() > deadline or ctl.returncode is not None or echo.poll() is not None:
+            if time.monotonic() > deadline or ctl.returncode is not None or any(h.poll() is not None
+                                                                                for h in helpers):
                 raise SystemExit(f'bench: the nodes did not come up:\n{ctl.output()}')
             ex.spin_once(timeout_sec=0.05)
         msg = JointState()
@@ -200,7 +252,7 @@ def run_pair(reliability, args, log_dir):
         total = args.warmup + args.pings
         k = 0
         while k < total:
-            for name in ('controller', 'echo'):
+            for name in TARGETS:
                 for i in range(args.block):
                     order.append((name, k + i))
             k += args.block
@@ -241,12 +293,14 @@ def run_pair(reliability, args, log_dir):
     finally:
         node.destroy_node()
         ctl.stop()
-        try:
-            os.killpg(echo.pid, 2)
-            echo.wait(10)
-        except Exception:
-            echo.kill()
-        echo_log.close()
+        for h in helpers:
+            try:
+                os.killpg(h.pid, 2)
+                h.wait(10)
+            except Exception:
+                h.kill()
+        for f in logs:
+            f.close()
     res = {name: dict(percentiles(t.rtt_ns), lost=t.lost) for name, t in targets.items()}
     c, e = res['controller'], res['echo']
     res['ratio_median'] = c['median_ms'] / e['median_ms']
@@ -293,6 +347,7 @@ def callback_cost(args) -> dict:
         raw = serialize_message(m)
         batch, rounds = 100, max(20, args.pings // 100)
         per = {'controller': [], 'echo': []}
+
         def echo_from_bytes(data):     # what rclpy does for the echo: deserialize, then its callback
             echo_cb(deserialize_message(data, JointState))
 
@@ -305,6 +360,17 @@ def callback_cost(args) -> dict:
                 for msg in msgs:
                     cb(msg)
                 per[name].append((time.thread_time_ns() - c0) / batch * 1e-3)
+        # the same calls one at a time after an idle millisecond, as in a 1 kHz loop: on this VM
+        # code that runs after the CPU went idle runs several times slower (cold caches, a vCPU
+        # that was descheduled), which is what the round trips above pay on every message
+        idle = {'controller': [], 'echo': []}
+        for _ in range(max(100, args.pings // 20)):
+            for name, cb in (('controller', ctl_cb), ('echo', echo_from_bytes)):
+                msg = bytes(raw)
+                time.sleep(args.period_ms * 1e-3)
+                c0 = time.thread_time_ns()
+                cb(msg)
+                idle[name].append((time.thread_time_ns() - c0) * 1e-3)
         # the node's own split of its callback: up to the publication of effort_commands
         loop = next(st for st in node.diagnostics().status if st.name.endswith(': control loop'))
         own = {kv.key: kv.value for kv in loop.values}
@@ -314,6 +380,8 @@ def callback_cost(args) -> dict:
     res = {name: {'median_us': float(np.median(v[2:])), 'p10_us': float(np.percentile(v[2:], 10)),
                   'p90_us': float(np.percentile(v[2:], 90))} for name, v in per.items()}
     res['extra_us'] = res['controller']['median_us'] - res['echo']['median_us']
+    res['after_idle'] = {name: {'median_us': float(np.median(v[10:])), 'p90_us': float(np.percentile(v[10:], 90))}
+                         for name, v in idle.items()}
     res['controller_before_publish_wall_us'] = float(own['compute_time_median_us'])
     return res
 
@@ -322,6 +390,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument('--echo', action='store_true', help='run as the bare echo node (internal)')
+    ap.add_argument('--lean-echo', action='store_true', help='run as the floor echo (internal)')
     ap.add_argument('--reliability', default='best_effort')
     ap.add_argument('--depth', type=int, default=1)
     ap.add_argument('--pings', type=int, default=4000, help='measured round trips per target and QoS')
@@ -335,6 +404,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(own)
     if args.echo:
         return run_echo(args.reliability, args.depth)
+    if args.lean_echo:
+        return run_lean_echo(args.reliability, args.depth)
 
     isolate_ros()
     import tempfile
@@ -369,7 +440,7 @@ def main(argv=None) -> int:
     print(f'{"qos":<12} {"target":<11} {"min":>7} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} '
           f'{"lost":>5}  (ms)')
     for rel, r in results['runs'].items():
-        for name in ('echo', 'controller'):
+        for name in ('floor', 'echo', 'controller'):
             s = r[name]
             print(f'{rel:<12} {name:<11} {s["min_ms"]:7.3f} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
                   f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
@@ -388,6 +459,9 @@ def main(argv=None) -> int:
           f'controller {cc["controller"]["median_us"]:.1f} us, bare echo {cc["echo"]["median_us"]:.1f} us '
           f'(extra work {cc["extra_us"]:.1f} us; of the controller\'s, {cc["controller_before_publish_wall_us"]:.1f} us '
           f'before effort_commands is published, wall time)')
+    ai = cc['after_idle']
+    print(f'the same calls one at a time, each after {args.period_ms:g} ms idle (as in a 1 kHz loop): controller '
+          f'{ai["controller"]["median_us"]:.1f} us, bare echo {ai["echo"]["median_us"]:.1f} us of CPU (median)')
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2))

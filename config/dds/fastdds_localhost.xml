@@ -3,6 +3,10 @@
   Fast DDS profile that keeps every robot_dynamics process on this machine:
   shared memory plus UDPv4 bound to 127.0.0.1 only, builtin transports off,
   discovery through unicast initial peers on loopback (no multicast on any NIC).
+  No defaultUnicastLocatorList: with one, Fast DDS sends user data only to
+  those (UDP) locators; without it, processes on this machine exchange data
+  over shared memory (~0.1 ms less per round trip here) and the UDP locator
+  it adds is the whitelisted 127.0.0.1 one.
   Used by `robot-dynamics launch`, the demo, the tests and the benchmarks via
   FASTDDS_DEFAULT_PROFILES_FILE / FASTRTPS_DEFAULT_PROFILES_FILE.
   For a multi-machine setup, do not use this file (see README, "Networking").
