@@ -18,6 +18,9 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   effort (feed-forward torque) optional (0), no unknown joints. Positions outside the model's
   joint limits are clamped to them (counted), and the velocity and acceleration of a clamped
   joint are set to 0. q̈_d comes from :class:`~robot_dynamics.control.reference.ReferenceAcceleration`.
+* **Setpoints stamped ahead**: a setpoint stamped ahead of the latest state by at most
+  ``setpoint_hold_ahead`` (s) is held and comes in force at the first state whose stamp reaches it
+  (``on_state(..., stamp_ns=)``); any other is in force at once.
 * **Wrench** (:meth:`~TorqueControllerCore.on_wrench`): W = [f; m] the tool should exert, in the
   axes of a frame fixed to the base (``''`` = base axes), rotated into base axes; all zeros clears it.
 * **Timeouts** (node-clock times): a setpoint older than ``setpoint_timeout`` (time since it was
@@ -59,7 +62,10 @@ DEFAULTS = {
     'state_timeout': 0.5,
     'setpoint_timeout': 0.0,
     'wrench_timeout': 0.0,
+    'setpoint_hold_ahead': 0.1,
 }
+
+MAX_HELD_SETPOINTS = 1000     # setpoints stamped ahead, waiting for their state (oldest applied beyond)
 
 
 class Output:
@@ -93,7 +99,7 @@ def counter_names() -> list:
     keys = ['joint_states.received', 'joint_states.accepted']
     keys += [f'joint_states.rejected.{c}' for c in CAUSES if c != 'unknown_joint']
     keys += ['joint_states.rejected.command_not_finite', 'joint_states.rejected.malformed']
-    keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped']
+    keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped', 'setpoint.held_ahead']
     keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
@@ -154,6 +160,8 @@ class TorqueControllerCore:
         self._state_ns = None
         self._wrench = None
         self._wrench_ns = None
+        self._held = []                 # (stamp_ns, q, qd_received, qd, ff, outside), by stamp
+        self._last_state_stamp = None
         self.settings = {}
         self.configure(**{**DEFAULTS, **settings})
 
@@ -178,7 +186,7 @@ class TorqueControllerCore:
         if ref.mode != getattr(getattr(self, 'reference', None), 'mode', None):
             self.reference = ref
         self.law = law
-        self.state_timeout_ns, self.setpoint_timeout_ns, self.wrench_timeout_ns = timeouts
+        self.state_timeout_ns, self.setpoint_timeout_ns, self.wrench_timeout_ns, self.hold_ahead_ns = timeouts
         self.settings = merged
 
     def _to_model_order(self, value):
@@ -212,7 +220,7 @@ class TorqueControllerCore:
                                      f'got {s["reference_acceleration"]!r}')
         ref = ReferenceAcceleration(self.n, s['reference_acceleration'])
         timeouts = []
-        for key in ('state_timeout', 'setpoint_timeout', 'wrench_timeout'):
+        for key in ('state_timeout', 'setpoint_timeout', 'wrench_timeout', 'setpoint_hold_ahead'):
             v = s[key]
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ControlConfigError(f'{key}: must be a finite number of seconds >= 0 (0 = off), got {v!r}')
@@ -226,7 +234,7 @@ class TorqueControllerCore:
         self.counters[f'{topic}.received'] += 1
         self.counters[f'{topic}.rejected.malformed'] += 1
 
-    def on_state(self, names, position, velocity, effort, now_ns: int) -> Output:
+    def on_state(self, names, position, velocity, effort, now_ns: int, stamp_ns: int = 0) -> Output:
         """A measured state (message-like arrays) received at ``now_ns``: returns the command
         that answers it. Raises InputRejected (counted) for a state that cannot be used."""
         c = self.counters
@@ -238,6 +246,11 @@ class TorqueControllerCore:
             raise
         self.ignored_joints = self.state_map.ignored
         self._state_ns = now_ns
+        if stamp_ns:
+            held = self._held
+            while held and held[0][0] <= stamp_ns:          # their time has come: in force now
+                self._apply_setpoint(*held.pop(0), now_ns)
+            self._last_state_stamp = stamp_ns
         self.state = State(q, qd)
         event = None
         mode = self.mode
@@ -274,7 +287,13 @@ class TorqueControllerCore:
     def on_setpoint(self, names, position, velocity, effort, stamp_ns: int, now_ns: int) -> list:
         """A setpoint (message-like arrays) stamped ``stamp_ns`` (0: use ``now_ns``), received at
         ``now_ns``. Returns the names of the joints clamped to their limits (usually []).
-        Raises InputRejected (counted) for a setpoint that cannot be used."""
+        Raises InputRejected (counted) for a setpoint that cannot be used.
+
+        A setpoint stamped ahead of the latest state's stamp by at most ``setpoint_hold_ahead``
+        (a plan streamed ahead, as the lock-step relay does) is held and comes in force at the
+        first state whose stamp reaches it (:meth:`on_state` with ``stamp_ns``), whatever the
+        order in which the two arrive; any other setpoint (unstamped, on another clock, or the
+        option off) is in force at once."""
         c = self.counters
         c['setpoint.received'] += 1
         try:
@@ -285,7 +304,7 @@ class TorqueControllerCore:
         c['setpoint.accepted'] += 1
         if qd is None:
             qd = self._zero
-        qdd = self.reference.update(stamp_ns or now_ns, qd)
+        qd_received = qd
         clamped = []
         outside = (q < self.lower) | (q > self.upper)
         if outside.any():
@@ -293,12 +312,32 @@ class TorqueControllerCore:
             clamped = [self.model.joint_names[i] for i in np.flatnonzero(outside)]
             q = np.minimum(np.maximum(q, self.lower), self.upper)
             qd = np.where(outside, 0.0, qd)
+        else:
+            outside = None
+        last = self._last_state_stamp
+        if (self.hold_ahead_ns and stamp_ns and last is not None
+                and 0 < stamp_ns - last <= self.hold_ahead_ns):
+            # stamped ahead of the latest state: in force from the state whose stamp reaches it
+            c['setpoint.held_ahead'] += 1
+            held = self._held
+            k = len(held)
+            while k and held[k - 1][0] > stamp_ns:
+                k -= 1
+            held.insert(k, (stamp_ns, q, qd_received, qd, ff, outside))
+            if len(held) > MAX_HELD_SETPOINTS:
+                self._apply_setpoint(*held.pop(0), now_ns)
+            return clamped
+        self._apply_setpoint(stamp_ns or now_ns, q, qd_received, qd, ff, outside, now_ns)
+        return clamped
+
+    def _apply_setpoint(self, stamp_ns, q, qd_received, qd, ff, outside, now_ns):
+        qdd = self.reference.update(stamp_ns, qd_received)
+        if outside is not None:
             qdd = np.where(outside, 0.0, qdd)
         self._setpoint = Setpoint(q, qd, qdd, ff)
         self._setpoint_ns = now_ns
         if self.mode == HOLDING:
             self.mode = TRACKING
-        return clamped
 
     def on_wrench(self, frame_id: str, wrench, now_ns: int):
         """A wrench [fx, fy, fz, mx, my, mz] (N, N m) the tool should exert on its environment,

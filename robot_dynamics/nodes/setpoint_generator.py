@@ -22,7 +22,8 @@ answers states with setpoints several steps old, irregularly. In relay mode the 
 between the plant and the controller instead: the plant's ``joint_states`` is remapped onto
 ``relay_states_from``; for each state k (stamp t_k) the generator republishes it unchanged on
 ``joint_states`` and then publishes the setpoint for t_k + ``relay_step``, i.e. for state k + 1,
-which therefore reaches the controller a whole loop iteration before the state it belongs to.
+which therefore reaches the controller a whole loop iteration before the state it belongs to
+(the controller holds a setpoint stamped ahead until its state: ``setpoint_hold_ahead``).
 Every state is answered with the reference sampled at its own stamp (t = 0 is the first state's
 stamp), deterministically; the timer and ``rate_hz`` are not used.
 """

@@ -91,6 +91,11 @@ SPECS = [
     ParamSpec('setpoint_timeout', Type.DOUBLE, DEFAULTS['setpoint_timeout'],
               'Seconds (node clock) after which the last setpoint is stale: the controller then holds the '
               'position measured at that moment; 0 = a setpoint holds until replaced.', validate=non_negative),
+    ParamSpec('setpoint_hold_ahead', Type.DOUBLE, DEFAULTS['setpoint_hold_ahead'],
+              'Seconds: a setpoint stamped ahead of the latest joint_states stamp by at most this much is '
+              'held and comes in force at the first state whose stamp reaches it (a plan streamed ahead, '
+              'e.g. the lock-step relay); others are in force at once. 0 = every setpoint at once.',
+              validate=non_negative),
     ParamSpec('wrench_timeout', Type.DOUBLE, DEFAULTS['wrench_timeout'],
               'Seconds (node clock) after which the last wrench is dropped; 0 = it holds until replaced.',
               validate=non_negative),
@@ -263,7 +268,7 @@ def make_node(**node_kwargs):
             else:
                 self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
             self._JointState = JointState
-            self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
+            self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
             self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
 
             self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
@@ -317,7 +322,24 @@ def make_node(**node_kwargs):
 
         # --- callbacks (hot path first) ------------------------------------------------------
 
+        def _take_waiting_setpoints(self):
+            """Serve the setpoints already waiting on their subscription before a state: every
+            message that has arrived when the state is handled is taken into account (messages
+            ready together would otherwise be served by subscription order). A setpoint stamped
+            ahead of the state waits in the core for its own state (``setpoint_hold_ahead``)."""
+            h = self._sp_sub.handle
+            while True:
+                with h:
+                    got = h.take_message(self._JointState, False)
+                if got is None:
+                    return
+                self._on_setpoint(got[0])
+
         def _on_state_raw(self, buf):
+            self._take_waiting_setpoints()
+            self._state_bytes(buf)
+
+        def _state_bytes(self, buf):
             try:
                 f = self._state_decoder.decode(buf)
             except NotColumnar:
@@ -343,7 +365,7 @@ def make_node(**node_kwargs):
             # the node clock: /clock with use_sim_time, else the system clock (= time.time_ns)
             now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
             try:
-                out = self.core.on_state(names, position, velocity, effort, now)
+                out = self.core.on_state(names, position, velocity, effort, now, sec * 1_000_000_000 + nsec)
             except InputRejected as exc:
                 self._reject('joint_states', exc)
                 return

@@ -235,6 +235,39 @@ def test_each_law_matches_the_pure_law_with_differing_joint_orders(rig, law):
     np.testing.assert_array_equal(st.velocity, qd_d[::-1])
 
 
+def test_setpoints_come_in_force_at_their_stamps_whatever_the_arrival_order(rig):
+    """Setpoints and states published back to back usually wait together for the controller, in
+    either order: the state's command must use the setpoint stamped at or before the state, never
+    one stamped for the next state (the lock-step relay sends that one just before)."""
+    a, probe = rig['a'], rig['probe']
+    assert probe.set_parameters(a.name, {'control_law': 'pd_gravity'})[0].successful
+    state = (PLANAR, [0.1, 0.2], [0.0, 0.0])
+    a.set_setpoint(PLANAR, [0.25, 0.5], expect_q=[0.5, 0.25], state=state)
+    n = 60
+    stamps = [a.stamp() for _ in range(2 * n + 2)]
+    value = lambda k: [0.25 + 0.001 * k, 0.5]
+    wrong = []
+
+    def answered(k):
+        assert probe.wait_until(lambda: a._answer(stamps[k]) is not None, DEADLINE), a.proc.output()[-2000:]
+        st, _ = a._answer(stamps[k])
+        if not np.array_equal(st.position, value(k)[::-1]):
+            wrong.append((k, list(st.position), value(k)[::-1]))
+
+    # 1. the relay's pattern: the next state's setpoint, then this state
+    a.sp_pub.publish(js(PLANAR, value(0), stamp=stamps[0]))
+    for k in range(n):
+        a.sp_pub.publish(js(PLANAR, value(k + 1), stamp=stamps[k + 1]))
+        a.state_pub.publish(js(*state, stamp=stamps[k]))
+        answered(k)
+    # 2. a setpoint stamped at the state's own time, just before it
+    for k in range(n + 1, 2 * n + 1):
+        a.sp_pub.publish(js(PLANAR, value(k), stamp=stamps[k]))
+        a.state_pub.publish(js(*state, stamp=stamps[k]))
+        answered(k)
+    assert not wrong, f'{len(wrong)} of {2 * n} states answered with another setpoint: {wrong[:5]}'
+
+
 def test_computed_torque_differentiates_the_velocity_setpoints(rig):
     a, probe = rig['a'], rig['probe']
     res = probe.set_parameters(a.name, {'control_law': 'computed_torque', 'reference_acceleration': 'differentiate'})

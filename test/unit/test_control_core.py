@@ -95,6 +95,32 @@ def test_setpoint_outside_the_limits_is_clamped_and_counted(model):
     np.testing.assert_allclose(out.effort, [10 * 0.1 + 0.2, 10 * 2.8])
 
 
+def test_setpoints_stamped_ahead_come_in_force_at_their_state(model):
+    ms = S // 1000
+    core = core_for(model, control_law='pd', kp=[10.0], kd=[1.0], reference_acceleration='differentiate')
+    core.on_state(J, [0.0, 0.0], [0.0, 0.0], [], 0, stamp_ns=100 * ms)
+    # the relay's order: the setpoints for the next two states arrive before those states
+    core.on_setpoint(J, [0.2, 0.0], [0.1, 0.0], [], 102 * ms, 1)
+    core.on_setpoint(J, [0.1, 0.0], [0.05, 0.0], [], 101 * ms, 2)      # out of order: sorted by stamp
+    assert core.counters['setpoint.held_ahead'] == 2
+    assert core.on_state(J, [0.0, 0.0], [0.0, 0.0], [], 3, stamp_ns=100 * ms).q_d.tolist() == [0.0, 0.0]
+    out = core.on_state(J, [0.0, 0.0], [0.0, 0.0], [], 4, stamp_ns=101 * ms)
+    assert out.q_d.tolist() == [0.1, 0.0] and core.mode == TRACKING
+    out = core.on_state(J, [0.0, 0.0], [0.0, 0.0], [], 5, stamp_ns=102 * ms)
+    assert out.q_d.tolist() == [0.2, 0.0]
+    # q̈_d from the stamps, in stamp order: (0.1 - 0.05) / 1 ms
+    np.testing.assert_allclose(core._setpoint.qdd, [50.0, 0.0])
+    # beyond setpoint_hold_ahead (another clock, or far ahead), unstamped, or the option off: at once
+    core.on_setpoint(J, [0.3, 0.0], [], [], 102 * ms + S, 6)
+    assert core._setpoint.q.tolist() == [0.3, 0.0]
+    core.on_setpoint(J, [0.4, 0.0], [], [], 0, 7)
+    assert core._setpoint.q.tolist() == [0.4, 0.0]
+    core.configure(setpoint_hold_ahead=0.0)
+    core.on_setpoint(J, [0.5, 0.0], [], [], 103 * ms, 8)
+    assert core._setpoint.q.tolist() == [0.5, 0.0] and core.counters['setpoint.held_ahead'] == 2
+    assert 'setpoint_hold_ahead' in core.check(setpoint_hold_ahead=-1.0)
+
+
 def test_stale_setpoint_holds_the_position_measured_then(model):
     core = core_for(model, setpoint_timeout=0.1)
     core.on_state(J, [0.0, 0.0], [0.0, 0.0], [], 0)
