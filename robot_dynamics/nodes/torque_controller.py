@@ -266,7 +266,7 @@ def make_node(**node_kwargs):
             if self._state_decoder is not None:
                 self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
             else:
-                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos_state)
+                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_msg, qos_state)
             self._JointState = JointState
             self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
             self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
@@ -338,6 +338,10 @@ def make_node(**node_kwargs):
         def _on_state_raw(self, buf):
             self._take_waiting_setpoints()
             self._state_bytes(buf)
+
+        def _on_state_msg(self, msg):       # without the layout decoder (definition not installed)
+            self._take_waiting_setpoints()
+            self._on_state(msg)
 
         def _state_bytes(self, buf):
             try:
