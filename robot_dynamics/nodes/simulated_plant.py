@@ -34,7 +34,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -44,7 +43,7 @@ from robot_dynamics import load_model
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.raw import NotColumnar, SerializedTemplate, raw_decoder
+from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
 from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
                                        non_negative, one_of, positive)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
@@ -356,13 +355,10 @@ class SimulatedPlant(Node):
 
     def _on_command_raw(self, buf):
         try:
-            data = self._command_decoder.decode(buf)['data']
-        except NotColumnar:
-            try:
-                data = deserialize_message(buf, Float64MultiArray).data
-            except Exception as exc:       # not CDR of this type at all
-                self._command(None, self.commands.malformed(str(exc) or type(exc).__name__))
-                return
+            data = self._command_decoder.read(buf)['data']
+        except UnreadableMessage as exc:       # not CDR of this type at all
+            self._command(None, self.commands.malformed(str(exc)))
+            return
         self._command(data)
 
     def _on_command(self, msg):

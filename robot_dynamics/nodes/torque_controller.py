@@ -26,7 +26,7 @@ from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.exceptions import ModelLoadError
 from robot_dynamics.ros import qos as topics
-from robot_dynamics.ros.raw import NotColumnar, SerializedTemplate, raw_decoder
+from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
 from robot_dynamics.ros.params import (ParameterError, ParamSpec, Type, declare, finite_list,
                                        help_text, non_negative, one_of, positive)
 
@@ -202,7 +202,6 @@ def make_node(**node_kwargs):
     """Build the node (imports rclpy lazily so ``--help`` stays fast). ``node_kwargs`` go to
     ``rclpy.node.Node`` (e.g. ``context=``, ``parameter_overrides=`` to run it in-process)."""
     import rclpy.node
-    from rclpy.serialization import deserialize_message
     from rclpy.clock import Clock, ClockType
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import WrenchStamped
@@ -337,27 +336,19 @@ def make_node(**node_kwargs):
 
         def _on_state_raw(self, buf):
             self._take_waiting_setpoints()
-            self._state_bytes(buf)
+            try:
+                f = self._state_decoder.read(buf)
+            except UnreadableMessage as exc:      # not CDR of this type at all
+                self.core.count_malformed('joint_states')
+                self._throttle(('joint_states', 'malformed'), self._log.warning,
+                               f'joint_states: not a readable JointState ({exc}): message dropped')
+                return
+            self._state(f['name'], f['position'], f['velocity'], f['effort'],
+                        f['header.stamp.sec'], f['header.stamp.nanosec'])
 
         def _on_state_msg(self, msg):       # without the layout decoder (definition not installed)
             self._take_waiting_setpoints()
             self._on_state(msg)
-
-        def _state_bytes(self, buf):
-            try:
-                f = self._state_decoder.decode(buf)
-            except NotColumnar:
-                try:
-                    msg = deserialize_message(buf, self._JointState)
-                except Exception as exc:      # not CDR of this type at all
-                    self.core.count_malformed('joint_states')
-                    self._throttle(('joint_states', 'malformed'), self._log.warning,
-                                   f'joint_states: not a readable JointState ({exc}): message dropped')
-                    return
-                self._on_state(msg)
-                return
-            self._state(f['name'], f['position'], f['velocity'], f['effort'],
-                        f['header.stamp.sec'], f['header.stamp.nanosec'])
 
         def _on_state(self, msg):
             stamp = msg.header.stamp

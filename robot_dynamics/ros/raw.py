@@ -23,9 +23,13 @@ import numpy as np
 
 from robot_dynamics.bag.cdr import NotColumnar, layout_of, parse_schema
 from robot_dynamics.bag.errors import UnknownMessageType
-from robot_dynamics.bag.msgdefs import message_definition, normalize_type
+from robot_dynamics.bag.msgdefs import message_class, message_definition, normalize_type
 
-__all__ = ['LayoutDecoder', 'NotColumnar', 'SerializedTemplate', 'raw_decoder']
+__all__ = ['LayoutDecoder', 'NotColumnar', 'SerializedTemplate', 'UnreadableMessage', 'raw_decoder']
+
+
+class UnreadableMessage(ValueError):
+    """Bytes that neither the layout decoder nor rclpy's deserializer can read as the type."""
 
 
 def raw_decoder(type_name: str, fields):
@@ -94,6 +98,33 @@ class LayoutDecoder:
             else:
                 out[path] = np.frombuffer(buf, kind, count, where)
         return out
+
+    def read(self, buf) -> dict:
+        """:meth:`decode`; for bytes the layout walker cannot read, rclpy's deserializer, giving the
+        same fields (arrays as float arrays, string sequences as lists). Raises
+        :class:`UnreadableMessage` when rclpy cannot read them either (not CDR of this type)."""
+        try:
+            return self.decode(buf)
+        except NotColumnar:
+            from rclpy.serialization import deserialize_message
+            try:
+                msg = deserialize_message(buf, message_class(self.root))
+            except Exception as exc:
+                raise UnreadableMessage(str(exc) or type(exc).__name__) from exc
+        return {path: _plain(_field(msg, path)) for path in self.fields}
+
+
+def _field(msg, path):
+    for name in path.split('.'):
+        msg = getattr(msg, name)
+    return msg
+
+
+def _plain(value):
+    if isinstance(value, (str, int, float)):
+        return value
+    values = list(value)
+    return values if values and isinstance(values[0], str) else np.asarray(values, dtype=float)
 
 
 class SerializedTemplate:

@@ -9,7 +9,8 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout  # noqa: E402
 
-from robot_dynamics.ros.raw import LayoutDecoder, NotColumnar, SerializedTemplate, raw_decoder  # noqa: E402
+from robot_dynamics.ros.raw import (LayoutDecoder, NotColumnar, SerializedTemplate, UnreadableMessage,  # noqa: E402
+                                    raw_decoder)
 
 FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
 
@@ -89,3 +90,23 @@ def test_serialized_template_round_trips_through_rclpy():
     cmd = SerializedTemplate(Float64MultiArray(), {'data': 4}, stamp=False)
     cmd.arrays['data'][:] = [1.0, 2.0, 3.0, 4.0]
     assert list(deserialize_message(bytes(cmd.buf), Float64MultiArray).data) == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_read_falls_back_to_rclpy_with_the_same_fields_and_refuses_garbage():
+    rng = np.random.default_rng(11)
+    d = LayoutDecoder('sensor_msgs/msg/JointState', FIELDS)
+    m = joint_state(rng, [f'panda_joint{i}' for i in range(1, 8)], with_effort=True)
+    raw = serialize_message(m)
+    fast = d.read(raw)
+
+    def refuse(_buf):
+        raise NotColumnar('as if the walker could not read it')
+
+    d.decode = refuse                    # force rclpy's path
+    slow = d.read(raw)
+    assert_decoded(slow, m)
+    assert slow.keys() == fast.keys() and type(slow['name']) is list
+    for key in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(slow[key], fast[key])
+    with pytest.raises(UnreadableMessage):
+        d.read(b'\x00\x01\x00\x00\x07\x00\x00\x00')
