@@ -44,6 +44,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
 from robot_dynamics.testing import NodeProcess, isolate_ros   # noqa: E402
+from robot_dynamics.paths import example_robot_urdf   # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 TOPICS = {'joint_states': 'state', 'controller_state': 'state', 'effort_commands': 'command'}
@@ -53,11 +54,10 @@ EPOCH = 1_750_000_000_000_000_000
 
 
 def panda_urdf() -> Path:
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return p
-    raise SystemExit('bench_bag: example-robot-data (Panda URDF) is not installed; pip install -r requirements.txt')
+    try:
+        return example_robot_urdf()
+    except FileNotFoundError as exc:
+        raise SystemExit(f'bench_bag: {exc}')
 
 
 # --- a publisher process ------------------------------------------------------------------------

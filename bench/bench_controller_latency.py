@@ -58,6 +58,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
 from robot_dynamics.testing import NodeProcess, isolate_ros   # noqa: E402
+from robot_dynamics.paths import example_robot_urdf   # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3
@@ -67,12 +68,10 @@ TARGETS = ('controller', 'echo', 'floor')
 
 
 def panda_urdf() -> Path:
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return p
-    raise SystemExit('bench_controller_latency: example-robot-data (Panda URDF) is not installed; '
-                     'pip install -r requirements.txt')
+    try:
+        return example_robot_urdf()
+    except FileNotFoundError as exc:
+        raise SystemExit(f'bench_controller_latency: {exc}')
 
 
 # --- the bare echo node (run as its own process) -----------------------------------------------

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 import robot_dynamics as rd
+from robot_dynamics.paths import example_robot_urdf
 
 HERE = Path(__file__).resolve().parent
 BAR = 2.0
@@ -42,12 +43,10 @@ PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 
 
 def panda_urdf() -> Path:
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return p
-    raise SystemExit('bench_model: example-robot-data (Panda URDF) is not installed; '
-                     'pip install -r requirements.txt')
+    try:
+        return example_robot_urdf()
+    except FileNotFoundError as exc:
+        raise SystemExit(f'bench_model: {exc}')
 
 
 def time_batch(f, args, n) -> tuple[float, float]:

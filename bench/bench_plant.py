@@ -45,6 +45,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
 import numpy as np  # noqa: E402
+from robot_dynamics.paths import example_robot_urdf   # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 HOME = {'ur5e': [0.0, -1.57, 1.57, -1.57, -1.57, 0.0], 'panda': [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.7]}
@@ -53,12 +54,10 @@ TARGET_LOCKSTEP_RATIO = 0.8
 
 
 def panda_urdf() -> Path:
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return p
-    raise SystemExit('bench_plant: example-robot-data (Panda URDF) is not installed; '
-                     'pip install -r requirements.txt')
+    try:
+        return example_robot_urdf()
+    except FileNotFoundError as exc:
+        raise SystemExit(f'bench_plant: {exc}')
 
 
 def model_params(robot):

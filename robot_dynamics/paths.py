@@ -51,3 +51,27 @@ def robots_dir() -> Path:
 def dds_profile() -> Path:
     """The Fast DDS profile that keeps DDS on loopback and shared memory."""
     return config_path('dds', 'fastdds_localhost.xml')
+
+
+# example-robot-data (a data-only cmeel wheel pinned in requirements.txt): real robot URDFs
+PANDA_URDF = 'panda_description/urdf/panda.urdf'
+
+
+def example_robot_data_dir():
+    """``site-packages/cmeel.prefix/share/example-robot-data/robots``, or None if not installed."""
+    for entry in sys.path:
+        p = Path(entry) / 'cmeel.prefix' / 'share' / 'example-robot-data' / 'robots'
+        if p.is_dir():
+            return p
+    return None
+
+
+def example_robot_urdf(relative: str = PANDA_URDF) -> Path:
+    """A URDF of example-robot-data (default: the Franka Panda). Raises FileNotFoundError with
+    the fix when the package or the file is not there."""
+    root = example_robot_data_dir()
+    path = None if root is None else root / relative
+    if path is None or not path.is_file():
+        raise FileNotFoundError(f'example-robot-data: {relative} is not installed '
+                                f'(pip install -r requirements.txt)')
+    return path

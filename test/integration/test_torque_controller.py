@@ -12,8 +12,6 @@ each wait polls a condition under a generous deadline; the only fixed windows ar
 "nothing is published for a while" checks, which cannot be observed any other way.
 """
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +19,7 @@ import pytest
 import robot_dynamics as rd
 from robot_dynamics.control import Setpoint, State, make_law
 from robot_dynamics.control.laws import TERMS
+from robot_dynamics.paths import example_robot_urdf
 from robot_dynamics.testing import NodeProcess, RosProbe
 
 DEADLINE = 30.0         # generous: a loaded 2-core machine, discovery up to ~3 s
@@ -31,11 +30,10 @@ PANDA = [f'panda_joint{i}' for i in range(1, 8)]
 
 
 def panda_urdf():
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return p
-    pytest.skip('example-robot-data (Panda URDF) not installed')
+    try:
+        return example_robot_urdf()
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
 
 
 def js(names, position, velocity=(), effort=(), stamp=None):

@@ -5,25 +5,20 @@ the URDFs sit under ``site-packages/cmeel.prefix/share/example-robot-data/robots
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
 import robot_dynamics as rd
+from robot_dynamics.paths import PANDA_URDF, example_robot_data_dir
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
-PANDA_URDF = 'panda_description/urdf/panda.urdf'
 UR5_URDF = 'ur_description/urdf/ur5_robot.urdf'
 
 
 def robots_dir():
     """The robots/ folder of example-robot-data, or None when it is not installed."""
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix' / 'share' / 'example-robot-data' / 'robots'
-        if p.is_dir():
-            return p
-    return None
+    return example_robot_data_dir()
 
 
 def require_robots_dir() -> Path:

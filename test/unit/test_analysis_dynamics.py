@@ -1,8 +1,7 @@
 """The batch inverse dynamics and the block-wise residual statistics of the analysis give what the
 per-sample model calls and the whole-array statistics give."""
-import sys
-from pathlib import Path
 
+import erd_models
 import numpy as np
 import pytest
 
@@ -12,11 +11,7 @@ from robot_dynamics.analysis.dynamics import InverseDynamicsBatch, inverse_dynam
 
 
 def panda():
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return load_model(str(p), joints=[f'panda_joint{i}' for i in range(1, 8)])
-    pytest.skip('example-robot-data is not installed')
+    return erd_models.load_panda()
 
 
 @pytest.mark.parametrize('model', ['planar_2r', 'panda'])

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+import erd_models
 import robot_dynamics as rd
 from robot_dynamics.control import (LAWS, TERMS, ControlConfigError, EffortLimits, Gains, Setpoint,
                                     State, make_law)
@@ -38,13 +39,7 @@ def elbow():
 
 @pytest.fixture(scope='module')
 def panda():
-    import sys
-    from pathlib import Path
-    for entry in sys.path:
-        p = Path(entry) / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-        if p.is_file():
-            return rd.load_model(p, joints=[f'panda_joint{i}' for i in range(1, 8)])
-    pytest.skip('example-robot-data (Panda URDF) not installed')
+    return erd_models.load_panda()
 
 
 STATE = State(np.array([0.3, -0.7]), np.array([0.5, -1.2]))

@@ -255,3 +255,10 @@ def test_copies_are_independent(panda_urdf):
     heavy = arm.scaled(mass_scale=2.0)
     np.testing.assert_allclose(heavy.mass_matrix(Q7), 2.0 * arm.mass_matrix(Q7), rtol=1e-12)
     np.testing.assert_allclose(heavy.gravity_torque(Q7), 2.0 * arm.gravity_torque(Q7), rtol=1e-12)
+
+
+def test_example_robot_urdf_finds_panda_and_names_the_fix_for_a_missing_file():
+    from robot_dynamics.paths import example_robot_urdf
+    assert example_robot_urdf() == erd() / erd_models.PANDA_URDF
+    with pytest.raises(FileNotFoundError, match='no_such_robot.urdf is not installed.*requirements.txt'):
+        example_robot_urdf('no_such_robot.urdf')

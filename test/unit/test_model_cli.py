@@ -19,9 +19,9 @@ import pytest
 
 import robot_dynamics as rd
 from robot_dynamics.cli.model_cli import export_urdf_main, inspect_main, models_main, terms_main
+from robot_dynamics.paths import example_robot_data_dir
 
-ERD = next((Path(p) / 'cmeel.prefix/share/example-robot-data/robots' for p in sys.path
-            if (Path(p) / 'cmeel.prefix/share/example-robot-data/robots').is_dir()), None)
+ERD = example_robot_data_dir()
 
 
 def run(main, argv, capsys):

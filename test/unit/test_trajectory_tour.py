@@ -1,8 +1,7 @@
 """The demo's generated tour: valid for every bundled model (and a URDF arm), inside the limits,
 with trapezoidal and quintic moves and one fast move."""
-import glob
-import site
 
+import erd_models
 import numpy as np
 import pytest
 
@@ -12,11 +11,7 @@ from robot_dynamics.trajectory.tour import FAST_SHARE, FAST_VELOCITY_CAP, home_p
 
 
 def _panda():
-    found = glob.glob(f'{site.getsitepackages()[0]}/cmeel.prefix/share/example-robot-data/robots/'
-                      'panda_description/urdf/panda.urdf')
-    if not found:
-        pytest.skip('example-robot-data not installed')
-    return load_model(found[0], joints=[f'panda_joint{i}' for i in range(1, 8)])
+    return erd_models.load_panda()
 
 
 @pytest.mark.parametrize('name', sorted(bundled_models()) + ['panda'])
