@@ -39,13 +39,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robot_dynamics import load_model
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
 from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
-                                       non_negative, one_of, positive)
+                                       model_from_parameters, non_negative, one_of, positive)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
 from robot_dynamics.sim.command import TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
@@ -153,13 +152,9 @@ DESCRIPTION = __doc__.split('\n\n', 1)[1].split('The physics,')[0]
 def build_model(values):
     """The plant's RobotModel from the parameters (model mismatch applied) and the index of
     each `joints` entry in the model. Raises RobotDynamicsError naming the problem."""
-    source = values['model'] or values['robot_description']
-    if not source:
-        raise ParameterError('set `model` (bundled name or path) or `robot_description` (URDF XML)')
     joints = list(values['joints'])
-    model = load_model(source)
-    if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
-        model = load_model(source, joints=joints)
+    model = model_from_parameters(values, 'set `model` (bundled name or path) or `robot_description` (URDF XML)',
+                                  joints=joints)
     gravity = list(values['gravity'])
     if gravity:
         model.gravity = gravity

@@ -24,11 +24,10 @@ from robot_dynamics.control.joint_map import InputRejected
 from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
-from robot_dynamics.exceptions import ModelLoadError
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
-from robot_dynamics.ros.params import (ParameterError, ParamSpec, Type, declare, finite_list,
-                                       help_text, non_negative, one_of, positive)
+from robot_dynamics.ros.params import (ParamSpec, Type, declare, finite_list,
+                                       help_text, model_from_parameters, non_negative, one_of, positive)
 
 NAME = 'torque_controller'
 SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
@@ -160,22 +159,10 @@ def make_help() -> str:
 def load_controller_model(values):
     """The RobotModel from the ``model`` / ``robot_description`` / ``joints`` / ``tool_frame``
     parameters. Raises ModelLoadError or ParameterError naming the parameter and the problem."""
-    from robot_dynamics import load_model
-
-    which = 'model' if values['model'] else 'robot_description'
-    source = values[which]
-    if not source:
-        raise ParameterError('no model: set the parameter model (a bundled name such as planar_2r, a DH '
-                             'YAML or URDF path, or URDF XML) or robot_description (URDF XML)')
-    joints = list(values['joints'])
-    tool = values['tool_frame'] or None
-    try:
-        model = load_model(source, tool_frame=tool)
-        if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
-            model = load_model(source, joints=joints, tool_frame=tool)
-    except ModelLoadError as exc:
-        raise ModelLoadError(f'{exc} (parameter {which})') from exc
-    return model
+    return model_from_parameters(
+        values, 'no model: set the parameter model (a bundled name such as planar_2r, a DH YAML or URDF '
+        'path, or URDF XML) or robot_description (URDF XML)',
+        joints=values['joints'], tool_frame=values['tool_frame'] or None)
 
 
 class _Throttle:

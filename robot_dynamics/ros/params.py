@@ -25,6 +25,30 @@ class ParameterError(RobotDynamicsError, ValueError):
     """A parameter value that the node refuses (at start: the node exits with status 1)."""
 
 
+def model_from_parameters(values: dict, missing: str, joints=(), tool_frame=None):
+    """The RobotModel a node's ``model`` / ``robot_description`` parameters name (``model`` wins).
+
+    For a URDF, ``joints`` (when given and not all of the URDF's) are the movable ones, the others
+    locked at zero. Raises ParameterError(``missing``) when neither parameter is set, and
+    ModelLoadError naming the parameter when the model does not load.
+    """
+    from robot_dynamics import load_model
+    from robot_dynamics.exceptions import ModelLoadError
+
+    which = 'model' if values.get('model') else 'robot_description'
+    source = values.get(which)
+    if not source:
+        raise ParameterError(missing)
+    joints = list(joints or ())
+    try:
+        model = load_model(source, tool_frame=tool_frame)
+        if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
+            model = load_model(source, joints=joints, tool_frame=tool_frame)
+    except ModelLoadError as exc:
+        raise ModelLoadError(f'{exc} (parameter {which})') from exc
+    return model
+
+
 @dataclass(frozen=True)
 class ParamSpec:
     name: str
