@@ -121,10 +121,12 @@ def _field(msg, path):
 
 
 def _plain(value):
+    # rclpy: string sequences are lists, numeric sequences array.array (or numpy) objects
     if isinstance(value, (str, int, float)):
         return value
-    values = list(value)
-    return values if values and isinstance(values[0], str) else np.asarray(values, dtype=float)
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return np.asarray(value, dtype=float)
 
 
 class SerializedTemplate:

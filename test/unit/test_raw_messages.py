@@ -108,5 +108,8 @@ def test_read_falls_back_to_rclpy_with_the_same_fields_and_refuses_garbage():
     assert slow.keys() == fast.keys() and type(slow['name']) is list
     for key in ('position', 'velocity', 'effort'):
         np.testing.assert_array_equal(slow[key], fast[key])
+    empty = JointState()
+    got = d.read(serialize_message(empty))
+    assert got['name'] == [] and got['position'].dtype == float and got['position'].size == 0
     with pytest.raises(UnreadableMessage):
         d.read(b'\x00\x01\x00\x00\x07\x00\x00\x00')
