@@ -166,24 +166,61 @@ class RosProbe:
     def wait_for_publishers(self, topic, count=1, timeout=10.0) -> bool:
         return self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout)
 
-    def set_parameters(self, node_name, params: dict, timeout=10.0):
-        """Set parameters of another node through its ``set_parameters`` service; returns the
-        list of SetParametersResult (``successful``, ``reason``)."""
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
-        client = self.node.create_client(SetParameters, f'{node_name.rstrip("/")}/set_parameters')
+    def _call(self, srv_type, node_name, service, request, timeout):
+        name = f'{node_name.rstrip("/")}/{service}'
+        client = self.node.create_client(srv_type, name)
         try:
             if not self.wait_until(client.service_is_ready, timeout):
-                raise TimeoutError(f'{node_name}/set_parameters is not available after {timeout} s')
-            req = SetParameters.Request()
-            req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
-            future = client.call_async(req)
+                raise TimeoutError(f'{name} is not available after {timeout} s')
+            future = client.call_async(request)
             if not self.wait_until(future.done, timeout):
-                raise TimeoutError(f'{node_name}/set_parameters did not answer in {timeout} s')
-            return list(future.result().results)
+                raise TimeoutError(f'{name} did not answer in {timeout} s')
+            return future.result()
         finally:
             self.node.destroy_client(client)
+
+    @staticmethod
+    def _messages(params):
+        from rclpy.parameter import Parameter
+        if isinstance(params, dict):
+            return [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        return [p.to_parameter_msg() for p in params]
+
+    def set_parameters(self, node_name, params, timeout=10.0):
+        """Set parameters of another node through its ``set_parameters`` service (rclpy applies
+        them one by one); returns the list of SetParametersResult (``successful``, ``reason``).
+        ``params``: {name: value}, or a list of rclpy ``Parameter`` (e.g. a typed empty list)."""
+        from rcl_interfaces.srv import SetParameters
+        req = SetParameters.Request(parameters=self._messages(params))
+        return list(self._call(SetParameters, node_name, 'set_parameters', req, timeout).results)
+
+    def set_parameters_atomically(self, node_name, params, timeout=10.0):
+        """The ``set_parameters_atomically`` service: all of ``params`` or none; one result."""
+        from rcl_interfaces.srv import SetParametersAtomically
+        req = SetParametersAtomically.Request(parameters=self._messages(params))
+        return self._call(SetParametersAtomically, node_name, 'set_parameters_atomically', req, timeout).result
+
+    def list_parameters(self, node_name, timeout=10.0) -> list:
+        """Every parameter name the node declares (``ros2 param list``)."""
+        from rcl_interfaces.srv import ListParameters
+        res = self._call(ListParameters, node_name, 'list_parameters', ListParameters.Request(), timeout)
+        return list(res.result.names)
+
+    def get_parameters(self, node_name, names, timeout=10.0) -> dict:
+        """{name: value} from the ``get_parameters`` service, asked for ``names`` in one request as
+        ``ros2 param dump`` does (rclpy answers with no values at all if one has none)."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        res = self._call(GetParameters, node_name, 'get_parameters', GetParameters.Request(names=list(names)),
+                         timeout)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+    def describe_parameters(self, node_name, names, timeout=10.0) -> dict:
+        """{name: rcl_interfaces/ParameterDescriptor} (``ros2 param describe``)."""
+        from rcl_interfaces.srv import DescribeParameters
+        res = self._call(DescribeParameters, node_name, 'describe_parameters',
+                         DescribeParameters.Request(names=list(names)), timeout)
+        return {d.name: d for d in res.descriptors}
 
     def close(self):
         self.executor.shutdown()

@@ -28,7 +28,8 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   no accepted state for ``state_timeout`` → :meth:`~TorqueControllerCore.watchdog` returns True
   once (the node publishes zero effort once and stops commanding) until a fresh state resumes
   the loop (holding the position measured then, unless a fresh setpoint is there).
-  A timeout of 0 disables the check.
+  A timeout of 0 disables the check; any other is between :data:`TIMEOUT_MIN` and
+  :data:`TIMEOUT_MAX` s (a value in between 0 and the minimum would round to "off").
 
 Determinism: the command depends only on the inputs, the settings and the times passed in;
 equal inputs give bit-identical outputs.
@@ -64,6 +65,10 @@ DEFAULTS = {
     'wrench_timeout': 0.0,
     'setpoint_hold_ahead': 0.1,
 }
+
+# the timeouts and setpoint_hold_ahead: 0 = off, else in [TIMEOUT_MIN, TIMEOUT_MAX] s (1 us, 11.6 days)
+TIMEOUT_MIN, TIMEOUT_MAX = 1e-6, 1e6
+TIMEOUTS = ('state_timeout', 'setpoint_timeout', 'wrench_timeout', 'setpoint_hold_ahead')
 
 MAX_HELD_SETPOINTS = 1000     # setpoints stamped ahead, waiting for their state (oldest applied beyond)
 
@@ -220,10 +225,11 @@ class TorqueControllerCore:
                                      f'got {s["reference_acceleration"]!r}')
         ref = ReferenceAcceleration(self.n, s['reference_acceleration'])
         timeouts = []
-        for key in ('state_timeout', 'setpoint_timeout', 'wrench_timeout', 'setpoint_hold_ahead'):
+        for key in TIMEOUTS:
             v = s[key]
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ControlConfigError(f'{key}: must be a finite number of seconds >= 0 (0 = off), got {v!r}')
+            if not (isinstance(v, (int, float)) and (v == 0 or TIMEOUT_MIN <= v <= TIMEOUT_MAX)):
+                raise ControlConfigError(f'{key}: must be 0 (off) or a number of seconds from {TIMEOUT_MIN:g} '
+                                         f'to {TIMEOUT_MAX:g}, got {v!r}')
             timeouts.append(int(round(v * 1e9)))
         return law, ref, gravity, tuple(timeouts)
 

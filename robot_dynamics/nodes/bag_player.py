@@ -29,31 +29,31 @@ NAME = 'bag_player'
 
 
 def _specs():
-    from robot_dynamics.ros.params import ParamSpec, Type, non_negative, positive
+    from robot_dynamics.ros.params import ParamSpec, Range, Type, depth, in_range, seconds
     return [
         ParamSpec('bag', Type.STRING, '', 'bag folder or .mcap file to play', read_only=True),
         ParamSpec('rate', Type.DOUBLE, 1.0, 'playback speed factor (2.0: twice as fast)', read_only=True,
-                  validate=positive),
+                  validate=in_range(0.0, 1000.0, lo_open=True)),
         ParamSpec('clock', Type.DOUBLE, 0.0, 'Hz: publish /clock (bag time) at this rate; 0: no /clock',
-                  read_only=True, validate=non_negative),
+                  read_only=True, validate=Range(0.001, 10000.0, 'Hz', off=True)),
         ParamSpec('topics', Type.STRING_ARRAY, [], 'topics to play (default: all)', read_only=True),
         ParamSpec('remap', Type.STRING_ARRAY, [], 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
                   read_only=True),
-        ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True, validate=non_negative),
+        ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True, validate=seconds()),
         ParamSpec('loop', Type.BOOL, False, 'play again from the start when the bag ends', read_only=True),
         ParamSpec('wait_for_subscribers', Type.DOUBLE, 0.0,
                   's: before playing, wait up to this long for a subscriber on every topic', read_only=True,
-                  validate=non_negative),
+                  validate=seconds()),
         ParamSpec('start_paused', Type.BOOL, False,
                   'wait for a call of the ~/resume service (std_srvs/Trigger) before playing; ~/pause pauses',
                   read_only=True),
         ParamSpec('qos_depth', Type.INTEGER, 1000,
                   'keep-last depth of the publishers (room for retransmissions)', read_only=True,
-                  validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+                  validate=depth()),
         ParamSpec('ack_timeout', Type.DOUBLE, 10.0,
                   's: at the end, wait up to this long until every subscriber has acknowledged every '
                   'reliable message (a retransmission needs the player alive); 0: exit at once',
-                  read_only=True, validate=non_negative),
+                  read_only=True, validate=seconds()),
         ParamSpec('progress', Type.BOOL, True, 'show a progress line on stderr', read_only=True),
     ]
 
@@ -323,7 +323,14 @@ def main(argv=None) -> int:
 
     from robot_dynamics.exceptions import RobotDynamicsError
 
+    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
+    from robot_dynamics.ros.params import report_unused_overrides
+    error = ros_args_error([NAME] + ros)
+    if error:
+        print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
+        return USAGE_ERROR
     rclpy.init(args=[NAME] + ros)
+    report_unused_overrides([NAME] + ros)
     node = player = executor = spinner = None
     try:
         node = rclpy.create_node(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])

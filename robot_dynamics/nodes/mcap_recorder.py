@@ -46,10 +46,7 @@ _ADD = object()
 
 
 def _specs():
-    from robot_dynamics.ros.params import ParamSpec, Type, non_negative, one_of, positive
-
-    def at_least_one(v):
-        return None if v >= 1 else f'must be >= 1, got {v}'
+    from robot_dynamics.ros.params import MAX_SECONDS, ParamSpec, Range, Type, depth, one_of, seconds
 
     return [
         ParamSpec('output', Type.STRING, '', 'bag folder to create (NAME/NAME_0.mcap + metadata.yaml); '
@@ -62,15 +59,15 @@ def _specs():
         ParamSpec('compression', Type.STRING, 'zstd', 'chunk compression: zstd | lz4 | none', read_only=True,
                   validate=one_of('zstd', 'lz4', 'none')),
         ParamSpec('chunk_size', Type.INTEGER, 1 << 20, 'uncompressed bytes per chunk', read_only=True,
-                  validate=at_least_one),
+                  validate=Range(1, 1 << 30, 'bytes')),
         ParamSpec('chunk_interval', Type.DOUBLE, 1.0,
                   's: a chunk holds less than this much log time (bounds what a crash loses); 0: by size only',
-                  read_only=True, validate=non_negative),
+                  read_only=True, validate=seconds()),
         ParamSpec('queue_depth', Type.INTEGER, 1000,
                   'subscription history depth per topic, messages (absorbs stalls of this process)',
-                  read_only=True, validate=at_least_one),
+                  read_only=True, validate=depth()),
         ParamSpec('discovery_period', Type.DOUBLE, 0.1, 's between looks at the graph for the topics',
-                  read_only=True, validate=positive),
+                  read_only=True, validate=seconds(0.001, MAX_SECONDS)),
         ParamSpec('model', Type.STRING, '',
                   'robot model of the run (bundled name, DH YAML or URDF path), stored in the bag for '
                   '`robot-dynamics analyze`', read_only=True),
@@ -79,7 +76,7 @@ def _specs():
                   read_only=True),
         ParamSpec('overwrite', Type.BOOL, False, 'replace an existing bag folder of that name', read_only=True),
         ParamSpec('max_duration', Type.DOUBLE, 0.0, 's after the start: stop and close the bag (0: run '
-                  'until SIGINT/SIGTERM)', read_only=True, validate=non_negative),
+                  'until SIGINT/SIGTERM)', read_only=True, validate=seconds()),
     ]
 
 
@@ -473,7 +470,14 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from robot_dynamics.exceptions import RobotDynamicsError
+    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
+    from robot_dynamics.ros.params import report_unused_overrides
+    error = ros_args_error([NAME] + ros)
+    if error:
+        print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
+        return USAGE_ERROR
     rclpy.init(args=[NAME] + ros)
+    report_unused_overrides([NAME] + ros)
     node = None
     try:
         node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])

@@ -41,8 +41,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.params import (ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
-                                       non_negative, one_of, positive)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
+                                       finite_list, help_text, one_of, seconds)
 from robot_dynamics.trajectory import (SEGMENT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
                                        spec_from_parameters)
 
@@ -88,12 +88,12 @@ SPECS = [
               read_only=True, validate=finite_list()),
     ParamSpec('duration', Type.DOUBLE, 0.0,
               'flat form: s; hold and sine: their length; step and moves: rest after the last waypoint',
-              read_only=True, validate=non_negative),
+              read_only=True, validate=seconds()),
     ParamSpec('rate_hz', Type.DOUBLE, 100.0, 'setpoint publishing rate on the node clock, Hz',
-              read_only=True, validate=positive),
+              read_only=True, validate=Range(0.001, 10000.0, 'Hz')),
     ParamSpec('start_delay', Type.DOUBLE, 0.0,
               's on the node clock between the first tick and t = 0 (rests at the start meanwhile)',
-              read_only=True, validate=non_negative),
+              read_only=True, validate=seconds()),
     ParamSpec('loop', Type.BOOL, False,
               'play the trajectory again and again (its end must equal its start)', read_only=True),
     ParamSpec('relay_states_from', Type.STRING, '',
@@ -102,14 +102,14 @@ SPECS = [
               'empty: publish on the timer', read_only=True),
     ParamSpec('relay_step', Type.DOUBLE, 0.001,
               'relay mode: s between consecutive states (the plant dt times its publish interval); the '
-              'setpoint sent after state k is for t_k + relay_step', read_only=True, validate=positive),
+              'setpoint sent after state k is for t_k + relay_step', read_only=True,
+              validate=seconds(1e-6, 1000.0)),
     ParamSpec('plan_period', Type.DOUBLE, 0.01,
               's between the points of the JointTrajectory published on `trajectory` (segment '
-              'boundaries are always included)', read_only=True, validate=positive),
+              'boundaries are always included)', read_only=True, validate=seconds(1e-4, MAX_SECONDS)),
     ParamSpec('qos_reliability', Type.STRING, 'reliable', 'setpoint QoS: reliable | best_effort',
               read_only=True, validate=one_of('reliable', 'best_effort')),
-    ParamSpec('qos_depth', Type.INTEGER, 10, 'setpoint QoS history depth', read_only=True,
-              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+    ParamSpec('qos_depth', Type.INTEGER, 10, 'setpoint QoS history depth', read_only=True, validate=depth()),
 ]
 
 TOPICS = [

@@ -24,7 +24,6 @@ module declares the parameters and wires the topics.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 
@@ -43,8 +42,9 @@ from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
-from robot_dynamics.ros.params import (ParameterError, ParameterTable, ParamSpec, Type, declare, finite_list, help_text,
-                                       model_from_parameters, non_negative, one_of, positive)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type, declare,
+                                       depth, finite_list, help_text, in_range, model_from_parameters, one_of,
+                                       seconds)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
 from robot_dynamics.sim.command import TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
@@ -55,10 +55,7 @@ MODES = ('realtime', 'lockstep')
 MIN_DT, MAX_DT = 1e-5, 0.1
 
 
-def _dt(value):
-    if not (math.isfinite(value) and MIN_DT <= value <= MAX_DT):
-        return f'must be a step in seconds between {MIN_DT:g} and {MAX_DT:g}, got {value}'
-    return None
+_dt = seconds(MIN_DT, MAX_DT)
 
 
 def _three_or_empty(value):
@@ -87,7 +84,7 @@ SPECS = [
     ParamSpec('publish_rate', Type.DOUBLE, 0.0,
               'joint_states rate, Hz, at most 1/dt: every round(1/(dt*rate)) steps; 0: every step '
               '(lockstep: each published state is answered once and its command held for those steps)',
-              read_only=True, validate=non_negative),
+              read_only=True, validate=Range(0.001, 1.0 / MIN_DT, 'Hz', off=True)),
     ParamSpec('initial_positions', Type.DOUBLE_ARRAY, [],
               "rad (m), in joints order; empty: zeros (clamped into the limits). A change applies at "
               'the next reset', validate=finite_list()),
@@ -96,17 +93,17 @@ SPECS = [
               validate=finite_list()),
     ParamSpec('payload_mass', Type.DOUBLE, 0.0,
               'kg, point mass added at payload_com in the tool frame (deliberate model mismatch)',
-              read_only=True, validate=non_negative),
+              read_only=True, validate=in_range(0.0, 1e5, 'kg')),
     ParamSpec('payload_com', Type.DOUBLE_ARRAY, [0.0, 0.0, 0.0], 'm, payload position in the tool frame',
               read_only=True, validate=_three_or_empty),
     ParamSpec('mass_scale', Type.DOUBLE, 1.0,
               'factor on every link mass and inertia (deliberate model mismatch; 1.1 = 10 % heavier)',
-              read_only=True, validate=positive),
+              read_only=True, validate=in_range(0.0, 1000.0, lo_open=True)),
     ParamSpec('gravity', Type.DOUBLE_ARRAY, [], "m/s^2 in the base frame; empty: the model's",
               read_only=True, validate=_three_or_empty),
     ParamSpec('command_timeout', Type.DOUBLE, 0.1,
               's a good command keeps being applied (realtime: wall time; lockstep: simulated time); '
-              'then zero torque, said once', validate=positive),
+              'then zero torque, said once', validate=seconds(1e-6, MAX_SECONDS)),
     ParamSpec('start_on_first_command', Type.BOOL, True,
               'realtime: hold still (time stopped, state published) until the first good command',
               read_only=True),
@@ -114,27 +111,27 @@ SPECS = [
               '(while /clock has a subscriber)', read_only=True),
     ParamSpec('lockstep_timeout', Type.DOUBLE, 0.5,
               'lockstep: wall s without an answer before the state is published again; also the quiet '
-              'period that ends a drain of duplicate answers', validate=positive),
+              'period that ends a drain of duplicate answers', validate=seconds(0.001, MAX_SECONDS)),
     ParamSpec('lockstep_subscribers', Type.INTEGER, 1,
               'lockstep: joint_states subscribers to wait for before the first state (e.g. 2: the '
               'controller and a recorder that must not miss the start)', read_only=True,
-              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+              validate=Range(1, 1000)),
     ParamSpec('joint_limits', Type.BOOL, True, 'apply the joint position stops', read_only=True),
     ParamSpec('stop_tolerance', Type.DOUBLE, DEFAULT_STOP_TOLERANCE,
-              'rad (m): largest penetration past a position limit', read_only=True, validate=positive),
+              'rad (m): largest penetration past a position limit', read_only=True,
+              validate=in_range(0.0, 10.0, lo_open=True)),
     ParamSpec('stop_frequency', Type.DOUBLE, DEFAULT_STOP_FREQUENCY,
               'rad/s: natural frequency of the critically damped stop spring', read_only=True,
-              validate=positive),
+              validate=in_range(0.0, 1e6, 'rad/s', lo_open=True)),
     ParamSpec('velocity_bound', Type.DOUBLE_ARRAY, [],
               'rad/s (m/s) per joint (one value: all) above which the plant faults; empty: '
               'max(10 x velocity limit, 100)', read_only=True, validate=finite_list(min_value=0.0)),
     ParamSpec('qos_reliability', Type.STRING, 'reliable',
               'effort_commands/joint_states QoS: reliable | best_effort (lockstep needs reliable)',
               read_only=True, validate=one_of('reliable', 'best_effort')),
-    ParamSpec('qos_depth', Type.INTEGER, 10, 'QoS history depth', read_only=True,
-              validate=lambda v: None if v >= 1 else f'must be >= 1, got {v}'),
+    ParamSpec('qos_depth', Type.INTEGER, 10, 'QoS history depth', read_only=True, validate=depth()),
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0, '/diagnostics period, wall s', read_only=True,
-              validate=positive),
+              validate=seconds(0.001, MAX_SECONDS)),
 ]
 
 TOPICS = [

@@ -18,16 +18,16 @@ import time
 
 import numpy as np
 
-from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TRACKING, WAITING,
-                                               TorqueControllerCore)
+from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TIMEOUT_MAX, TIMEOUT_MIN, TRACKING,
+                                               WAITING, TorqueControllerCore)
 from robot_dynamics.control.joint_map import InputRejected
 from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
-from robot_dynamics.ros.params import (ParamSpec, Type, declare, finite_list,
-                                       help_text, model_from_parameters, non_negative, one_of, positive)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParamSpec, Range, Type, declare, depth, finite_list,
+                                       help_text, in_range, model_from_parameters, one_of, seconds)
 
 NAME = 'torque_controller'
 SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
@@ -47,8 +47,8 @@ def _gravity_check(value):
     return None
 
 
-def _depth_check(value):
-    return None if value >= 1 else f'must be an integer >= 1, got {value}'
+_depth_check = depth()
+_TIMEOUT = seconds(TIMEOUT_MIN, TIMEOUT_MAX, off=True)     # 0 = off
 
 
 _RELIABILITY = one_of('reliable', 'best_effort')
@@ -86,28 +86,30 @@ SPECS = [
               'setpoints over their header stamps) or zero.', validate=one_of(*REFERENCE_MODES)),
     ParamSpec('state_timeout', Type.DOUBLE, DEFAULTS['state_timeout'],
               'Seconds (node clock) without an accepted joint_states after which the controller publishes '
-              'zero effort once and stops commanding until fresh data; 0 = off.', validate=non_negative),
+              'zero effort once and stops commanding until fresh data; 0 = off.', validate=_TIMEOUT),
     ParamSpec('setpoint_timeout', Type.DOUBLE, DEFAULTS['setpoint_timeout'],
               'Seconds (node clock) after which the last setpoint is stale: the controller then holds the '
-              'position measured at that moment; 0 = a setpoint holds until replaced.', validate=non_negative),
+              'position measured at that moment; 0 = a setpoint holds until replaced.', validate=_TIMEOUT),
     ParamSpec('setpoint_hold_ahead', Type.DOUBLE, DEFAULTS['setpoint_hold_ahead'],
               'Seconds: a setpoint stamped ahead of the latest joint_states stamp by at most this much is '
               'held and comes in force at the first state whose stamp reaches it (a plan streamed ahead, '
               'e.g. the lock-step relay); others are in force at once. 0 = every setpoint at once.',
-              validate=non_negative),
+              validate=_TIMEOUT),
     ParamSpec('wrench_timeout', Type.DOUBLE, DEFAULTS['wrench_timeout'],
               'Seconds (node clock) after which the last wrench is dropped; 0 = it holds until replaced.',
-              validate=non_negative),
+              validate=_TIMEOUT),
     ParamSpec('rate_hz', Type.DOUBLE, 0.0,
               'Also publish the command on a timer at this rate (node clock), from the latest state; '
-              '0 = only in the joint_states callback.', read_only=True, validate=non_negative),
+              '0 = only in the joint_states callback.', read_only=True,
+              validate=Range(0.001, 10000.0, 'Hz', off=True)),
     ParamSpec('publish_terms', Type.BOOL, True,
               'Publish controller_terms (the terms of each command) next to controller_state.'),
     ParamSpec('singularity_threshold', Type.DOUBLE, 0.01,
               'Diagnostics WARN when the smallest singular value of the tool Jacobian (task rows: 6 for '
-              '>= 6 joints, else the 3 linear rows) is below this (m/rad).', validate=non_negative),
+              '>= 6 joints, else the 3 linear rows) is below this (m/rad).', validate=in_range(0.0, 1000.0)),
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0,
-              'Seconds (steady clock) between /diagnostics messages.', read_only=True, validate=positive),
+              'Seconds (steady clock) between /diagnostics messages.', read_only=True,
+              validate=seconds(0.001, MAX_SECONDS)),
     ParamSpec('state_qos_reliability', Type.STRING, 'reliable',
               'QoS reliability of the joint_states subscription: reliable or best_effort.', read_only=True,
               validate=_RELIABILITY),

@@ -1,9 +1,57 @@
 """The one ``main()`` every node uses (Jazzy form), with ``--help`` and clean failure."""
 from __future__ import annotations
 
+import os
+import re
 import sys
 
 from robot_dynamics.exceptions import RobotDynamicsError
+from robot_dynamics.ros.params import report_unused_overrides
+
+USAGE_ERROR = 2      # a command line that cannot run (as argparse and the model commands)
+
+
+def ros_args_error(argv) -> str | None:
+    """Why rcl refuses the command line ``argv`` (a missing or malformed params file, a bad remap
+    or ``-p`` rule, an unknown ROS argument, an argument outside ``--ros-args``), in one line; None
+    if it is fine. Checked before ``rclpy.init``, which would raise a traceback instead."""
+    from rclpy.utilities import remove_ros_args
+
+    try:
+        own = remove_ros_args(list(argv))
+    except RuntimeError as exc:     # RCLInvalidROSArgsError, UnknownROSArgsError (rclpy's C module)
+        text = str(exc)
+        if type(exc).__name__ == 'UnknownROSArgsError':
+            return (f'unknown ROS argument(s) {text}: after --ros-args come -p NAME:=VALUE, --params-file FILE, '
+                    '-r FROM:=TO, --log-level LEVEL, ... (see --help)')
+        text = re.sub(r',? at /\S+:\d+', '', text).replace('Failed to parse ROS arguments: ', '')
+        m = re.search(r"'--params-file (.+?)'", text)
+        if m:
+            path = m.group(1)
+            if not os.path.exists(path):
+                return f'--params-file {path}: no such file'
+            hint = ('a ROS 2 parameters file maps a node name (or /**) to ros__parameters: '
+                    '{NAME: VALUE, ...}')
+            try:
+                import yaml
+                with open(path) as f:
+                    data = yaml.safe_load(f)
+                if isinstance(data, dict) and 'nodes' in data:
+                    hint = (f'this is a robot-dynamics launch file: run it with `robot-dynamics launch {path}`; '
+                            + hint)
+            except Exception:        # not YAML at all: rcl's reason says so
+                pass
+            return f'--params-file {path}: not a ROS 2 parameters file ({text.split("Error: ", 1)[-1]}); {hint}'
+        if 'remap rule' in text:
+            text += ' (a remap is -r FROM:=TO, e.g. -r joint_states:=/arm/joint_states)'
+        elif 'parameter override rule' in text:
+            text += ' (an override is -p NAME:=VALUE, e.g. -p model:=ur5e)'
+        return text[0].lower() + text[1:] if text else 'bad ROS arguments'
+    extra = own[1:]
+    if extra:
+        return (f'unrecognized argument(s) {" ".join(extra)}: this node takes --help, and ROS arguments '
+                'after --ros-args (e.g. --ros-args -p NAME:=VALUE --params-file FILE)')
+    return None
 
 
 def run_node(make_node, argv=None, help_text=None, name='node') -> int:
@@ -12,8 +60,11 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     The node is served by :func:`robot_dynamics.ros.spin.spin` (rclpy's executor semantics for
     one node, without its per-callback wait-set rebuild).
 
-    A configuration error raised while constructing the node (bad model, bad parameter) is
-    printed as one line naming the problem, and the exit status is 1.
+    A command line that cannot run (an unknown argument, a missing or malformed params file, a
+    bad remap) is refused with one line and exit status 2; a configuration error raised while
+    constructing the node (bad model, bad parameter) is printed as one line naming the problem,
+    and the exit status is 1. Overrides that set nothing (a misspelled ``-p`` name, a params file
+    keyed to another node) are logged as warnings.
     """
     argv = list(sys.argv if argv is None else argv)
     own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
@@ -29,7 +80,12 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
 
     from robot_dynamics.ros.spin import spin
 
+    error = ros_args_error(argv)
+    if error:
+        print(f'{name}: error: {error}', file=sys.stderr, flush=True)
+        return USAGE_ERROR
     rclpy.init(args=argv)
+    report_unused_overrides(argv)       # warnings from params.declare, before any model error
     node = None
     status = 0
     try:
