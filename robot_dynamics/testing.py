@@ -58,10 +58,11 @@ class NodeProcess:
         args: extra arguments before ``--ros-args``.
         env: environment (default: the current one, which :func:`isolate_ros` set up).
         log_dir: where stdout/stderr go (``<log_dir>/<name>.log``).
+        cwd: the working directory (default: this process's).
     """
 
     def __init__(self, name, params=None, remaps=None, args=(), env=None, log_dir=None,
-                 node_name=None):
+                 node_name=None, cwd=None):
         self.name = name
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix='rd_node_'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -77,7 +78,7 @@ class NodeProcess:
         self._log = open(self.log_path, 'wb')
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
                                      env=dict(os.environ if env is None else env),
-                                     start_new_session=True)
+                                     start_new_session=True, cwd=cwd)
 
     @property
     def returncode(self):
@@ -198,7 +199,8 @@ class RosProbe:
         """The ``set_parameters_atomically`` service: all of ``params`` or none; one result."""
         from rcl_interfaces.srv import SetParametersAtomically
         req = SetParametersAtomically.Request(parameters=self._messages(params))
-        return self._call(SetParametersAtomically, node_name, 'set_parameters_atomically', req, timeout).result
+        res = self._call(SetParametersAtomically, node_name, 'set_parameters_atomically', req, timeout)
+        return res.result
 
     def list_parameters(self, node_name, timeout=10.0) -> list:
         """Every parameter name the node declares (``ros2 param list``)."""

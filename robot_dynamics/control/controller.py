@@ -228,8 +228,8 @@ class TorqueControllerCore:
         for key in TIMEOUTS:
             v = s[key]
             if not (isinstance(v, (int, float)) and (v == 0 or TIMEOUT_MIN <= v <= TIMEOUT_MAX)):
-                raise ControlConfigError(f'{key}: must be 0 (off) or a number of seconds from {TIMEOUT_MIN:g} '
-                                         f'to {TIMEOUT_MAX:g}, got {v!r}')
+                raise ControlConfigError(f'{key}: must be 0 (off) or a number of seconds from '
+                                         f'{TIMEOUT_MIN:g} to {TIMEOUT_MAX:g}, got {v!r}')
             timeouts.append(int(round(v * 1e9)))
         return law, ref, gravity, tuple(timeouts)
 

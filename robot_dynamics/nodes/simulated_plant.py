@@ -42,9 +42,9 @@ from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type, declare,
-                                       depth, finite_list, help_text, in_range, model_from_parameters, one_of,
-                                       seconds)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
+                                       declare, depth, finite_list, help_text, in_range,
+                                       model_from_parameters, one_of, seconds)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
 from robot_dynamics.sim.command import TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync

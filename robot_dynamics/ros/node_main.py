@@ -22,8 +22,8 @@ def ros_args_error(argv) -> str | None:
     except RuntimeError as exc:     # RCLInvalidROSArgsError, UnknownROSArgsError (rclpy's C module)
         text = str(exc)
         if type(exc).__name__ == 'UnknownROSArgsError':
-            return (f'unknown ROS argument(s) {text}: after --ros-args come -p NAME:=VALUE, --params-file FILE, '
-                    '-r FROM:=TO, --log-level LEVEL, ... (see --help)')
+            return (f'unknown ROS argument(s) {text}: after --ros-args come -p NAME:=VALUE, '
+                    '--params-file FILE, -r FROM:=TO, --log-level LEVEL, ... (see --help)')
         text = re.sub(r',? at /\S+:\d+', '', text).replace('Failed to parse ROS arguments: ', '')
         m = re.search(r"'--params-file (.+?)'", text)
         if m:
@@ -37,11 +37,12 @@ def ros_args_error(argv) -> str | None:
                 with open(path) as f:
                     data = yaml.safe_load(f)
                 if isinstance(data, dict) and 'nodes' in data:
-                    hint = (f'this is a robot-dynamics launch file: run it with `robot-dynamics launch {path}`; '
-                            + hint)
+                    hint = ('this is a robot-dynamics launch file: run it with '
+                            f'`robot-dynamics launch {path}`; ' + hint)
             except Exception:        # not YAML at all: rcl's reason says so
                 pass
-            return f'--params-file {path}: not a ROS 2 parameters file ({text.split("Error: ", 1)[-1]}); {hint}'
+            reason = text.split('Error: ', 1)[-1]
+            return f'--params-file {path}: not a ROS 2 parameters file ({reason}); {hint}'
         if 'remap rule' in text:
             text += ' (a remap is -r FROM:=TO, e.g. -r joint_states:=/arm/joint_states)'
         elif 'parameter override rule' in text:

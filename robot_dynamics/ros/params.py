@@ -72,7 +72,8 @@ class ParamSpec:
             if self.type == Type.INTEGER:
                 d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
             elif self.type == Type.DOUBLE:
-                d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                             step=0.0)]
         return d
 
 
@@ -200,8 +201,9 @@ def declare(node, specs) -> dict:
                                           and len(given.value) == 0):
             value = given.value if given.type_ == spec.type else []
         else:
-            raise ParameterError(f'parameter {spec.name!r} must be {_TYPE_WORDS.get(spec.type, spec.type.name)}, '
-                                 f'got {given.type_.name.lower()} {given.value!r} ({spec.description})')
+            word = _TYPE_WORDS.get(spec.type, spec.type.name)
+            raise ParameterError(f'parameter {spec.name!r} must be {word}, got {given.type_.name.lower()} '
+                                 f'{given.value!r} ({spec.description})')
         if spec.validate is not None:
             reason = spec.validate(value)
             if reason:
