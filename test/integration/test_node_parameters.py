@@ -153,7 +153,11 @@ def command_lines(tmp_path_factory):
              for k, c in cmds.items()}
     out = {}
     for k, p in procs.items():
-        stdout, stderr = p.communicate(timeout=120)
+        try:
+            stdout, stderr = p.communicate(timeout=120)
+        except subprocess.TimeoutExpired:          # it ran instead of refusing the command line
+            p.kill()
+            stdout, stderr = p.communicate()
         out[k] = subprocess.CompletedProcess(cmds[k], p.returncode, stdout, stderr)
     return out
 
