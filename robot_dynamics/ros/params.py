@@ -120,6 +120,14 @@ class Range:
             return None
         return f'must be {self.phrase()}, got {value}'
 
+    def brief(self) -> str:
+        """The range as the docs' tables write it: ``0 or [1e-06, 1e+06] s``, ``(0, 10]``."""
+        if isinstance(self.lo, int) and isinstance(self.hi, int):
+            text = f'[{self.lo}, {self.hi}]'
+        else:
+            text = f'{"(" if self.lo_open else "["}{self.lo:g}, {self.hi:g}]'
+        return ('0 or ' if self.off else '') + text + (f' {self.unit}' if self.unit else '')
+
     def __repr__(self):
         return f'Range({self.lo!r}, {self.hi!r})'
 

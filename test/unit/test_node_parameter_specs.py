@@ -2,6 +2,7 @@
 is both the validator and the descriptor's range, huge values are refused, the controller core
 refuses timeouts it would overflow or round to "off", and params-file keys match as rcl does."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -32,6 +33,16 @@ def test_every_scalar_number_has_a_finite_range_in_its_descriptor(node, spec):
         value = bad if spec.type == Type.DOUBLE or not math.isfinite(bad) else int(bad)
         reason = spec.validate(value)
         assert isinstance(reason, str) and 'must be' in reason, (spec.name, bad)
+
+
+@pytest.mark.parametrize('node, doc', [('torque_controller', 'torque_controller.md'),
+                                       ('simulated_plant', 'simulated_plant.md')])
+def test_the_docs_tables_state_each_range(node, doc):
+    text = (Path(__file__).resolve().parents[2] / 'doc' / doc).read_text()
+    for s in TABLES[node]:
+        if isinstance(s.validate, Range):
+            row = next(line for line in text.splitlines() if line.startswith(f'| `{s.name}`'))
+            assert f'| {s.validate.brief()} |' in row, (s.name, row)
 
 
 @pytest.mark.parametrize('key', TIMEOUTS)
