@@ -55,7 +55,7 @@ MODES = ('realtime', 'lockstep')
 MIN_DT, MAX_DT = 1e-5, 0.1
 
 
-_dt = seconds(MIN_DT, MAX_DT)
+_dt = seconds(MIN_DT, MAX_DT, what='a step in seconds')
 
 
 def _three_or_empty(value):

@@ -87,8 +87,8 @@ class Range:
     """Validator of a scalar in [lo, hi] (``lo_open``: lo itself excluded; ``off``: 0 is also
     accepted and means "off"); it is also the descriptor's range: [lo, hi], [0, hi] with ``off``."""
 
-    def __init__(self, lo, hi, unit='', lo_open=False, off=False):
-        self.lo, self.hi, self.unit, self.lo_open, self.off = lo, hi, unit, lo_open, off
+    def __init__(self, lo, hi, unit='', lo_open=False, off=False, what=None):
+        self.lo, self.hi, self.unit, self.lo_open, self.off, self.what = lo, hi, unit, lo_open, off, what
 
     @property
     def descriptor_bounds(self):
@@ -96,17 +96,22 @@ class Range:
 
     def phrase(self) -> str:
         unit = f' {self.unit}' if self.unit else ''
+        if self.what:
+            return f'{self.what} between {self.lo:g} and {self.hi:g}'
+        if self.off:
+            return (f'a finite number >= 0 and at most {self.hi:g}{unit} (0 = off, else at least '
+                    f'{self.lo:g}{unit})')
         if isinstance(self.lo, int) and isinstance(self.hi, int):
             text = f'an integer from {self.lo} to {self.hi}{unit}'
         elif self.lo_open and self.lo == 0:
             text = f'a finite number > 0 and at most {self.hi:g}{unit}'
         elif self.lo == 0:
             text = f'a finite number >= 0 and at most {self.hi:g}{unit}'
-        elif self.lo > 0 and not self.off:
+        elif self.lo > 0:
             text = f'a finite number > 0 (from {self.lo:g} to {self.hi:g}{unit})'
         else:
             text = f'a finite number from {self.lo:g} to {self.hi:g}{unit}'
-        return f'0 (off) or {text}' if self.off else text
+        return text
 
     def __call__(self, value):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -136,9 +141,9 @@ def in_range(lo, hi, unit='', lo_open=False):
     return Range(lo, hi, unit, lo_open=lo_open)
 
 
-def seconds(lo=0.0, hi=MAX_SECONDS, off=False):
+def seconds(lo=0.0, hi=MAX_SECONDS, off=False, what=None):
     """A time in seconds, at most ``hi``: from ``lo`` (> 0: "> 0, from lo"), or 0 = off."""
-    return Range(lo, hi, 's', off=off)
+    return Range(lo, hi, 's', off=off, what=what)
 
 
 def depth(hi=MAX_DEPTH):
@@ -255,10 +260,33 @@ class ParameterTable:
         self.cross_check = cross_check
         self.apply = apply
         self._pending = None
+        self._refusal = None
+        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
 
+    def _pre_set(self, params):
+        """rclpy checks a value against the descriptor's range before any on-set callback, and its
+        reason is generic; so a value of the right type that a validator refuses is swapped here for
+        the current value and the validator's reason is returned by :meth:`_on_set` (nothing of the
+        request is applied)."""
+        self._refusal = None
+        out = []
+        for p in params:
+            spec = self.specs.get(p.name)
+            if (spec is not None and not spec.read_only and p.type_ == spec.type and spec.validate is not None
+                    and p.name in self.values):
+                reason = spec.validate(p.value)
+                if reason:
+                    self._refusal = self._refusal or f'{p.name} {reason}'
+                    p = Parameter(p.name, spec.type, self.values[p.name])
+            out.append(p)
+        return out
+
     def _on_set(self, params):
+        if self._refusal is not None:
+            reason, self._refusal = self._refusal, None
+            return SetParametersResult(successful=False, reason=reason)
         candidate = dict(self.values)
         for p in params:
             spec = self.specs.get(p.name)

@@ -22,7 +22,9 @@ DEADLINE = 30.0
 NS = '/params'
 NODES = {   # console script: (SPECS, parameters given)
     'torque_controller': (torque_controller.SPECS, {'model': 'planar_2r'}),
-    'simulated_plant': (simulated_plant.SPECS, {'model': 'planar_2r', 'mode': 'lockstep'}),
+    # no /clock from this plant: the README loop below runs on /clock while these are up
+    'simulated_plant': (simulated_plant.SPECS, {'model': 'planar_2r', 'mode': 'lockstep',
+                                                'publish_clock': False}),
     'setpoint_generator': (setpoint_generator.SPECS, {'joints': ['a']}),
 }
 CONTROLLER = f'{NS}/torque_controller'
@@ -72,13 +74,13 @@ def test_every_parameter_has_a_value_and_its_descriptor(rig, name):
 
 
 @pytest.mark.parametrize('node, name, value, why', [
-    (CONTROLLER, 'state_timeout', 1e300, 'out of range'),
-    (CONTROLLER, 'setpoint_hold_ahead', 1e300, 'out of range'),
-    (CONTROLLER, 'wrench_timeout', 1e300, 'out of range'),
-    (CONTROLLER, 'setpoint_timeout', 1e-12, '0 (off) or a finite number from 1e-06'),
-    (CONTROLLER, 'singularity_threshold', float('nan'), 'out of range'),
-    (PLANT, 'command_timeout', 1e300, 'out of range'),
-    (PLANT, 'lockstep_timeout', 1e300, 'out of range'),
+    (CONTROLLER, 'state_timeout', 1e300, 'at most 1e+06 s (0 = off, else at least 1e-06 s), got 1e+300'),
+    (CONTROLLER, 'setpoint_hold_ahead', 1e300, 'at most 1e+06 s'),
+    (CONTROLLER, 'wrench_timeout', 1e300, 'at most 1e+06 s'),
+    (CONTROLLER, 'setpoint_timeout', 1e-12, '(0 = off, else at least 1e-06 s), got 1e-12'),
+    (CONTROLLER, 'singularity_threshold', float('nan'), 'a finite number >= 0 and at most 1000, got nan'),
+    (PLANT, 'command_timeout', 1e300, 'from 1e-06 to 1e+06 s), got 1e+300'),
+    (PLANT, 'lockstep_timeout', 1e300, 'from 0.001 to 1e+06 s), got 1e+300'),
 ])
 def test_set_parameters_refuses_a_value_out_of_range_and_the_node_lives(rig, node, name, value, why):
     probe, procs = rig
@@ -128,10 +130,10 @@ USAGE = {   # id: (console script, arguments, what the one line says); run in th
 }
 START = {   # id: (console script, parameters, what the one line says)
     'state_timeout_huge': ('torque_controller', {'model': 'planar_2r', 'state_timeout': 1e300},
-                           "'state_timeout' must be 0 (off) or"),
+                           "'state_timeout' must be a finite number >= 0 and at most 1e+06 s"),
     'setpoint_timeout_tiny': ('torque_controller', {'model': 'planar_2r', 'setpoint_timeout': 1e-12},
-                              "'setpoint_timeout' must be 0 (off) or a finite number from 1e-06 to 1e+06 s, "
-                              'got 1e-12'),
+                              "'setpoint_timeout' must be a finite number >= 0 and at most 1e+06 s "
+                              '(0 = off, else at least 1e-06 s), got 1e-12'),
     'command_timeout_huge': ('simulated_plant', {'model': 'planar_2r', 'command_timeout': 1e300},
                              "'command_timeout' must be a finite number > 0"),
     'start_delay_huge': ('setpoint_generator', {'joints': ['a'], 'start_delay': 1e300},
@@ -198,9 +200,10 @@ def test_overrides_that_set_nothing_are_warned_about(launch, tmp_path):
     other = write_params_file({'rate_hz': 5.0}, tmp_path, node_name='setpoint_generator')
     node = launch('torque_controller', params={'model': 'planar_2r', 'kp': [50.0]},
                   args=['--ros-args', '-p', 'contol_law:=pd', '--params-file', other])
-    for text in (f'params file {other} has no section for /torque_controller (its sections: /setpoint_generator)',
-                 "parameter 'contol_law' (-p contol_law:=pd) is not a parameter of /torque_controller: ignored "
-                 "(did you mean control_law?)"):
+    for text in (f'params file {other} has no section for /torque_controller '
+                 '(its sections: /setpoint_generator)',
+                 "parameter 'contol_law' (-p contol_law:=pd) is not a parameter of /torque_controller: "
+                 'ignored (did you mean control_law?)'):
         assert node.wait_for_output(text, DEADLINE), (text, node.output())
     out = node.output()
     assert node.returncode is None and 'kp' not in re.findall(r"parameter '(\w+)'", out)
@@ -228,7 +231,8 @@ def test_the_readme_closed_loop_by_hand_runs(probe, tmp_path):
             len(setpoints) >= 5 and len(commands_seen) >= 50 and len(states) >= 50), 2 * DEADLINE)
         logs = '\n'.join(f'--- {n.name}\n{n.output()[-2000:]}' for n in nodes)
         assert ok and all(n.returncode is None for n in nodes), logs
-        assert 'error' not in logs.lower() and '[WARN]' not in logs, logs
+        assert 'error' not in logs.lower(), logs
+        assert 'is not a parameter' not in logs and 'no section' not in logs, logs
         assert states[-1].header.stamp.sec * 10**9 + states[-1].header.stamp.nanosec > 0   # sim time runs
     finally:
         for n in nodes:

@@ -51,7 +51,7 @@ def test_controller_timeouts_zero_or_between_the_documented_bounds(key):
     for value in (0.0, 1e-6, 0.5, 1e6):
         assert spec.validate(value) is None, value
     for value in (1e-12, 5e-7, 1e6 * 1.5, 1e300, -0.1):
-        assert '0 (off) or' in spec.validate(value), value
+        assert '(0 = off, else at least 1e-06 s)' in spec.validate(value), value
 
 
 def test_the_core_refuses_what_it_would_overflow_or_round_to_off():
