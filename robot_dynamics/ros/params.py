@@ -142,7 +142,7 @@ def in_range(lo, hi, unit='', lo_open=False):
 
 
 def seconds(lo=0.0, hi=MAX_SECONDS, off=False, what=None):
-    """A time in seconds, at most ``hi``: from ``lo`` (> 0: "> 0, from lo"), or 0 = off."""
+    """A time in seconds from ``lo`` to ``hi`` (with ``off``: or 0, meaning off)."""
     return Range(lo, hi, 's', off=off, what=what)
 
 
