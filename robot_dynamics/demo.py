@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 
 from robot_dynamics.exceptions import RobotDynamicsError
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 DEFAULT_LAWS = ('pd_gravity', 'computed_torque')
 KNOWN_LAWS = ('gravity', 'pd', 'pd_gravity', 'computed_torque')
@@ -73,12 +74,12 @@ def choose_trajectory(model, trajectory_file=None):
     from robot_dynamics.trajectory.tour import workspace_tour
     if trajectory_file:
         try:
-            return yaml.safe_load(Path(trajectory_file).read_text()), str(trajectory_file)
-        except (OSError, yaml.YAMLError) as exc:
+            return load_yaml_file(trajectory_file), str(trajectory_file)
+        except (OSError, YAMLInputError) as exc:
             raise DemoError(f'--trajectory {trajectory_file}: cannot read it as YAML ({exc})') from None
     shipped = config_path('trajectories', f'{model.name}_tour.yaml')
     if shipped.is_file():
-        return yaml.safe_load(shipped.read_text()), str(shipped)
+        return load_yaml_file(shipped), str(shipped)
     return workspace_tour(model), f'generated tour of {model.name} (robot_dynamics.trajectory.tour)'
 
 

@@ -59,6 +59,7 @@ import yaml
 
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros_env import localhost_environment
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file, load_yaml_text
 
 _NODE_KEYS = {'name', 'executable', 'command', 'parameters', 'parameters_file', 'remaps', 'namespace',
               'args', 'required', 'ros_args', 'environment'}
@@ -279,11 +280,11 @@ def parse_launch(data, *, source='<launch>', dirname='.', arguments=None) -> Lau
 def load_launch_file(path, arguments=None) -> LaunchSpec:
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        data = load_yaml_file(p)
     except OSError as exc:
         raise LaunchError(f'{p}: cannot read the launch file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise LaunchError(f'{p}: not valid YAML ({exc})') from None
+    except YAMLInputError as exc:   # one line that starts with the file name
+        raise LaunchError(str(exc)) from None
     return parse_launch(data, source=str(p), dirname=p.resolve().parent, arguments=arguments)
 
 
@@ -547,8 +548,8 @@ def _parse_arguments(items):
             raise LaunchError(f'argument {item!r}: expected NAME:=VALUE')
         k, v = item.split(':=', 1)
         try:
-            out[k] = yaml.safe_load(v) if v != '' else ''
-        except yaml.YAMLError:
+            out[k] = load_yaml_text(v, f'argument {k}') if v != '' else ''
+        except YAMLInputError:
             out[k] = v
         if out[k] is None:
             out[k] = v

@@ -117,8 +117,10 @@ def resolve_model(model, bag):
     joints = json.loads(rec.get('model_joints') or '[]') or None
     src, text = rec['model'], rec.get('model_text')
     if text:     # the model file as it was when the run was recorded
-        import yaml
-        m = load_model(yaml.safe_load(text) if rec.get('model_format') == 'dh_yaml' else text, joints=joints)
+        from robot_dynamics.yaml_io import load_yaml_text
+        if rec.get('model_format') == 'dh_yaml':
+            text = load_yaml_text(text, f'{bag.path}: model text in the robot_dynamics metadata record')
+        m = load_model(text, joints=joints)
         return m, {'name': m.name, 'source': src, 'from': 'bag (model file text stored at recording)'}
     try:
         m = load_model(src, joints=joints)

@@ -28,11 +28,11 @@ import zlib
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from robot_dynamics.bag import cdr, msgdefs, qos as qosmod
 from robot_dynamics.bag.errors import BagError, UnknownMessageType
 from robot_dynamics.bag.reader import (FOOTER_LEN, MAGIC, MSG_HEADER, Bag, _gather, open_bag)
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_text
 
 _REQUIRED = [  # (key, min version, type)
     ('version', 1, int), ('storage_identifier', 1, str), ('duration', 1, dict), ('starting_time', 1, dict),
@@ -332,8 +332,9 @@ def _check_schemas_channels(f) -> list:
         else:
             try:
                 qosmod.parse_profiles(ch.metadata['offered_qos_profiles'])
-            except (ValueError, yaml.YAMLError) as exc:
-                out.append(f'{label}: offered_qos_profiles: {exc}')
+            except ValueError as exc:    # YAMLInputError included: one line naming offered_qos_profiles
+                out.append(f'{label}: {exc}' if isinstance(exc, YAMLInputError)
+                           else f'{label}: offered_qos_profiles: {exc}')
         h = ch.metadata.get('topic_type_hash')
         if h is None:
             out.append(f'{label}: metadata lacks topic_type_hash')
@@ -359,9 +360,9 @@ def _check_rosbag2_record(bag: Bag, f) -> list:
     if text is None:
         return ['rosbag2 Metadata record lacks serialized_metadata']
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        return [f'rosbag2 Metadata record: serialized_metadata is not YAML ({exc})']
+        doc = load_yaml_text(text, 'rosbag2 Metadata record: serialized_metadata')
+    except YAMLInputError as exc:
+        return [str(exc)]
     if not isinstance(doc, dict) or not isinstance(doc.get('version'), int):
         return ['rosbag2 Metadata record: serialized_metadata has no version']
     return []

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import yaml
 
+from robot_dynamics.yaml_io import load_yaml_text
+
 # enum values of rmw (and rclpy's QoS policy enums) -> rmw_qos_*_policy_to_str names
 HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
 RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown', 4: 'best_available'}
@@ -89,7 +91,8 @@ def parse_profiles(text_or_list) -> list:
     Raises ValueError saying what is wrong."""
     if text_or_list in ('', None):
         return []
-    items = yaml.safe_load(text_or_list) if isinstance(text_or_list, str) else text_or_list
+    items = (load_yaml_text(text_or_list, 'offered_qos_profiles') if isinstance(text_or_list, str)
+             else text_or_list)
     if not isinstance(items, list):
         raise ValueError(f'offered_qos_profiles must be a YAML list, got {type(items).__name__}')
     out = []

@@ -28,13 +28,13 @@ from pathlib import Path
 from typing import Iterator, Optional
 
 import numpy as np
-import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Header, Metadata, MetadataIndex, Schema, Statistics
 
 from robot_dynamics.bag import cdr, qos as qosmod
 from robot_dynamics.bag.errors import BagError, MissingTopicsError, NotABagError, UnknownMessageType
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'
@@ -591,12 +591,14 @@ def open_bag(path, validate_crcs: bool = True) -> Bag:
             if missing:
                 problems.append(f'metadata.yaml lists file(s) that do not exist: {", ".join(missing)}')
             paths = [x for x in listed if x.exists()] or mcaps
-            if metadata.get('storage_identifier') not in (None, 'mcap'):
-                raise NotABagError(f'{p}: storage_identifier is {metadata.get("storage_identifier")!r}; '
+            storage = metadata.get('storage_identifier')
+            if storage not in (None, 'mcap'):
+                shown = repr(storage) if isinstance(storage, str) and len(storage) < 80 else type(storage).__name__
+                raise NotABagError(f'{p}: storage_identifier is {shown}; '
                                    f'only MCAP bags are supported (convert with `ros2 bag convert`)')
         else:
             paths = mcaps
-            if mcaps:
+            if mcaps and not meta_path.is_file():
                 problems.append('metadata.yaml is missing: the recording was not closed '
                                 '(messages are read from the .mcap files)')
         if not paths:
@@ -625,9 +627,12 @@ def _split_index(path: Path):
 
 def _load_metadata(meta_path: Path, problems) -> Optional[dict]:
     try:
-        doc = yaml.safe_load(meta_path.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as exc:
-        problems.append(f'metadata.yaml cannot be parsed ({exc})')
+        doc = load_yaml_file(meta_path)
+    except OSError as exc:
+        problems.append(f'metadata.yaml cannot be read ({exc.strerror})')
+        return None
+    except YAMLInputError as exc:      # one line: not YAML, or over a bound of the loader
+        problems.append(f'metadata.yaml cannot be parsed ({str(exc).removeprefix(f"{meta_path}: ")})')
         return None
     if not isinstance(doc, dict) or not isinstance(doc.get('rosbag2_bagfile_information'), dict):
         problems.append('metadata.yaml has no rosbag2_bagfile_information mapping')

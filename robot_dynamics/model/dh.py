@@ -47,9 +47,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from robot_dynamics.exceptions import InvalidDHTable
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 CONVENTIONS = ('standard', 'modified')
 JOINT_TYPES = ('revolute', 'prismatic')
@@ -389,13 +389,11 @@ def load_dh_file(path) -> DHModel:
     """Read and validate a DH model YAML file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        raw = load_yaml_file(path)
     except OSError as exc:
         raise InvalidDHTable(f'cannot read the file: {exc.strerror}', source=str(path)) from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise InvalidDHTable(f'not valid YAML: {exc}', source=str(path)) from exc
+    except YAMLInputError as exc:   # its message already starts with the file name
+        raise InvalidDHTable(str(exc).removeprefix(f'{path}: '), source=str(path)) from None
     return parse_dh(raw, source=str(path))
 
 

@@ -36,11 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.trajectory.profiles import DEFAULT_BLEND_FRACTION, LSPB, ProfileError, Quintic
 from robot_dynamics.trajectory.segments import Hold, Move, Segment, Sine, Step
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 SEGMENT_TYPES = ('hold', 'step', 'sine', 'trapezoid', 'quintic')
 _ALIASES = {'trapezoidal': 'trapezoid', 'lspb': 'trapezoid', 'minimum_jerk': 'quintic',
@@ -515,13 +515,11 @@ def load_trajectory(path, *, joint_names=None, model=None, bounds=None) -> Traje
     """Read a trajectory YAML file (format: module docstring) and build it."""
     p = Path(path)
     try:
-        text = p.read_text()
+        spec = load_yaml_file(p)
     except OSError as exc:
         raise TrajectoryError(f'{p}: cannot read the trajectory file ({exc.strerror})') from None
-    try:
-        spec = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise TrajectoryError(f'{p}: not valid YAML ({exc})') from None
+    except YAMLInputError as exc:   # one line that starts with the file name
+        raise TrajectoryError(str(exc)) from None
     return build_trajectory(spec, joint_names=joint_names, model=model, bounds=bounds, source=str(p))
 
 
