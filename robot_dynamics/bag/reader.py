@@ -236,12 +236,21 @@ class Bag:
         h = self._handle(chunk.file)
         h.seek(chunk.data_offset)
         data = h.read(chunk.data_length)
-        if chunk.compression == 'zstd':
-            import zstandard
-            raw = zstandard.ZstdDecompressor().decompress(data, max_output_size=chunk.uncompressed_size)
-        elif chunk.compression == 'lz4':
-            import lz4.frame
-            raw = lz4.frame.decompress(data)
+        if len(data) != chunk.data_length:
+            raise BagError(f'{self.files[chunk.file].path}: chunk at byte {chunk.offset} is cut short '
+                           f'({len(data)} of {chunk.data_length} bytes): the file is truncated')
+        if chunk.compression in ('zstd', 'lz4'):
+            try:
+                if chunk.compression == 'zstd':
+                    import zstandard
+                    raw = zstandard.ZstdDecompressor().decompress(data, max_output_size=chunk.uncompressed_size)
+                else:
+                    import lz4.frame
+                    raw = lz4.frame.decompress(data)
+            except Exception as exc:     # zstandard.ZstdError, lz4's RuntimeError: corrupt compressed data
+                raise BagError(f'{self.files[chunk.file].path}: chunk at byte {chunk.offset} does not '
+                               f'decompress ({chunk.compression}: {" ".join(str(exc).split())}): the file is '
+                               f'corrupt') from None
         elif chunk.compression == '':
             raw = data
         else:

@@ -102,3 +102,47 @@ def test_bag_commands_refuse_metadata_alias_bomb(bag_bomb, tmp_path, command):
         assert r.returncode == 1                      # a finding
     else:                                             # the messages are still read from the .mcap
         assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.fixture(scope='module')
+def zstd_corrupt(tmp_path_factory):
+    """A closed bag with 64 flipped bytes inside its second zstd chunk (zstd refuses it)."""
+    from robot_dynamics.bag.reader import open_bag
+    path = tmp_path_factory.mktemp('zbad') / 'run'
+    with BagWriter(path, chunk_size=4096) as w:
+        w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for k in range(600):
+            m = JointState(name=['a', 'b'], position=[0.001 * k, 1.0], velocity=[0.5, 0.5], effort=[1.0, 2.0])
+            w.write('/joint_states', serialize_message(m), 1_700_000_000_000_000_000 + k * 1_000_000)
+    with open_bag(path) as b:
+        c = b.files[0].chunks[1]
+    assert c.compression == 'zstd'
+    flip_64_bytes_zstd_refuses(path / 'run_0.mcap', c)
+    return path, c.offset
+
+
+def flip_64_bytes_zstd_refuses(mcap, chunk):
+    """Flip 64 bytes of the chunk's compressed data where zstd detects it (not only the CRC)."""
+    import zstandard
+    data = bytearray(mcap.read_bytes())
+    for start in range(chunk.data_offset + 16, chunk.data_offset + chunk.data_length - 64, 8):
+        bad = bytearray(data)
+        bad[start:start + 64] = bytes(x ^ 0xFF for x in bad[start:start + 64])
+        try:
+            zstandard.ZstdDecompressor().decompress(bytes(bad[chunk.data_offset:chunk.data_offset
+                                                              + chunk.data_length]),
+                                                    max_output_size=chunk.uncompressed_size)
+        except zstandard.ZstdError:
+            mcap.write_bytes(bad)
+            return
+    raise AssertionError('no 64-byte flip that zstd detects')
+
+
+@pytest.mark.parametrize('command', [['bag', 'check'], ['analyze'], ['play', '--rate', '50']])
+def test_corrupt_zstd_chunk_is_one_line_not_a_traceback(zstd_corrupt, tmp_path, command):
+    path, offset = zstd_corrupt
+    r = run([BIN / 'robot-dynamics', *command, path], tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 1 and 'Traceback' not in out, out[-3000:]
+    lines = [line for line in out.splitlines() if f'chunk at byte {offset} does not decompress' in line]
+    assert len(lines) == 1 and 'corrupt' in lines[0] and len(lines[0]) < 400, out[-3000:]

@@ -75,6 +75,40 @@ def test_corrupt_chunk_is_found(good, tmp_path):
     assert bag_main(['check', str(bad)]) == 1
 
 
+def test_chunk_that_does_not_decompress_is_a_finding_not_a_crash(good, tmp_path, capsys):
+    """64 flipped bytes in a zstd chunk: zstd itself refuses the data (not only the CRC)."""
+    from robot_dynamics.analysis.cli import main as analyze_main
+    import zstandard
+
+    from robot_dynamics.bag.errors import BagError
+    bad = copy(good, tmp_path, 'zbad')
+    with open_bag(bad) as b:
+        c = b.files[0].chunks[4]
+    assert c.compression == 'zstd'
+    data = bytearray((bad / 'zbad_0.mcap').read_bytes())
+    for start in range(c.data_offset + 16, c.data_offset + c.data_length - 64, 8):   # where zstd sees it
+        flipped = bytearray(data)
+        flipped[start:start + 64] = bytes(x ^ 0xFF for x in flipped[start:start + 64])
+        try:
+            zstandard.ZstdDecompressor().decompress(bytes(flipped[c.data_offset:c.data_offset + c.data_length]),
+                                                    max_output_size=c.uncompressed_size)
+        except zstandard.ZstdError:
+            break
+    else:
+        raise AssertionError('no 64-byte flip that zstd detects')
+    (bad / 'zbad_0.mcap').write_bytes(flipped)
+    findings = check_bag(bad)
+    hits = [x for x in findings if f'chunk at byte {c.offset} does not decompress' in x]
+    assert hits and 'corrupt' in hits[0] and 'zstd' in hits[0], findings
+    assert bag_main(['check', str(bad)]) == 1
+    with open_bag(bad) as b, pytest.raises(BagError, match=f'chunk at byte {c.offset}.*corrupt'):
+        list(b.messages())
+    capsys.readouterr()
+    assert analyze_main([str(bad)]) != 0
+    err = capsys.readouterr().err
+    assert f'chunk at byte {c.offset}' in err and 'Traceback' not in err and len(err.splitlines()) == 1, err
+
+
 @pytest.mark.parametrize('change, expect', [
     (lambda m: m.update(message_count=7), 'message_count 7 but the files hold 300'),
     (lambda m: m.pop('ros_distro'), 'missing ros_distro'),
