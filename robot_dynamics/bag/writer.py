@@ -43,20 +43,51 @@ COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none':
 ROBOT_DYNAMICS_RECORD = 'robot_dynamics'     # our own MCAP metadata record (model source, etc.)
 
 
+class WriteFailed(BagError):
+    """Writing the MCAP failed (disk full, I/O error); the file holds every record written before.
+
+    ``errno`` is the OS error number (``errno.ENOSPC`` for a full disk).
+    """
+
+    def __init__(self, message, errno=None):
+        super().__init__(message)
+        self.errno = errno
+
+
 class _DirectFile:
-    """A write-only file without a user-space buffer: each ``write`` is an ``os.write``."""
+    """A write-only file without a user-space buffer: each ``write`` is an ``os.write``.
+
+    A write that fails (``ENOSPC``, ``EIO``...) is undone: the file is cut back to where that
+    write started, so it ends with whole records (every chunk written before stays readable), and
+    every later write is refused with the same :class:`WriteFailed`.
+    """
 
     def __init__(self, path):
+        self.path = path
         self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         self.pos = 0
         self.writes = 0
+        self.failed = None           # the WriteFailed once a write failed
 
     def write(self, data) -> int:
+        if self.failed is not None:
+            raise self.failed
+        start = self.pos
         view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            view = view[n:]
-            self.pos += n
+        try:
+            while view:
+                n = os.write(self.fd, view)
+                view = view[n:]
+                self.pos += n
+        except OSError as exc:
+            try:
+                os.ftruncate(self.fd, start)     # no half record at the end of the file
+                self.pos = start
+            except OSError:
+                pass
+            self.failed = WriteFailed(f'{self.path}: {exc.strerror or exc} after {self.pos} bytes',
+                                      errno=exc.errno)
+            raise self.failed from None
         self.writes += 1
         return len(data)
 
@@ -186,6 +217,7 @@ class BagWriter:
         self._end = None
         self._chunk_first = None
         self._closed = False
+        self.metadata_written = False
 
     def _prepare_folder(self, overwrite):
         p = self.path
@@ -304,10 +336,22 @@ class BagWriter:
             message_count=self._count, start_ns=self._start or 0, end_ns=self._end or 0,
             custom_data=self.custom_data)
 
+    @property
+    def failed(self):
+        """The :class:`WriteFailed` that stopped the writing (disk full...), or None."""
+        return self._stream.failed
+
     def close(self) -> WrittenBag:
-        """Finalise the MCAP (rosbag2 record, summary, footer) and write ``metadata.yaml``."""
+        """Finalise the MCAP (rosbag2 record, summary, footer) and write ``metadata.yaml``.
+
+        After a failed write (:attr:`failed`, e.g. disk full) the MCAP cannot be finished: it keeps
+        every complete chunk, no summary, and ``metadata.yaml`` describes what it holds (counted
+        from the file), when there is room for it; ``robot-dynamics bag repair`` makes a closed copy.
+        """
         if self._closed:
             return self._written
+        if self._stream.failed is not None:
+            return self._close_failed()
         meta = self.metadata()
         self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(meta)})
         self._writer.finish()
@@ -317,6 +361,29 @@ class BagWriter:
         os.replace(tmp, self.path / 'metadata.yaml')
         self._closed = True
         self._written = WrittenBag(self.path, self.mcap_path, self._count, self._start or 0, self._end or 0,
+                                   {t.name: t.message_count for t in self.topics.values()})
+        return self._written
+
+    def _close_failed(self) -> WrittenBag:
+        from robot_dynamics.bag.reader import open_bag
+        self._stream.close()
+        self._closed = True
+        with open_bag(self.mcap_path) as bag:        # what is on disk, complete chunks only
+            topics = {t.name: t.message_count for t in bag.topics.values()}
+            count = bag.message_count
+            start, end = (bag.start_time, bag.end_time) if count else (0, 0)
+        for t in self.topics.values():
+            t.message_count = topics.get(t.name, 0)
+        self._count, self._start, self._end = count, start, end
+        tmp = self.path / 'metadata.yaml.tmp'
+        try:
+            tmp.write_text(dump_yaml({'rosbag2_bagfile_information': self.metadata()}), encoding='utf-8')
+            os.replace(tmp, self.path / 'metadata.yaml')
+            self.metadata_written = True
+        except OSError:
+            self.metadata_written = False
+            tmp.unlink(missing_ok=True)
+        self._written = WrittenBag(self.path, self.mcap_path, count, start, end,
                                    {t.name: t.message_count for t in self.topics.values()})
         return self._written
 

@@ -323,9 +323,27 @@ def make_recorder_node(**kwargs):
                 line += '; publisher sequence gaps (messages lost before reaching the recorder): ' \
                         + ', '.join(f'{k} {v}' for k, v in self.gaps.items())
             if self._error is not None:
-                line += f'; ERROR: {self._error}'
+                line = self._error_line()
             print(line, file=sys.stderr, flush=True)
             return self.written
+
+        @property
+        def failed(self) -> bool:
+            """Recording stopped on an error (disk full...): ``main`` exits with status 1."""
+            return self._error is not None
+
+        def _error_line(self) -> str:
+            """The one line said at exit after a write error: what happened, what the bag holds."""
+            w, path = self.written, self.writer.path
+            counts = ', '.join(f'{k} {v}' for k, v in w.topics.items()) or 'no topics'
+            line = f'{NAME}: error: {self._error}: recording stopped'
+            if self.writer.failed is None:           # not a write of the file: it was closed normally
+                return f'{line}; {path} closed with {w.message_count} messages ({counts})'
+            kept = f'{path} keeps {w.message_count} messages in complete chunks ({counts})'
+            meta = ('metadata.yaml written' if self.writer.metadata_written
+                    else 'no room for metadata.yaml')
+            return (f'{line}; {kept}, {meta}; the MCAP has no summary: '
+                    f'`robot-dynamics bag repair {path} -o OTHER_DISK/{path.name}` writes a closed copy')
 
     try:
         return McapRecorder(**kwargs)
@@ -492,7 +510,7 @@ def main(argv=None) -> int:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if node is not None and node.failed else 0
 
 
 if __name__ == '__main__':

@@ -1,14 +1,17 @@
 """The mcap_recorder node as a process, fed by plain publishers: what it records reads back message
 for message (own reader, rosbags, mcap CRC validation, bag check), SIGINT and SIGTERM close the bag,
-and after SIGKILL every message but those of the last, unfinished chunk is readable.
+after SIGKILL every message but those of the last, unfinished chunk is readable, and a full disk
+stops it with one line, leaving a readable bag.
 
 rosbags 0.11.9 refuses JointState with an empty float64[] as Fast CDR writes it: every array is
 filled here (ros-environment.md, "Bags"). Messages are compared decoded, never as bytes."""
 import os
 import signal
+import subprocess
 import time
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -203,3 +206,69 @@ def test_bad_output_is_one_line_error(launch, tmp_path):
     rec = start_recorder(launch, tmp_path / 'taken')
     assert rec.proc.wait(30) == 1
     assert 'already exists and is not empty' in rec.output()
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 2 MiB tmpfs (root only); unmounted afterwards."""
+    mnt = tmp_path / 'small_disk'
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mnt)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {r.stderr.strip()}')
+    try:
+        yield mnt
+    finally:
+        subprocess.run(['umount', '-l', str(mnt)], check=False)
+
+
+def test_disk_full_stops_with_one_line_and_a_readable_bag(launch, probe, small_disk, tmp_path):
+    """The disk fills while recording: exit status 1 with one error line, no traceback; the MCAP
+    keeps every complete chunk (a prefix of what was sent, every message intact), metadata.yaml
+    describes it, and `bag repair` writes a closed copy elsewhere that rosbags reads."""
+    from rosbags.rosbag2 import Reader as RosbagsReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from robot_dynamics.bag.cli import main as bag_main
+    out = small_disk / 'run'
+    rec = start_recorder(launch, out, 'effort_commands', '--compression', 'none',
+                         '--chunk-size', '65536', '--chunk-interval', '0')
+    pub = probe.publisher(Float64MultiArray, 'effort_commands', BURST_QOS)
+    assert probe.wait_for_subscribers(pub, timeout=30), rec.output()
+    sent = []
+    deadline = time.monotonic() + 60
+    while rec.proc.poll() is None and time.monotonic() < deadline:     # 16 kB each: 2 MiB in ~130
+        msg = Float64MultiArray(data=[float(len(sent))] + [0.5] * 2047)
+        pub.publish(msg)
+        sent.append(msg)
+        if len(sent) % 20 == 0:
+            probe.spin_for(0.005)
+    assert rec.proc.wait(30) == 1, rec.output()
+    log = rec.output()
+    lines = [line for line in log.splitlines() if line.strip()]
+    assert 'Traceback' not in log, log[-3000:]
+    last = lines[-1]
+    assert last.startswith('mcap_recorder: error: ') and 'No space left on device' in last, log[-3000:]
+    assert 'metadata.yaml written' in last and 'bag repair' in last, last
+
+    assert (out / 'metadata.yaml').exists()
+    with open_bag(out) as bag:
+        got = [msg for _m, msg in bag.decoded()]
+        assert bag.metadata['message_count'] == len(got) == bag.message_count
+        assert len(bag.files[0].chunks) >= 5
+    assert 0 < len(got) < len(sent)
+    assert [m.data[0] for m in got] == [float(k) for k in range(len(got))]     # a prefix, none lost inside
+    assert all(np.array_equal(m.data, s.data) for m, s in zip(got, sent))
+
+    findings = check_bag(out)            # unfinished MCAP, as after SIGKILL, but with its metadata.yaml
+    assert any('not closed' in f for f in findings) and not any('metadata.yaml' in f for f in findings), findings
+
+    repaired = tmp_path / 'repaired'     # rosbags wants a finished MCAP: the repaired copy
+    assert bag_main(['repair', str(out), '-o', str(repaired)]) == 0
+    assert check_bag(repaired) == []
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with RosbagsReader(repaired) as reader:
+        data0 = [store.deserialize_cdr(raw, conn.msgtype).data[0] for conn, _t, raw in reader.messages()]
+    assert data0 == [m.data[0] for m in got]
