@@ -59,15 +59,17 @@ class NodeProcess:
         env: environment (default: the current one, which :func:`isolate_ros` set up).
         log_dir: where stdout/stderr go (``<log_dir>/<name>.log``).
         cwd: the working directory (default: this process's).
+        prefix: a command that runs the node, e.g. ``['ip', 'netns', 'exec', 'hostA']`` (it must
+            exec the node, so that signals reach it).
     """
 
     def __init__(self, name, params=None, remaps=None, args=(), env=None, log_dir=None,
-                 node_name=None, cwd=None):
+                 node_name=None, cwd=None, prefix=()):
         self.name = name
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix='rd_node_'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.log_path = self.log_dir / f'{node_name or name}.log'
-        cmd = [executable(name), *args, '--ros-args']
+        cmd = [*prefix, executable(name), *args, '--ros-args']
         if params:
             cmd += ['--params-file', write_params_file(params, self.log_dir)]
         if node_name:

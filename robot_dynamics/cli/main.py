@@ -24,6 +24,8 @@ SUBCOMMANDS = {
     'bag': ('robot_dynamics.bag.cli:main', 'bag tools: `bag check BAG` validates a bag'),
     'analyze': ('robot_dynamics.analysis.cli:main', 'offline analysis of a bag: figures, plots, report'),
     'launch': ('robot_dynamics.launcher:main', 'start a set of nodes from a YAML launch file'),
+    'dds-profile': ('robot_dynamics.dds_profile:main',
+                    'write a Fast DDS profile confining DDS to one interface address (several hosts)'),
     'demo': ('robot_dynamics.demo:main', 'closed-loop demo: plant + controller + recorder + report'),
 }
 

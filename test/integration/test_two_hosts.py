@@ -1,0 +1,194 @@
+"""Two hosts on one machine: Linux network namespaces joined by a veth pair (10.231.0.1/30 and
+10.231.0.2/30, inside the namespaces only; created and removed here), each host's processes
+with the profile `robot-dynamics dds-profile` writes for its address and
+ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET. Host A runs the plant and the recorder, host B the
+setpoint generator (relaying A's states) and the computed-torque controller: the UR5e loop in
+lock-step closes across the link and tracks a short quintic move as the same loop does on one
+host (run alongside, every process in this namespace with the profile for 127.0.0.1). The round
+trip state -> command (A -> B -> A: the plant's state to the controller's answer, both received
+by the recorder on host A) is printed for both; it is a figure, not a bar.
+
+Root only, and only where `ip netns` works (skipped with the reason otherwise). Nothing reaches a
+real interface: a namespace sees only its own veth end and loopback."""
+import json
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_dynamics.bag.errors import BagError
+from robot_dynamics.bag.reader import open_bag
+from robot_dynamics.dds_profile import fastdds_profile_xml, host_environment
+from robot_dynamics.testing import NodeProcess
+
+ADDR_A, ADDR_B = '10.231.0.1', '10.231.0.2'
+START = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+GOAL = [0.5, -1.2, 1.3, -1.8, -1.3, 0.4]
+STEPS = 900                      # lock-step states (1 ms each) to record: the whole move and a hold
+TOPICS = ['joint_states', 'setpoint', 'effort_commands', 'controller_state',
+          'joint_states_plant']    # the plant's own states (its publisher appears last)
+
+
+def _ip(*args, check=True):
+    return subprocess.run(['ip', *args], capture_output=True, text=True, check=check)
+
+
+@pytest.fixture
+def two_hosts(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip('network namespaces need root')
+    if shutil.which('ip') is None or _ip('netns', 'list', check=False).returncode != 0:
+        pytest.skip('`ip netns` is not available here')
+    tag = f'{os.getpid() % 100000}'
+    hosts = {'A': f'rd{tag}a', 'B': f'rd{tag}b'}
+    veth = (f'rdv{tag}a', f'rdv{tag}b')
+    try:
+        for ns in hosts.values():
+            _ip('netns', 'add', ns)
+        _ip('link', 'add', veth[0], 'type', 'veth', 'peer', 'name', veth[1])
+        for (ns, dev, addr) in ((hosts['A'], veth[0], ADDR_A), (hosts['B'], veth[1], ADDR_B)):
+            _ip('link', 'set', dev, 'netns', ns)
+            _ip('-n', ns, 'addr', 'add', f'{addr}/30', 'dev', dev)
+            _ip('-n', ns, 'link', 'set', 'lo', 'up')
+            _ip('-n', ns, 'link', 'set', dev, 'up')
+    except subprocess.CalledProcessError as exc:
+        for ns in hosts.values():
+            _ip('netns', 'del', ns, check=False)
+        pytest.skip(f'cannot build the namespaces: {exc.stderr.strip()}')
+    try:
+        yield hosts, veth
+    finally:
+        for ns in hosts.values():
+            for pid in _ip('netns', 'pids', ns, check=False).stdout.split():   # nothing may outlive it
+                try:
+                    os.kill(int(pid), 9)
+                except (ProcessLookupError, ValueError):
+                    pass
+            _ip('netns', 'del', ns, check=False)      # takes the veth pair with it
+
+
+def write_profile(tmp_path, name, address, peers=()):
+    path = tmp_path / f'{name}.xml'
+    path.write_text(fastdds_profile_xml(address, peers))
+    return path
+
+
+def trajectory_file(tmp_path):
+    path = tmp_path / 'move.yaml'
+    path.write_text(json.dumps({'name': 'two_host_move', 'start': START, 'segments': [
+        {'type': 'hold', 'duration': 0.1}, {'type': 'quintic', 'to': GOAL, 'time': 0.7},
+        {'type': 'hold', 'duration': 0.3}]}))
+    return path
+
+
+def joint_states_on_disk(bag):
+    try:
+        with open_bag(bag) as b:
+            t = b.topics.get('/joint_states')
+            return t.message_count if t else 0
+    except BagError:
+        return 0
+
+
+def run_loop(tmp_path, label, env_a, env_b, prefix_a=(), prefix_b=()):
+    """The lock-step loop with the plant and the recorder on host A, generator and controller on
+    host B; returns the bag it recorded."""
+    logs = tmp_path / f'logs_{label}'
+    bag = tmp_path / f'bag_{label}'
+    procs = []
+
+    def start(name, env, prefix, params=None, args=(), remaps=None):
+        p = NodeProcess(name, params=params, args=args, remaps=remaps, env=env, log_dir=logs, prefix=prefix)
+        procs.append(p)
+        return p
+
+    def logs_tail():
+        return '\n'.join(f'--- {p.name}:\n{p.output()[-1500:]}' for p in procs)
+
+    try:
+        rec = start('mcap_recorder', env_a, prefix_a,
+                    args=['-o', str(bag), *TOPICS, '--chunk-interval', '0.2', '--model', 'ur5e'])
+        start('setpoint_generator', env_b, prefix_b, params={
+            'model': 'ur5e', 'trajectory_file': str(trajectory_file(tmp_path)),
+            'relay_states_from': 'joint_states_plant', 'relay_step': 0.001, 'qos_depth': 100})
+        start('torque_controller', env_b, prefix_b, params={
+            'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
+            'state_timeout': 10.0, 'command_qos_depth': 100, 'output_qos_depth': 100})
+        deadline = time.monotonic() + 30
+        while not all(f'recording /{t} ' in rec.output() for t in TOPICS[:4]):    # discovery across the link
+            assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
+            time.sleep(0.05)
+        plant = start('simulated_plant', env_a, prefix_a, params={
+            'model': 'ur5e', 'mode': 'lockstep', 'publish_clock': False, 'initial_positions': START,
+            'diagnostics_period': 0.25, 'lockstep_subscribers': 2, 'qos_depth': 100}, remaps={'joint_states': 'joint_states_plant'})
+        deadline = time.monotonic() + 40
+        while joint_states_on_disk(bag) < STEPS:
+            assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
+            time.sleep(0.1)
+        plant.stop()
+        for p in procs[1:3]:
+            p.stop()
+        assert rec.stop(10) == 0, logs_tail()
+    finally:
+        for p in procs:
+            p.stop()
+    return bag
+
+
+def figures(bag):
+    """Tracking error (the package's analysis of the bag) and the round trips, ms."""
+    from robot_dynamics.analysis.analyze import analyze_bag
+    tracking = analyze_bag(bag, model='ur5e', plots=False).figures['tracking']
+    trip = round_trips_ms(bag)
+    return {'rms': tracking['overall_rms'], 'max': tracking['overall_max'], 'count': trip.size,
+            'p50_ms': float(np.percentile(trip, 50)), 'p99_ms': float(np.percentile(trip, 99))}
+
+
+def round_trips_ms(bag):
+    """For each state the plant published: its receive time at the recorder (host A, shared memory)
+    to the receive time, same recorder, of the controller_state answering it (same stamp; sent by
+    host B with the command): plant -> generator -> controller -> back to host A."""
+    sent, answered = {}, {}
+    with open_bag(bag) as b:
+        for m, msg in b.decoded(['/joint_states_plant', '/controller_state']):
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            (sent if m.topic == '/joint_states_plant' else answered).setdefault(stamp, m.log_time)
+    both = sorted(set(sent) & set(answered))
+    return np.array([(answered[s] - sent[s]) / 1e6 for s in both])
+
+
+def veth_bytes(ns, dev):
+    out = _ip('netns', 'exec', ns, 'cat', f'/sys/class/net/{dev}/statistics/tx_bytes').stdout
+    return int(out.strip())
+
+
+def test_loop_closes_across_two_hosts_as_on_one(two_hosts, tmp_path, record_property):
+    hosts, veth = two_hosts
+    env_a = host_environment(write_profile(tmp_path, 'dds_a', ADDR_A, [ADDR_B]))
+    env_b = host_environment(write_profile(tmp_path, 'dds_b', ADDR_B, [ADDR_A]))
+    sent_before = veth_bytes(hosts['B'], veth[1])
+    t0 = time.monotonic()
+    across = figures(run_loop(tmp_path, 'two_hosts', env_a, env_b, ('ip', 'netns', 'exec', hosts['A']),
+                              ('ip', 'netns', 'exec', hosts['B'])))
+    sent = veth_bytes(hosts['B'], veth[1]) - sent_before
+    one = host_environment(write_profile(tmp_path, 'dds_lo', '127.0.0.1'))
+    one['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    t1 = time.monotonic()
+    local = figures(run_loop(tmp_path, 'one_host', one, one))
+    t2 = time.monotonic()
+    report = (f'two hosts (veth): tracking max {across["max"]:.3g} rad, rms {across["rms"]:.3g} rad; round trip '
+              f'state->command p50 {across["p50_ms"]:.3f} ms, p99 {across["p99_ms"]:.3f} ms ({across["count"]} '
+              f'states); one host (127.0.0.1 profile): max {local["max"]:.3g} rad, rms {local["rms"]:.3g} rad; '
+              f'p50 {local["p50_ms"]:.3f} ms, p99 {local["p99_ms"]:.3f} ms; host B sent {sent / 1e6:.2f} MB '
+              f'over the veth; wall {t1 - t0:.1f} s + {t2 - t1:.1f} s; load {Path("/proc/loadavg").read_text().split()[0]}')
+    print(report)
+    record_property('two_hosts', report)
+    # commands and relayed states crossed the link: > 200 bytes for each of the states at least
+    assert sent > 200 * STEPS, report
+    assert across['count'] >= STEPS * 0.9 and local['count'] >= STEPS * 0.9, report
+    assert across['max'] < 1e-3, report                 # computed torque on a perfect model
+    assert across['max'] <= 2 * local['max'] + 1e-5, report
