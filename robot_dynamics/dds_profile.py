@@ -36,7 +36,7 @@ def check_address(text, what='--address') -> str:
     try:
         ip = ipaddress.IPv4Address(str(text).strip())
     except ipaddress.AddressValueError:
-        raise DDSProfileError(f'{what} {text!r}: not an IPv4 address (e.g. 192.168.1.10); Fast DDS '
+        raise DDSProfileError(f'{what} {text}: not an IPv4 address (e.g. 192.168.1.10); Fast DDS '
                               f'whitelists interfaces by IPv4 address') from None
     if ip.is_multicast or ip.is_unspecified or ip == ipaddress.IPv4Address('255.255.255.255'):
         raise DDSProfileError(f'{what} {ip}: a {"multicast" if ip.is_multicast else "wildcard/broadcast"} '

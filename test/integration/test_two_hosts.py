@@ -192,3 +192,89 @@ def test_loop_closes_across_two_hosts_as_on_one(two_hosts, tmp_path, record_prop
     assert across['count'] >= STEPS * 0.9 and local['count'] >= STEPS * 0.9, report
     assert across['max'] < 1e-3, report                 # computed torque on a perfect model
     assert across['max'] <= 2 * local['max'] + 1e-5, report
+
+
+def nft(ns, *args, check=True):
+    return subprocess.run(['ip', 'netns', 'exec', ns, 'nft', *args], capture_output=True, text=True, check=check)
+
+
+def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
+    """Realtime loop, best-effort state and commands (depth 1), 5 % of host B's UDP packets
+    dropped (nftables in B's output chain: commands, relayed states, discovery). The plant applies
+    only commands it received, each at most command_timeout old, never a non-finite one; its
+    /diagnostics count the steps that got no answer in time."""
+    if shutil.which('nft') is None:
+        pytest.skip('nftables (nft) is not installed (apt-get install nftables)')
+    hosts, _veth = two_hosts
+    r = nft(hosts['B'], 'add', 'table', 'inet', 'rdloss', check=False)
+    if r.returncode != 0:
+        pytest.skip(f'nft does not work here: {r.stderr.strip()}')
+    nft(hosts['B'], 'add', 'chain', 'inet', 'rdloss', 'out', '{ type filter hook output priority 0; }')
+    nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp',
+        'numgen', 'random', 'mod', '100', '<', '5', 'counter', 'drop')
+    env_a = host_environment(write_profile(tmp_path, 'dds_a', ADDR_A, [ADDR_B]))
+    env_b = host_environment(write_profile(tmp_path, 'dds_b', ADDR_B, [ADDR_A]))
+    in_a, in_b = ('ip', 'netns', 'exec', hosts['A']), ('ip', 'netns', 'exec', hosts['B'])
+    best_effort = {'state_qos_reliability': 'best_effort', 'state_qos_depth': 1,
+                   'command_qos_reliability': 'best_effort', 'command_qos_depth': 1}
+    logs, bag = tmp_path / 'logs', tmp_path / 'bag_loss'
+    procs = []
+
+    def start(name, env, prefix, params=None, args=()):
+        procs.append(NodeProcess(name, params=params, args=args, env=env, log_dir=logs, prefix=prefix))
+        return procs[-1]
+
+    def logs_tail():
+        return '\n'.join(f'--- {p.name}:\n{p.output()[-1500:]}' for p in procs)
+
+    try:
+        rec = start('mcap_recorder', env_a, in_a, args=['-o', str(bag), 'joint_states', 'effort_commands',
+                                                        '/diagnostics', '--chunk-interval', '0.2'])
+        start('torque_controller', env_b, in_b, params={
+            'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
+            'use_sim_time': True, 'diagnostics_period': 0.25, **best_effort})
+        start('setpoint_generator', env_b, in_b, params={
+            'model': 'ur5e', 'trajectory_file': str(trajectory_file(tmp_path)), 'use_sim_time': True})
+        plant = start('simulated_plant', env_a, in_a, params={
+            'model': 'ur5e', 'initial_positions': START, 'qos_reliability': 'best_effort', 'qos_depth': 1,
+            'diagnostics_period': 0.25})
+        deadline = time.monotonic() + 40
+        while joint_states_on_disk(bag) < 2500:
+            assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
+            time.sleep(0.1)
+        plant.stop()
+        for p in procs[1:3]:
+            p.stop()
+        assert rec.stop(10) == 0, logs_tail()
+    finally:
+        for p in procs:
+            p.stop()
+    dropped = int(nft(hosts['B'], 'list', 'ruleset').stdout.split('counter packets ')[1].split()[0])
+    assert dropped > 0
+
+    commands, efforts, plant_diag = {}, [], None
+    with open_bag(bag) as b:
+        for m, msg in b.decoded(['/effort_commands', '/joint_states', '/diagnostics']):
+            if m.topic == '/effort_commands':
+                commands.setdefault(tuple(msg.data), m.log_time)
+            elif m.topic == '/joint_states':
+                efforts.append((m.log_time, tuple(msg.effort)))
+            else:
+                for s in msg.status:
+                    if s.name.endswith('simulated plant'):
+                        plant_diag = {kv.key: kv.value for kv in s.values}
+    assert all(np.isfinite(e).all() for _t, e in efforts)
+    applied = [(t, e) for t, e in efforts if any(e)]          # zero torque: before the first command
+    ages = np.array([(t - commands[e]) / 1e9 for t, e in applied if e in commands])
+    # each applied torque is a command the recorder also received (it misses some: the loss hits
+    # its copy independently), at most command_timeout (0.1 s) + scheduling slack older
+    assert ages.size >= 0.8 * len(applied), (ages.size, len(applied), len(commands))
+    assert ages.max() < 0.1 + 0.05, np.sort(ages)[-10:]
+    assert plant_diag is not None and plant_diag['fault'] == '', plant_diag
+    assert plant_diag['commands_non_finite'] == '0' and plant_diag['commands_malformed'] == '0', plant_diag
+    assert int(plant_diag['commands_received']) < int(plant_diag['steps']), plant_diag
+    assert int(plant_diag['loop_answered']) < int(plant_diag['loop_ticks']), plant_diag     # counted
+    print(f'5 % loss on host B: {dropped} packets dropped; plant: {plant_diag["steps"]} steps, '
+          f'{plant_diag["commands_received"]} commands received, answered share '
+          f'{plant_diag["loop_answered_share"]}, timeouts {plant_diag["commands_timeouts"]}; applied '
+          f'command age p50 {np.median(ages) * 1e3:.2f} ms, max {ages.max() * 1e3:.2f} ms')
