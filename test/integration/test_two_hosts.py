@@ -10,6 +10,7 @@ by the recorder on host A) is printed for both; it is a figure, not a bar.
 
 Root only, and only where `ip netns` works (skipped with the reason otherwise). Nothing reaches a
 real interface: a namespace sees only its own veth end and loopback."""
+import bisect
 import json
 import os
 import shutil
@@ -237,7 +238,7 @@ def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
             'model': 'ur5e', 'trajectory_file': str(trajectory_file(tmp_path)), 'use_sim_time': True})
         plant = start('simulated_plant', env_a, in_a, params={
             'model': 'ur5e', 'initial_positions': START, 'qos_reliability': 'best_effort', 'qos_depth': 1,
-            'diagnostics_period': 0.25})
+            'command_timeout': 0.1, 'diagnostics_period': 0.25})
         deadline = time.monotonic() + 40
         while joint_states_on_disk(bag) < 2500:
             assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
@@ -256,7 +257,7 @@ def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
     with open_bag(bag) as b:
         for m, msg in b.decoded(['/effort_commands', '/joint_states', '/diagnostics']):
             if m.topic == '/effort_commands':
-                commands.setdefault(tuple(msg.data), m.log_time)
+                commands.setdefault(tuple(msg.data), []).append(m.log_time)
             elif m.topic == '/joint_states':
                 efforts.append((m.log_time, tuple(msg.effort)))
             else:
@@ -265,7 +266,13 @@ def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
                         plant_diag = {kv.key: kv.value for kv in s.values}
     assert all(np.isfinite(e).all() for _t, e in efforts)
     applied = [(t, e) for t, e in efforts if any(e)]          # zero torque: before the first command
-    ages = np.array([(t - commands[e]) / 1e9 for t, e in applied if e in commands])
+
+    def age(t, times):
+        """s since the latest arrival of that command (at the recorder, next to the plant; it may
+        get a copy a little after the plant did) before the state was received."""
+        k = bisect.bisect_right(times, t + 20_000_000)
+        return (t - times[max(k - 1, 0)]) / 1e9
+    ages = np.array([age(t, commands[e]) for t, e in applied if e in commands])
     # each applied torque is a command the recorder also received (it misses some: the loss hits
     # its copy independently), at most command_timeout (0.1 s) + scheduling slack older
     assert ages.size >= 0.8 * len(applied), (ages.size, len(applied), len(commands))
