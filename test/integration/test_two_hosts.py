@@ -6,7 +6,8 @@ setpoint generator (relaying A's states) and the computed-torque controller: the
 lock-step closes across the link and tracks a short quintic move as the same loop does on one
 host (run alongside, every process in this namespace with the profile for 127.0.0.1). The round
 trip state -> command (A -> B -> A: the plant's state to the controller's answer, both received
-by the recorder on host A) is printed for both; it is a figure, not a bar.
+by the recorder on host A) is printed for both; it is a figure, not a bar. With nftables: 5 % of host B's UDP dropped, and the link cut and
+restored, on the real-time loop with best-effort state and commands.
 
 Root only, and only where `ip netns` works (skipped with the reason otherwise). Nothing reaches a
 real interface: a namespace sees only its own veth end and loopback."""
@@ -199,89 +200,178 @@ def nft(ns, *args, check=True):
     return subprocess.run(['ip', 'netns', 'exec', ns, 'nft', *args], capture_output=True, text=True, check=check)
 
 
+class RealtimeLoop:
+    """The real-time loop across the hosts, best-effort state and commands (depth 1): plant and
+    recorder (joint_states, effort_commands, /diagnostics) on host A, controller and setpoint
+    generator on host B on the plant's /clock."""
+
+    def __init__(self, tmp_path, hosts):
+        self.env_a = host_environment(write_profile(tmp_path, 'dds_a', ADDR_A, [ADDR_B]))
+        self.env_b = host_environment(write_profile(tmp_path, 'dds_b', ADDR_B, [ADDR_A]))
+        self.in_a, self.in_b = ('ip', 'netns', 'exec', hosts['A']), ('ip', 'netns', 'exec', hosts['B'])
+        self.logs, self.bag = tmp_path / 'logs', tmp_path / 'bag_realtime'
+        self.move = trajectory_file(tmp_path)
+        self.procs = []
+
+    def _start(self, name, env, prefix, params=None, args=()):
+        self.procs.append(NodeProcess(name, params=params, args=args, env=env, log_dir=self.logs, prefix=prefix))
+        return self.procs[-1]
+
+    def logs_tail(self):
+        return '\n'.join(f'--- {p.name}:\n{p.output()[-1500:]}' for p in self.procs)
+
+    def start(self):
+        best_effort = {'state_qos_reliability': 'best_effort', 'state_qos_depth': 1,
+                       'command_qos_reliability': 'best_effort', 'command_qos_depth': 1}
+        self.rec = self._start('mcap_recorder', self.env_a, self.in_a, args=[
+            '-o', str(self.bag), 'joint_states', 'effort_commands', '/diagnostics', '--chunk-interval', '0.2'])
+        self._start('torque_controller', self.env_b, self.in_b, params={
+            'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
+            'use_sim_time': True, 'diagnostics_period': 0.25, **best_effort})
+        self._start('setpoint_generator', self.env_b, self.in_b, params={
+            'model': 'ur5e', 'trajectory_file': str(self.move), 'use_sim_time': True})
+        self.plant = self._start('simulated_plant', self.env_a, self.in_a, params={
+            'model': 'ur5e', 'initial_positions': START, 'qos_reliability': 'best_effort', 'qos_depth': 1,
+            'command_timeout': 0.1, 'diagnostics_period': 0.25})
+        return self
+
+    def wait_until(self, predicate, timeout=40):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            assert time.monotonic() < deadline and all(p.returncode is None for p in self.procs), \
+                self.logs_tail()
+            time.sleep(0.1)
+
+    def stop(self):
+        self.plant.stop()
+        for p in self.procs[1:3]:
+            p.stop()
+        assert self.rec.stop(10) == 0, self.logs_tail()
+
+    def kill_all(self):
+        for p in self.procs:
+            p.stop()
+
+    def read(self):
+        """(commands {data: [receive times]}, [(receive time, effort)] of the states, [plant
+        diagnostics dicts] in order), from the bag."""
+        commands, efforts, diags = {}, [], []
+        with open_bag(self.bag) as b:
+            for m, msg in b.decoded(['/effort_commands', '/joint_states', '/diagnostics']):
+                if m.topic == '/effort_commands':
+                    commands.setdefault(tuple(msg.data), []).append(m.log_time)
+                elif m.topic == '/joint_states':
+                    efforts.append((m.log_time, tuple(msg.effort)))
+                else:
+                    diags += [{kv.key: kv.value for kv in st.values} | {'_message': st.message}
+                              for st in msg.status if st.name.endswith('simulated plant')]
+        return commands, efforts, diags
+
+
+def plant_diagnostics_on_disk(bag):
+    try:
+        with open_bag(bag) as b:
+            return [{kv.key: kv.value for kv in st.values} for _m, msg in b.decoded(['/diagnostics'])
+                    for st in msg.status if st.name.endswith('simulated plant')]
+    except BagError:
+        return []
+
+
+def command_age(t, times):
+    """s since the latest arrival of that command (at the recorder, next to the plant; it may get
+    its copy a little after the plant did) before the state was received."""
+    k = bisect.bisect_right(times, t + 20_000_000)
+    return (t - times[max(k - 1, 0)]) / 1e9
+
+
+def loss_rule(hosts, percent):
+    """Drop ``percent`` % of host B's outgoing UDP (nftables, B's output chain); skip without nft."""
+    if shutil.which('nft') is None:
+        pytest.skip('nftables (nft) is not installed (apt-get install nftables)')
+    r = nft(hosts['B'], 'add', 'table', 'inet', 'rdloss', check=False)
+    if r.returncode != 0:
+        pytest.skip(f'nft does not work here: {r.stderr.strip()}')
+    nft(hosts['B'], 'add', 'chain', 'inet', 'rdloss', 'out', '{ type filter hook output priority 0; }')
+    if percent:
+        nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp',
+            *(('numgen', 'random', 'mod', '100', '<', str(percent)) if percent < 100 else ()), 'counter', 'drop')
+
+
+def dropped(hosts):
+    out = nft(hosts['B'], 'list', 'ruleset').stdout
+    return int(out.split('counter packets ')[1].split()[0]) if 'counter packets ' in out else 0
+
+
 def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
     """Realtime loop, best-effort state and commands (depth 1), 5 % of host B's UDP packets
     dropped (nftables in B's output chain: commands, relayed states, discovery). The plant applies
     only commands it received, each at most command_timeout old, never a non-finite one; its
     /diagnostics count the steps that got no answer in time."""
-    if shutil.which('nft') is None:
-        pytest.skip('nftables (nft) is not installed (apt-get install nftables)')
     hosts, _veth = two_hosts
-    r = nft(hosts['B'], 'add', 'table', 'inet', 'rdloss', check=False)
-    if r.returncode != 0:
-        pytest.skip(f'nft does not work here: {r.stderr.strip()}')
-    nft(hosts['B'], 'add', 'chain', 'inet', 'rdloss', 'out', '{ type filter hook output priority 0; }')
-    nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp',
-        'numgen', 'random', 'mod', '100', '<', '5', 'counter', 'drop')
-    env_a = host_environment(write_profile(tmp_path, 'dds_a', ADDR_A, [ADDR_B]))
-    env_b = host_environment(write_profile(tmp_path, 'dds_b', ADDR_B, [ADDR_A]))
-    in_a, in_b = ('ip', 'netns', 'exec', hosts['A']), ('ip', 'netns', 'exec', hosts['B'])
-    best_effort = {'state_qos_reliability': 'best_effort', 'state_qos_depth': 1,
-                   'command_qos_reliability': 'best_effort', 'command_qos_depth': 1}
-    logs, bag = tmp_path / 'logs', tmp_path / 'bag_loss'
-    procs = []
-
-    def start(name, env, prefix, params=None, args=()):
-        procs.append(NodeProcess(name, params=params, args=args, env=env, log_dir=logs, prefix=prefix))
-        return procs[-1]
-
-    def logs_tail():
-        return '\n'.join(f'--- {p.name}:\n{p.output()[-1500:]}' for p in procs)
-
+    loss_rule(hosts, 5)
+    loop = RealtimeLoop(tmp_path, hosts)
     try:
-        rec = start('mcap_recorder', env_a, in_a, args=['-o', str(bag), 'joint_states', 'effort_commands',
-                                                        '/diagnostics', '--chunk-interval', '0.2'])
-        start('torque_controller', env_b, in_b, params={
-            'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
-            'use_sim_time': True, 'diagnostics_period': 0.25, **best_effort})
-        start('setpoint_generator', env_b, in_b, params={
-            'model': 'ur5e', 'trajectory_file': str(trajectory_file(tmp_path)), 'use_sim_time': True})
-        plant = start('simulated_plant', env_a, in_a, params={
-            'model': 'ur5e', 'initial_positions': START, 'qos_reliability': 'best_effort', 'qos_depth': 1,
-            'command_timeout': 0.1, 'diagnostics_period': 0.25})
-        deadline = time.monotonic() + 40
-        while joint_states_on_disk(bag) < 2500:
-            assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
-            time.sleep(0.1)
-        plant.stop()
-        for p in procs[1:3]:
-            p.stop()
-        assert rec.stop(10) == 0, logs_tail()
+        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 2500)
+        loop.stop()
     finally:
-        for p in procs:
-            p.stop()
-    dropped = int(nft(hosts['B'], 'list', 'ruleset').stdout.split('counter packets ')[1].split()[0])
-    assert dropped > 0
-
-    commands, efforts, plant_diag = {}, [], None
-    with open_bag(bag) as b:
-        for m, msg in b.decoded(['/effort_commands', '/joint_states', '/diagnostics']):
-            if m.topic == '/effort_commands':
-                commands.setdefault(tuple(msg.data), []).append(m.log_time)
-            elif m.topic == '/joint_states':
-                efforts.append((m.log_time, tuple(msg.effort)))
-            else:
-                for s in msg.status:
-                    if s.name.endswith('simulated plant'):
-                        plant_diag = {kv.key: kv.value for kv in s.values}
+        loop.kill_all()
+    lost = dropped(hosts)
+    assert lost > 0
+    commands, efforts, diags = loop.read()
+    plant_diag = diags[-1]
     assert all(np.isfinite(e).all() for _t, e in efforts)
     applied = [(t, e) for t, e in efforts if any(e)]          # zero torque: before the first command
-
-    def age(t, times):
-        """s since the latest arrival of that command (at the recorder, next to the plant; it may
-        get a copy a little after the plant did) before the state was received."""
-        k = bisect.bisect_right(times, t + 20_000_000)
-        return (t - times[max(k - 1, 0)]) / 1e9
-    ages = np.array([age(t, commands[e]) for t, e in applied if e in commands])
+    ages = np.array([command_age(t, commands[e]) for t, e in applied if e in commands])
     # each applied torque is a command the recorder also received (it misses some: the loss hits
     # its copy independently), at most command_timeout (0.1 s) + scheduling slack older
     assert ages.size >= 0.8 * len(applied), (ages.size, len(applied), len(commands))
     assert ages.max() < 0.1 + 0.05, np.sort(ages)[-10:]
-    assert plant_diag is not None and plant_diag['fault'] == '', plant_diag
+    assert plant_diag['fault'] == '', plant_diag
     assert plant_diag['commands_non_finite'] == '0' and plant_diag['commands_malformed'] == '0', plant_diag
     assert int(plant_diag['commands_received']) < int(plant_diag['steps']), plant_diag
     assert int(plant_diag['loop_answered']) < int(plant_diag['loop_ticks']), plant_diag     # counted
-    print(f'5 % loss on host B: {dropped} packets dropped; plant: {plant_diag["steps"]} steps, '
+    print(f'5 % loss on host B: {lost} packets dropped; plant: {plant_diag["steps"]} steps, '
           f'{plant_diag["commands_received"]} commands received, answered share '
           f'{plant_diag["loop_answered_share"]}, timeouts {plant_diag["commands_timeouts"]}; applied '
           f'command age p50 {np.median(ages) * 1e3:.2f} ms, max {ages.max() * 1e3:.2f} ms')
+
+
+def test_link_cut_zero_torque_then_resumes(two_hosts, tmp_path):
+    """Host B's sending is cut (every outgoing UDP packet dropped) while the real-time loop runs,
+    then restored: the plant applies the last command for at most command_timeout, then zero
+    torque (said in /diagnostics, counted), never anything else; when the link is back the
+    controller's commands are applied again."""
+    hosts, _veth = two_hosts
+    loss_rule(hosts, 0)
+    loop = RealtimeLoop(tmp_path, hosts)
+    try:
+        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 800)
+        nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp', 'counter', 'drop')
+        loop.wait_until(lambda: any(d['commands_timeouts'] != '0' for d in plant_diagnostics_on_disk(loop.bag)))
+        received = max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))
+        nft(hosts['B'], 'flush', 'chain', 'inet', 'rdloss', 'out')          # the link is back
+        loop.wait_until(lambda: max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))
+                        > received + 200)
+        loop.stop()
+    finally:
+        loop.kill_all()
+    commands, efforts, diags = loop.read()
+    assert all(np.isfinite(e).all() for _t, e in efforts)
+    started = next(i for i, (_t, e) in enumerate(efforts) if any(e))
+    zero = [i for i in range(started, len(efforts)) if not any(efforts[i][1])]
+    assert zero, 'the plant never went to zero torque'
+    first_zero = zero[0]
+    resumed = next(i for i in range(first_zero, len(efforts)) if any(efforts[i][1]))
+    # before the zero-torque episode: the held last command for at most command_timeout
+    held = [command_age(t, commands[e]) for t, e in efforts[started:first_zero] if e in commands]
+    assert max(held) < 0.1 + 0.05, sorted(held)[-10:]
+    # the episode: only zeros until the first command after the link is back
+    assert all(not any(e) for _t, e in efforts[first_zero:resumed])
+    after = [(t, e) for t, e in efforts[resumed:] if any(e)]
+    assert len(after) > 100 and all(e in commands for _t, e in after[:20])
+    cut = (efforts[resumed][0] - efforts[first_zero][0]) / 1e9
+    messages = {d['_message'] for d in diags}
+    assert 'no command: zero torque' in messages, messages
+    assert int(diags[-1]['commands_timeouts']) >= 1 and diags[-1]['fault'] == '', diags[-1]
+    print(f'link cut: zero torque for {cut:.2f} s ({resumed - first_zero} states), the held command '
+          f'before it at most {max(held) * 1e3:.1f} ms old; {diags[-1]["commands_timeouts"]} timeout(s)')
