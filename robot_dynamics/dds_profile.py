@@ -136,7 +136,8 @@ def build_parser():
                     'config/dds/fastdds_localhost.xml.',
         epilog='example, controller host 192.168.1.20 and plant host 192.168.1.10:\n'
                '  robot-dynamics dds-profile --address 192.168.1.10 --peer 192.168.1.20 -o dds.xml\n'
-               '  export FASTDDS_DEFAULT_PROFILES_FILE=$PWD/dds.xml FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/dds.xml\n'
+               '  export FASTDDS_DEFAULT_PROFILES_FILE=$PWD/dds.xml \\\n'
+               '         FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/dds.xml\n'
                '  export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET ROS_DOMAIN_ID=7\n'
                '  simulated_plant --ros-args -p model:=ur5e\n'
                '(and the same on the other host with its own --address and this one as --peer).\n'

@@ -243,7 +243,8 @@ class Bag:
             try:
                 if chunk.compression == 'zstd':
                     import zstandard
-                    raw = zstandard.ZstdDecompressor().decompress(data, max_output_size=chunk.uncompressed_size)
+                    raw = zstandard.ZstdDecompressor().decompress(
+                        data, max_output_size=chunk.uncompressed_size)
                 else:
                     import lz4.frame
                     raw = lz4.frame.decompress(data)
@@ -602,7 +603,8 @@ def open_bag(path, validate_crcs: bool = True) -> Bag:
             paths = [x for x in listed if x.exists()] or mcaps
             storage = metadata.get('storage_identifier')
             if storage not in (None, 'mcap'):
-                shown = repr(storage) if isinstance(storage, str) and len(storage) < 80 else type(storage).__name__
+                short = isinstance(storage, str) and len(storage) < 80
+                shown = repr(storage) if short else type(storage).__name__
                 raise NotABagError(f'{p}: storage_identifier is {shown}; '
                                    f'only MCAP bags are supported (convert with `ros2 bag convert`)')
         else:

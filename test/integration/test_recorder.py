@@ -215,7 +215,8 @@ def small_disk(tmp_path):
     mnt.mkdir()
     if os.geteuid() != 0:
         pytest.skip('mounting a tmpfs needs root')
-    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mnt)], capture_output=True, text=True)
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mnt)],
+                       capture_output=True, text=True)
     if r.returncode != 0:
         pytest.skip(f'cannot mount a tmpfs here: {r.stderr.strip()}')
     try:
@@ -263,7 +264,8 @@ def test_disk_full_stops_with_one_line_and_a_readable_bag(launch, probe, small_d
     assert all(np.array_equal(m.data, s.data) for m, s in zip(got, sent))
 
     findings = check_bag(out)            # unfinished MCAP, as after SIGKILL, but with its metadata.yaml
-    assert any('not closed' in f for f in findings) and not any('metadata.yaml' in f for f in findings), findings
+    assert any('not closed' in f for f in findings), findings
+    assert not any('metadata.yaml' in f for f in findings), findings
 
     repaired = tmp_path / 'repaired'     # rosbags wants a finished MCAP: the repaired copy
     assert bag_main(['repair', str(out), '-o', str(repaired)]) == 0

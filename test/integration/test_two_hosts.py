@@ -6,8 +6,9 @@ setpoint generator (relaying A's states) and the computed-torque controller: the
 lock-step closes across the link and tracks a short quintic move as the same loop does on one
 host (run alongside, every process in this namespace with the profile for 127.0.0.1). The round
 trip state -> command (A -> B -> A: the plant's state to the controller's answer, both received
-by the recorder on host A) is printed for both; it is a figure, not a bar. With nftables: 5 % of host B's UDP dropped, and the link cut and
-restored, on the real-time loop with best-effort state and commands.
+by the recorder on host A) is printed for both; it is a figure, not a bar. With nftables: 5 % of
+host B's UDP dropped, and the link cut and restored, on the real-time loop with best-effort
+state and commands.
 
 Root only, and only where `ip netns` works (skipped with the reason otherwise). Nothing reaches a
 real interface: a namespace sees only its own veth end and loopback."""
@@ -126,7 +127,8 @@ def run_loop(tmp_path, label, env_a, env_b, prefix_a=(), prefix_b=()):
             time.sleep(0.05)
         plant = start('simulated_plant', env_a, prefix_a, params={
             'model': 'ur5e', 'mode': 'lockstep', 'publish_clock': False, 'initial_positions': START,
-            'diagnostics_period': 0.25, 'lockstep_subscribers': 2, 'qos_depth': 100}, remaps={'joint_states': 'joint_states_plant'})
+            'diagnostics_period': 0.25, 'lockstep_subscribers': 2, 'qos_depth': 100},
+            remaps={'joint_states': 'joint_states_plant'})
         deadline = time.monotonic() + 40
         while joint_states_on_disk(bag) < STEPS:
             assert time.monotonic() < deadline and all(p.returncode is None for p in procs), logs_tail()
@@ -182,11 +184,13 @@ def test_loop_closes_across_two_hosts_as_on_one(two_hosts, tmp_path, record_prop
     t1 = time.monotonic()
     local = figures(run_loop(tmp_path, 'one_host', one, one))
     t2 = time.monotonic()
-    report = (f'two hosts (veth): tracking max {across["max"]:.3g} rad, rms {across["rms"]:.3g} rad; round trip '
-              f'state->command p50 {across["p50_ms"]:.3f} ms, p99 {across["p99_ms"]:.3f} ms ({across["count"]} '
-              f'states); one host (127.0.0.1 profile): max {local["max"]:.3g} rad, rms {local["rms"]:.3g} rad; '
+    report = (f'two hosts (veth): tracking max {across["max"]:.3g} rad, rms {across["rms"]:.3g} rad; '
+              f'round trip state->command p50 {across["p50_ms"]:.3f} ms, p99 {across["p99_ms"]:.3f} ms '
+              f'({across["count"]} states); one host (127.0.0.1 profile): max {local["max"]:.3g} rad, '
+              f'rms {local["rms"]:.3g} rad; '
               f'p50 {local["p50_ms"]:.3f} ms, p99 {local["p99_ms"]:.3f} ms; host B sent {sent / 1e6:.2f} MB '
-              f'over the veth; wall {t1 - t0:.1f} s + {t2 - t1:.1f} s; load {Path("/proc/loadavg").read_text().split()[0]}')
+              f'over the veth; wall {t1 - t0:.1f} s + {t2 - t1:.1f} s; '
+              f'load {Path("/proc/loadavg").read_text().split()[0]}')
     print(report)
     record_property('two_hosts', report)
     # commands and relayed states crossed the link: > 200 bytes for each of the states at least
@@ -197,7 +201,8 @@ def test_loop_closes_across_two_hosts_as_on_one(two_hosts, tmp_path, record_prop
 
 
 def nft(ns, *args, check=True):
-    return subprocess.run(['ip', 'netns', 'exec', ns, 'nft', *args], capture_output=True, text=True, check=check)
+    return subprocess.run(['ip', 'netns', 'exec', ns, 'nft', *args], capture_output=True, text=True,
+                          check=check)
 
 
 class RealtimeLoop:
@@ -214,7 +219,8 @@ class RealtimeLoop:
         self.procs = []
 
     def _start(self, name, env, prefix, params=None, args=()):
-        self.procs.append(NodeProcess(name, params=params, args=args, env=env, log_dir=self.logs, prefix=prefix))
+        self.procs.append(NodeProcess(name, params=params, args=args, env=env, log_dir=self.logs,
+                                      prefix=prefix))
         return self.procs[-1]
 
     def logs_tail(self):
@@ -224,7 +230,8 @@ class RealtimeLoop:
         best_effort = {'state_qos_reliability': 'best_effort', 'state_qos_depth': 1,
                        'command_qos_reliability': 'best_effort', 'command_qos_depth': 1}
         self.rec = self._start('mcap_recorder', self.env_a, self.in_a, args=[
-            '-o', str(self.bag), 'joint_states', 'effort_commands', '/diagnostics', '--chunk-interval', '0.2'])
+            '-o', str(self.bag), 'joint_states', 'effort_commands', '/diagnostics',
+            '--chunk-interval', '0.2'])
         self._start('torque_controller', self.env_b, self.in_b, params={
             'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
             'use_sim_time': True, 'diagnostics_period': 0.25, **best_effort})
@@ -294,7 +301,8 @@ def loss_rule(hosts, percent):
     nft(hosts['B'], 'add', 'chain', 'inet', 'rdloss', 'out', '{ type filter hook output priority 0; }')
     if percent:
         nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp',
-            *(('numgen', 'random', 'mod', '100', '<', str(percent)) if percent < 100 else ()), 'counter', 'drop')
+            *(('numgen', 'random', 'mod', '100', '<', str(percent)) if percent < 100 else ()),
+            'counter', 'drop')
 
 
 def dropped(hosts):
@@ -347,7 +355,8 @@ def test_link_cut_zero_torque_then_resumes(two_hosts, tmp_path):
     try:
         loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 800)
         nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp', 'counter', 'drop')
-        loop.wait_until(lambda: any(d['commands_timeouts'] != '0' for d in plant_diagnostics_on_disk(loop.bag)))
+        loop.wait_until(lambda: any(d['commands_timeouts'] != '0'
+                                    for d in plant_diagnostics_on_disk(loop.bag)))
         received = max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))
         nft(hosts['B'], 'flush', 'chain', 'inet', 'rdloss', 'out')          # the link is back
         loop.wait_until(lambda: max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))

@@ -90,8 +90,9 @@ def test_chunk_that_does_not_decompress_is_a_finding_not_a_crash(good, tmp_path,
         flipped = bytearray(data)
         flipped[start:start + 64] = bytes(x ^ 0xFF for x in flipped[start:start + 64])
         try:
-            zstandard.ZstdDecompressor().decompress(bytes(flipped[c.data_offset:c.data_offset + c.data_length]),
-                                                    max_output_size=c.uncompressed_size)
+            zstandard.ZstdDecompressor().decompress(
+                bytes(flipped[c.data_offset:c.data_offset + c.data_length]),
+                max_output_size=c.uncompressed_size)
         except zstandard.ZstdError:
             break
     else:

@@ -66,7 +66,8 @@ def test_addresses_that_cannot_confine_dds_are_refused(address, why):
 
 def test_command_line(tmp_path, capsys):
     out = tmp_path / 'dds.xml'
-    assert rd_main(['dds-profile', '--address', '192.168.1.10', '--peer', '192.168.1.20', '-o', str(out)]) == 0
+    argv = ['dds-profile', '--address', '192.168.1.10', '--peer', '192.168.1.20', '-o', str(out)]
+    assert rd_main(argv) == 0
     assert meaning(out.read_text())['initial_peers'] == ['192.168.1.10', '192.168.1.20']
     assert f'FASTDDS_DEFAULT_PROFILES_FILE={out}' in capsys.readouterr().err
     assert main(['--address', '10.1.2.3']) == 0                       # to standard output
