@@ -2,7 +2,8 @@
 (`robot-dynamics inspect`, `simulated_plant -p model:=`) and as a bag's metadata.yaml (`bag check`,
 `analyze`, `play`) is refused in about a second with one line naming the file and the limit. Each
 command runs as a process under a memory cap and a generous timeout, so old code fails instead of
-hanging the suite (it ran for minutes, to gigabytes)."""
+hanging the suite (it ran for minutes, to gigabytes). Also: the model text a bag stores, and a
+chunk that zstd cannot decompress (one line, no traceback)."""
 import os
 import resource
 import shutil
@@ -146,3 +147,18 @@ def test_corrupt_zstd_chunk_is_one_line_not_a_traceback(zstd_corrupt, tmp_path, 
     assert r.returncode == 1 and 'Traceback' not in out, out[-3000:]
     lines = [line for line in out.splitlines() if f'chunk at byte {offset} does not decompress' in line]
     assert len(lines) == 1 and 'corrupt' in lines[0] and len(lines[0]) < 400, out[-3000:]
+
+
+def test_analyze_refuses_a_bomb_stored_as_the_model_text(dh_bomb, tmp_path):
+    """The recorder stores the model file's text in the bag; `analyze` reads it back bounded."""
+    path = tmp_path / 'run'
+    with BagWriter(path) as w:
+        w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        w.add_metadata('robot_dynamics', {'model': str(dh_bomb), 'model_format': 'dh_yaml',
+                                          'model_text': dh_bomb.read_text(), 'model_joints': '[]'})
+        for k in range(50):
+            m = JointState(name=['a', 'b'], position=[0.01 * k, 1.0], velocity=[0.5, 0.5], effort=[1.0, 2.0])
+            w.write('/joint_states', serialize_message(m), 1_700_000_000_000_000_000 + k * 1_000_000)
+    r = run([BIN / 'robot-dynamics', 'analyze', path], tmp_path)
+    assert r.returncode == 1, r
+    assert 'model text in the robot_dynamics metadata record' in refusal_line(r, path)
