@@ -310,77 +310,65 @@ def dropped(hosts):
     return int(out.split('counter packets ')[1].split()[0]) if 'counter packets ' in out else 0
 
 
-def test_best_effort_commands_through_5_percent_loss(two_hosts, tmp_path):
-    """Realtime loop, best-effort state and commands (depth 1), 5 % of host B's UDP packets
-    dropped (nftables in B's output chain: commands, relayed states, discovery). The plant applies
-    only commands it received, each at most command_timeout old, never a non-finite one; its
-    /diagnostics count the steps that got no answer in time."""
+def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
+    """The real-time loop, best-effort state and commands (depth 1), in three phases (one run, to
+    keep the file short): 5 % of host B's UDP packets dropped (nftables in B's output chain:
+    commands, relayed states, discovery alike); then every one (the link cut); then none.
+
+    With loss the plant applies only commands it received, each at most command_timeout old,
+    never a non-finite one, and its /diagnostics count the steps that got no answer in time.
+    Cut, it applies the last command for at most command_timeout, then zero torque (said and
+    counted), nothing else, until the controller's commands arrive again and are applied."""
     hosts, _veth = two_hosts
     loss_rule(hosts, 5)
     loop = RealtimeLoop(tmp_path, hosts)
+
+    def on_disk(key):
+        return max((int(d[key]) for d in plant_diagnostics_on_disk(loop.bag)), default=0)
     try:
-        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 2500)
+        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 1500)
+        lost = dropped(hosts)
+        timeouts_before = on_disk('commands_timeouts')
+        t_cut = time.time_ns()        # the recorder's receive times are this clock too
+        nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp', 'drop')
+        loop.wait_until(lambda: on_disk('commands_timeouts') > timeouts_before)
+        received = on_disk('commands_received')
+        nft(hosts['B'], 'flush', 'chain', 'inet', 'rdloss', 'out')          # the link is back, no loss
+        loop.wait_until(lambda: on_disk('commands_received') > received + 200)
         loop.stop()
     finally:
         loop.kill_all()
-    lost = dropped(hosts)
     assert lost > 0
     commands, efforts, diags = loop.read()
-    plant_diag = diags[-1]
     assert all(np.isfinite(e).all() for _t, e in efforts)
-    applied = [(t, e) for t, e in efforts if any(e)]          # zero torque: before the first command
-    ages = np.array([command_age(t, commands[e]) for t, e in applied if e in commands])
-    # each applied torque is a command the recorder also received (it misses some: the loss hits
-    # its copy independently), at most command_timeout (0.1 s) + scheduling slack older
-    assert ages.size >= 0.8 * len(applied), (ages.size, len(applied), len(commands))
+
+    # phase 1, 5 % loss: each applied torque is a command the recorder also received (it misses
+    # some: the loss hits its copy independently), at most command_timeout (0.1 s) + slack older
+    lossy = [(t, e) for t, e in efforts if any(e) and t < t_cut]
+    ages = np.array([command_age(t, commands[e]) for t, e in lossy if e in commands])
+    assert len(lossy) > 500 and ages.size >= 0.8 * len(lossy), (ages.size, len(lossy), len(commands))
     assert ages.max() < 0.1 + 0.05, np.sort(ages)[-10:]
-    assert plant_diag['fault'] == '', plant_diag
-    assert plant_diag['commands_non_finite'] == '0' and plant_diag['commands_malformed'] == '0', plant_diag
-    assert int(plant_diag['commands_received']) < int(plant_diag['steps']), plant_diag
-    assert int(plant_diag['loop_answered']) < int(plant_diag['loop_ticks']), plant_diag     # counted
-    print(f'5 % loss on host B: {lost} packets dropped; plant: {plant_diag["steps"]} steps, '
-          f'{plant_diag["commands_received"]} commands received, answered share '
-          f'{plant_diag["loop_answered_share"]}, timeouts {plant_diag["commands_timeouts"]}; applied '
-          f'command age p50 {np.median(ages) * 1e3:.2f} ms, max {ages.max() * 1e3:.2f} ms')
+    at_cut = next(d for d in reversed(diags) if int(d['commands_timeouts']) <= timeouts_before)
+    assert int(at_cut['commands_received']) < int(at_cut['steps']), at_cut
+    assert int(at_cut['loop_answered']) < int(at_cut['loop_ticks']), at_cut      # counted, not hidden
 
-
-def test_link_cut_zero_torque_then_resumes(two_hosts, tmp_path):
-    """Host B's sending is cut (every outgoing UDP packet dropped) while the real-time loop runs,
-    then restored: the plant applies the last command for at most command_timeout, then zero
-    torque (said in /diagnostics, counted), never anything else; when the link is back the
-    controller's commands are applied again."""
-    hosts, _veth = two_hosts
-    loss_rule(hosts, 0)
-    loop = RealtimeLoop(tmp_path, hosts)
-    try:
-        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 800)
-        nft(hosts['B'], 'add', 'rule', 'inet', 'rdloss', 'out', 'meta', 'l4proto', 'udp', 'counter', 'drop')
-        loop.wait_until(lambda: any(d['commands_timeouts'] != '0'
-                                    for d in plant_diagnostics_on_disk(loop.bag)))
-        received = max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))
-        nft(hosts['B'], 'flush', 'chain', 'inet', 'rdloss', 'out')          # the link is back
-        loop.wait_until(lambda: max(int(d['commands_received']) for d in plant_diagnostics_on_disk(loop.bag))
-                        > received + 200)
-        loop.stop()
-    finally:
-        loop.kill_all()
-    commands, efforts, diags = loop.read()
-    assert all(np.isfinite(e).all() for _t, e in efforts)
-    started = next(i for i, (_t, e) in enumerate(efforts) if any(e))
-    zero = [i for i in range(started, len(efforts)) if not any(efforts[i][1])]
-    assert zero, 'the plant never went to zero torque'
-    first_zero = zero[0]
+    # phase 2, cut: the held command (<= command_timeout old), then only zeros until phase 3
+    after_cut = next(i for i, (t, _e) in enumerate(efforts) if t >= t_cut)
+    first_zero = next(i for i in range(after_cut, len(efforts)) if not any(efforts[i][1]))
     resumed = next(i for i in range(first_zero, len(efforts)) if any(efforts[i][1]))
-    # before the zero-torque episode: the held last command for at most command_timeout
-    held = [command_age(t, commands[e]) for t, e in efforts[started:first_zero] if e in commands]
-    assert max(held) < 0.1 + 0.05, sorted(held)[-10:]
-    # the episode: only zeros until the first command after the link is back
+    held = [command_age(t, commands[e]) for t, e in efforts[after_cut:first_zero] if e in commands]
+    assert not held or max(held) < 0.1 + 0.05, sorted(held)[-10:]
     assert all(not any(e) for _t, e in efforts[first_zero:resumed])
     after = [(t, e) for t, e in efforts[resumed:] if any(e)]
-    assert len(after) > 100 and all(e in commands for _t, e in after[:20])
+    assert len(after) > 100 and sum(e in commands for _t, e in after) >= 0.9 * len(after)
+    assert 'no command: zero torque' in {d['_message'] for d in diags}
+    final = diags[-1]
+    assert final['fault'] == '' and final['commands_non_finite'] == '0' and final['commands_malformed'] == '0'
+    assert int(final['commands_timeouts']) > timeouts_before, final
     cut = (efforts[resumed][0] - efforts[first_zero][0]) / 1e9
-    messages = {d['_message'] for d in diags}
-    assert 'no command: zero torque' in messages, messages
-    assert int(diags[-1]['commands_timeouts']) >= 1 and diags[-1]['fault'] == '', diags[-1]
-    print(f'link cut: zero torque for {cut:.2f} s ({resumed - first_zero} states), the held command '
-          f'before it at most {max(held) * 1e3:.1f} ms old; {diags[-1]["commands_timeouts"]} timeout(s)')
+    print(f'5 % loss on host B: {lost} packets dropped; plant at the cut: {at_cut["steps"]} steps, '
+          f'{at_cut["commands_received"]} commands received, answered share {at_cut["loop_answered_share"]}, '
+          f'timeouts {at_cut["commands_timeouts"]}; applied command age p50 {np.median(ages) * 1e3:.2f} ms, '
+          f'max {ages.max() * 1e3:.2f} ms. Link cut: zero torque for {cut:.2f} s ({resumed - first_zero} '
+          f'states), the held command before it at most {max(held, default=0) * 1e3:.1f} ms old; '
+          f'{final["commands_timeouts"]} timeout(s) in all')
