@@ -33,9 +33,8 @@ def ros_args_error(argv) -> str | None:
             hint = ('a ROS 2 parameters file maps a node name (or /**) to ros__parameters: '
                     '{NAME: VALUE, ...}')
             try:
-                import yaml
-                with open(path) as f:
-                    data = yaml.safe_load(f)
+                from robot_dynamics.yaml_io import load_yaml_file
+                data = load_yaml_file(path)
                 if isinstance(data, dict) and 'nodes' in data:
                     hint = ('this is a robot-dynamics launch file: run it with '
                             f'`robot-dynamics launch {path}`; ' + hint)

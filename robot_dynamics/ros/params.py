@@ -18,11 +18,11 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
-import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from robot_dynamics.exceptions import RobotDynamicsError
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 Type = Parameter.Type
 
@@ -413,9 +413,8 @@ def unused_overrides(node, argv) -> list:
     warnings = []
     for path in files:
         try:
-            with open(path) as f:
-                data = yaml.safe_load(f)
-        except (OSError, yaml.YAMLError):
+            data = load_yaml_file(path)
+        except (OSError, YAMLInputError):
             continue                          # rcl has accepted it: nothing to add
         sections = list(_sections(data))
         mine = [(key, params) for key, params in sections if _node_pattern(key).match(fqn)]
