@@ -4,7 +4,8 @@ writes each message's numbers into copies of those bytes (the offsets come from
 benchmarks): 600 000 JointState in well under a second instead of ~10 s of ``serialize_message``.
 
 The strings and the array lengths are the template's; only numeric fields change. The result
-decodes with rclpy exactly like ``serialize_message`` of the same message (pinned by a test).
+decodes with rclpy exactly like ``serialize_message`` of the same message (pinned by a test), and
+has the length ``publish(msg)`` sends (no slack bytes after empty arrays).
 """
 from __future__ import annotations
 
@@ -17,11 +18,10 @@ class MessageBatch:
     """Rows of CDR bytes for messages like ``template`` (an rclpy message object)."""
 
     def __init__(self, template):
-        from rclpy.serialization import serialize_message
         self.type = msgdefs.type_name_of(template)
-        types = cdr.parse_schema(msgdefs.message_definition(self.type), self.type)
-        self.raw = np.frombuffer(serialize_message(template), np.uint8).copy()
-        self.layout = cdr.layout_of(types, self.type, self.raw)
+        # as publish(msg) sends it: serialize_message's slack after empty arrays cut off
+        self.raw = np.frombuffer(cdr.serialize(template), np.uint8).copy()
+        self.layout = cdr.layout_of(cdr.types_of(self.type), self.type, self.raw)
 
     @property
     def fields(self) -> dict:

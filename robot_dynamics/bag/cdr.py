@@ -14,20 +14,25 @@ CDR as ROS 2 Jazzy's Fast DDS writes it (XCDR1, plain CDR):
   from the end of the header; a ``string`` is a uint32 length (bytes including the NUL) and the
   bytes; a sequence ``T[]`` is a uint32 count then the elements; the elements of an **empty**
   sequence are not aligned (no padding after its count); fixed arrays ``T[N]`` have no count;
-* padding bytes are not initialised (they differ between processes: never compare them), and the
-  buffer may be longer than what the fields use (Fast CDR reserves worst-case padding).
+* padding bytes are not initialised (they differ between processes: never compare them);
+* the message ends with its last field: ``publish(msg)`` sends exactly that many bytes. The buffer
+  that ``rclpy.serialization.serialize_message()`` returns is sized by an estimate and can be
+  longer when a ``float64[]`` is empty (the alignment its elements would have needed): 4 or 8
+  unused bytes at the end of the buffer, measured with these wheels. Strict readers (``rosbags``) refuse those bytes ("CDR message size mismatch");
+  :func:`serialize` cuts them, :func:`message_end` says where the fields end.
 
 Only the length prefixes, string bytes and the encapsulation id define a layout; padding and numbers
 do not. ``wstring`` fields and other encapsulations are not handled here (:class:`NotColumnar`).
 """
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from robot_dynamics.bag.msgdefs import DELIMITER, split_type
+from robot_dynamics.bag.msgdefs import DELIMITER, message_definition, split_type, type_name_of
 
 SIZES = {'bool': 1, 'byte': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2, 'uint16': 2, 'int32': 4,
          'uint32': 4, 'float32': 4, 'int64': 8, 'uint64': 8, 'float64': 8}
@@ -116,7 +121,8 @@ class Layout:
 
     ``numbers``: path -> (dtype, offset, count, shape) of numeric fields (shape () for a scalar);
     ``strings``: path -> str or tuple of str; ``struct_pos``: byte positions that define the layout
-    (encapsulation id, length prefixes, string bytes); ``struct_bytes``: their values.
+    (encapsulation id, length prefixes, string bytes); ``struct_bytes``: their values; ``end``:
+    where the last field ends (``length - end`` bytes follow it).
     """
 
     length: int
@@ -124,6 +130,7 @@ class Layout:
     strings: dict = field(default_factory=dict)
     struct_pos: np.ndarray = None
     struct_bytes: bytes = b''
+    end: int = 0
 
     @property
     def key(self):
@@ -207,9 +214,39 @@ def layout_of(types: dict, root_type: str, buf) -> Layout:
     if len(buf) < 4:
         raise NotColumnar(f'message of {len(buf)} bytes has no CDR header')
     w = _Walker(types, buf)
-    w.walk(root_type, 4, '')
+    end = w.walk(root_type, 4, '')
     pos = np.array(w.struct, dtype=np.int64)
-    return Layout(len(buf), w.numbers, w.strings, pos, bytes(np.frombuffer(buf, np.uint8)[pos]))
+    return Layout(len(buf), w.numbers, w.strings, pos, bytes(np.frombuffer(buf, np.uint8)[pos]), end)
+
+
+def message_end(types: dict, root_type: str, buf) -> int:
+    """The byte where the last field of the serialised message ``buf`` ends (= ``len(buf)`` for
+    the bytes ``publish(msg)`` sends). Raises :class:`NotColumnar` for bytes it cannot walk."""
+    return layout_of(types, root_type, buf).end
+
+
+def slack(layout: Layout) -> int:
+    """Bytes after the last field that are not CDR's padding of the message to a multiple of 4
+    (the alignment an RTPS payload may carry, which readers accept): 0 for a well-formed message."""
+    extra = layout.length - layout.end
+    return 0 if extra == 0 or (layout.length % 4 == 0 and extra < 4) else extra
+
+
+@functools.lru_cache(maxsize=64)
+def types_of(type_name: str) -> dict:
+    """The parsed installed definition of ``pkg/msg/Type`` (:func:`parse_schema`), cached.
+    Raises UnknownMessageType when it is not installed."""
+    return parse_schema(message_definition(type_name), '/'.join(split_type(type_name)))
+
+
+def serialize(msg) -> bytes:
+    """A message object serialised by rclpy and cut to the end of its last field: the bytes
+    ``publish(msg)`` sends (``serialize_message`` alone may leave slack after empty sequences).
+    Imports rclpy when called."""
+    from rclpy.serialization import serialize_message
+    raw = serialize_message(msg)
+    name = '/'.join(split_type(type_name_of(msg)))
+    return raw[:message_end(types_of(name), name, raw)]
 
 
 def values(layout: Layout, buf) -> dict:

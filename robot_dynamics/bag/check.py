@@ -19,7 +19,11 @@ What is checked, and why rosbag2 cares:
   ``offered_qos_profiles`` (parseable v9 YAML) and ``topic_type_hash`` (``RIHS01_`` + 64 hex, equal to
   the installed type's hash when the type is installed); the ``rosbag2`` Metadata record with
   ``serialized_metadata``; absolute topic names; the first message of every topic decodes with its
-  schema.
+  schema; no message of a topic with a ``ros2msg`` schema has bytes after the end of its last field
+  (beyond CDR's padding of the message to a multiple of 4): rosbags refuses such a message ("CDR
+  message size mismatch"). ``publish(msg)`` sends the exact size; the buffer of
+  ``rclpy.serialization.serialize_message()`` has 4 or 8 bytes of slack when a ``float64[]`` is
+  empty, so a bag written from it has them.
 """
 from __future__ import annotations
 
@@ -179,6 +183,7 @@ def _check_file(bag: Bag, fi: int) -> list:
     out += _check_schemas_channels(f)
     out += _check_rosbag2_record(bag, f)
     out += _check_first_messages(bag, fi)
+    out += _check_message_ends(bag, fi)
     return out
 
 
@@ -398,4 +403,75 @@ def _check_first_messages(bag: Bag, fi: int) -> list:
             except cdr.NotColumnar as exc:
                 if 'not supported' not in str(exc) and 'encapsulation' not in str(exc):
                     out.append(f'channel {ch.topic}: the first message does not decode with its schema ({exc})')
+    return out
+
+
+def _check_message_ends(bag: Bag, fi: int) -> list:
+    """Every message of the topics with a ``ros2msg`` schema, walked by layout (messages that share
+    a layout share where their fields end): bytes after the last field."""
+    f = bag.files[fi]
+    decoders = {}
+    for cid, ch in f.channels.items():
+        schema = f.schemas.get(ch.schema_id)
+        if not f.channel_counts.get(cid) or schema is None or schema.encoding != 'ros2msg' or not schema.data:
+            continue
+        try:
+            decoders[cid] = cdr.ColumnDecoder(schema.data.decode('utf-8'), schema.name)
+        except (cdr.NotColumnar, UnknownMessageType, UnicodeDecodeError):
+            continue                     # the schema check says why
+    if not decoders:
+        return []
+    counts = dict.fromkeys(decoders, 0)
+    loose_layouts = {cid: [] for cid in decoders}       # messages walked one by one: their layouts
+
+    def feed(rows):
+        by = {}
+        for cid, _seq, _lt, _pt, data in rows:
+            if cid in decoders:
+                by.setdefault((cid, len(data)), []).append(data)
+        for (cid, length), datas in by.items():
+            arr = np.frombuffer(b''.join(datas), np.uint8).reshape(len(datas), length)
+            index = np.arange(counts[cid], counts[cid] + len(datas))
+            counts[cid] += len(datas)
+            try:
+                decoders[cid].add(arr, index)
+            except cdr.NotColumnar:      # some message does not walk: the others one by one
+                dec = decoders[cid]
+                for row in arr:
+                    try:
+                        loose_layouts[cid].append(cdr.layout_of(dec.types, dec.root, row))
+                    except cdr.NotColumnar:
+                        pass             # not this check's finding (the first-message check names it)
+
+    wanted = set(decoders)
+    for c in f.chunks:
+        if c.channels is not None and not (c.channels & wanted):
+            continue
+        try:
+            feed(bag._chunk_messages(c, wanted))
+        except BagError:
+            continue                     # reported by the CRC / structure checks
+    if f.loose:
+        feed([(m.cid, m.seq, m.lt, m.pt, m.data) for m in bag._read_loose(fi)])
+    out = []
+    for cid, dec in decoders.items():
+        shapes = {}
+        for g in dec.finish():
+            if cdr.slack(g.layout):
+                key = (g.layout.length, g.layout.end)
+                shapes[key] = shapes.get(key, 0) + len(g.index)
+        for lay in loose_layouts[cid]:
+            if cdr.slack(lay):
+                shapes[(lay.length, lay.end)] = shapes.get((lay.length, lay.end), 0) + 1
+        if not shapes:
+            continue
+        bad = sum(shapes.values())
+        (length, end), _n = max(shapes.items(), key=lambda kv: kv[1])
+        extras = sorted({a - b for a, b in shapes})
+        many = f'{extras[0]} to {extras[-1]}' if len(extras) > 1 else f'{extras[0]}'
+        example = f'{length} bytes, the fields end at {end}'
+        out.append(f'topic {f.channels[cid].topic}: {bad} of {counts[cid]} messages have {many} bytes after '
+                   f'the end of their last field ({"e.g. " if len(shapes) > 1 else ""}{example}); strict '
+                   f'readers (rosbags: "CDR message size mismatch") refuse them; publish(msg) sends the exact '
+                   f'size, rclpy.serialization.serialize_message() may not')
     return out

@@ -34,7 +34,7 @@ from pathlib import Path
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
 
-from robot_dynamics.bag import msgdefs, qos as qosmod
+from robot_dynamics.bag import cdr, msgdefs, qos as qosmod
 from robot_dynamics.bag.errors import BagError
 
 METADATA_VERSION = 9
@@ -296,13 +296,13 @@ class BagWriter:
             self._chunk_first = log_time
 
     def write_message(self, topic, msg, log_time: int, publish_time=None, sequence: int = 0):
-        """Serialise a message object with rclpy and :meth:`write` it (the topic is added with no
+        """Serialise a message object with rclpy, as ``publish(msg)`` sends it (no slack bytes,
+        :func:`robot_dynamics.bag.cdr.serialize`), and :meth:`write` it (the topic is added with no
         QoS offers if it is new)."""
-        from rclpy.serialization import serialize_message
         name = absolute_topic(topic)
         if name not in self.topics:
             self.add_topic(name, msgdefs.type_name_of(msg))
-        self.write(name, serialize_message(msg), log_time, publish_time, sequence)
+        self.write(name, cdr.serialize(msg), log_time, publish_time, sequence)
 
     def flush(self):
         """Close the chunk in progress (if any) and hand it to the kernel."""

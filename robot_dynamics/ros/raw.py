@@ -13,7 +13,7 @@ one the walker cannot read raises :class:`~robot_dynamics.bag.cdr.NotColumnar`, 
 falls back to rclpy's deserializer. :class:`SerializedTemplate` is the other direction.
 
 No rclpy import at module level (only :class:`SerializedTemplate` uses rclpy's serializer, when
-one is built).
+one is built, through :func:`robot_dynamics.bag.cdr.serialize`).
 """
 from __future__ import annotations
 
@@ -134,9 +134,13 @@ class SerializedTemplate:
 
     rclpy serialises a message in Python-wrapped C code on every ``publish`` (14 µs for the
     56-name controller_terms here); the names never change, only the stamp and the float64
-    arrays. The template is serialised by rclpy itself with sentinel values in those fields;
-    their byte offsets are found by searching for the sentinels, and the arrays are exposed as
-    numpy views (``self.arrays[field]``) into the buffer. ``publish(pub)`` hands the bytes to
+    arrays. The template is serialised by rclpy itself with sentinel values in those fields and
+    cut to the end of its last field (:func:`robot_dynamics.bag.cdr.serialize`):
+    ``serialize_message`` leaves slack bytes after an empty ``float64[]`` (controller_terms'
+    position and velocity) that ``publish(msg)`` does not send and strict readers refuse, so the
+    template holds exactly the bytes ``publish(msg)`` would send. The sentinels' byte offsets are
+    found by searching for them, and the arrays are exposed as numpy views
+    (``self.arrays[field]``) into the buffer. ``publish(pub)`` hands the bytes to
     ``Publisher.publish`` (which accepts serialized messages).
 
     Args:
@@ -150,14 +154,14 @@ class SerializedTemplate:
     def __init__(self, msg, arrays: dict, stamp: bool = True):
         import struct
 
-        from rclpy.serialization import serialize_message
+        from robot_dynamics.bag.cdr import serialize
 
         self._struct = struct
         for k, (field, n) in enumerate(arrays.items()):
             setattr(msg, field, [self._sentinel(k, i) for i in range(n)])
         if stamp:
             msg.header.stamp.sec, msg.header.stamp.nanosec = self._SEC, self._NSEC
-        buf = bytearray(serialize_message(msg))
+        buf = bytearray(serialize(msg))
         self.buf = buf
         self.arrays = {}
         for k, (field, n) in enumerate(arrays.items()):

@@ -41,6 +41,33 @@ def test_the_demo_runs_and_writes_both_bags_and_the_report(demo_run):
     assert (out / 'trajectory.yaml').is_file()
 
 
+def test_every_message_of_both_bags_decodes_with_rosbags(demo_run):
+    """Every topic of the loop (plant's joint_states, the generator's setpoint and trajectory, the
+    controller's pre-serialized effort_commands, controller_state, controller_terms) as recorded:
+    rosbags' AnyReader with the Jazzy typestore decodes every message (no slack bytes after the
+    terms' empty position/velocity), and bag check finds nothing."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from robot_dynamics.bag.check import check_bag
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for law in ('pd_gravity', 'computed_torque'):
+        bag = out / 'bags' / law
+        with open_bag(bag) as b:
+            counts = {t.name: t.message_count for t in b.topics.values()}
+        decoded = dict.fromkeys(counts, 0)
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+            for conn, _t, raw in r.messages():
+                msg = r.deserialize(raw, conn.msgtype)
+                decoded[conn.topic] += 1
+                if conn.topic == '/controller_terms' and decoded[conn.topic] == 1:
+                    assert msg.position.size == 0 and msg.effort.size == len(msg.name) > 0
+        assert decoded == counts
+        assert {'/joint_states', '/effort_commands', '/controller_state', '/controller_terms'} <= set(counts)
+        assert check_bag(bag) == []
+
+
 def _figures(out, law):
     return json.loads((out / 'report' / law / 'summary.json').read_text())
 

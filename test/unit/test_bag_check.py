@@ -9,6 +9,7 @@ from mcap.writer import IndexType, Writer
 from rclpy.serialization import serialize_message
 
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag.check import check_bag
@@ -174,3 +175,28 @@ def test_file_without_statistics_and_indexes(tmp_path):
                    'have no message index records', "encoding 'ros1msg', expected ros2msg",
                    'not a pkg/msg/Type name', 'topic name is not absolute', "message encoding 'ros1'"]:
         assert expect in text, (expect, text)
+
+
+def test_bytes_past_the_last_field_are_reported(tmp_path):
+    """rclpy's serialize_message leaves slack after an empty float64[] (here 8 bytes: velocity and
+    effort empty); rosbags refuses such a message ("CDR message size mismatch"), so check says
+    which topic, how many messages and how many bytes. A message cut to its fields, or padded to a
+    multiple of 4 bytes (CDR's alignment, which rosbags accepts), is no finding."""
+    path = tmp_path / 'slack'
+    slack = serialize_message(JointState(name=['a', 'b'], position=[1.0, 2.0]))
+    exact = slack[:68]        # 4 header + 8 stamp + 5 frame_id + 3 pad + 4 + 8 + 8 names + 4 + 16 + 4 + 4
+    with BagWriter(path) as w:
+        w.add_topic('/joint_states', JS)
+        w.add_topic('/controller_terms', JS)
+        w.add_topic('/note', 'std_msgs/msg/String')
+        for k in range(20):
+            w.write('/joint_states', serialize_message(js(k)), T0 + k * 1_000_000)     # arrays filled: exact
+            w.write('/controller_terms', slack if k % 2 else exact, T0 + k * 1_000_000 + 1)
+            w.write('/note', serialize_message(String(data='ab')) + b'\x00', T0 + k * 1_000_000 + 2)  # 11 + 1
+    findings = check_bag(path)
+    assert len(findings) == 1, findings
+    assert findings[0] == ('slack_0.mcap: topic /controller_terms: 10 of 20 messages have 8 bytes after the end '
+                           'of their last field (76 bytes, the fields end at 68); strict readers (rosbags: "CDR '
+                           'message size mismatch") refuse them; publish(msg) sends the exact size, '
+                           'rclpy.serialization.serialize_message() may not'), findings
+    assert bag_main(['check', str(path)]) == 1

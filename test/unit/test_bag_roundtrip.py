@@ -249,3 +249,43 @@ def test_check_cli_passes_on_a_written_bag(bag, capsys):
     assert bag_main(['info', str(path)]) == 0
     out = capsys.readouterr().out
     assert '/joint_states' in out and 'closed' in out and 'reliable' in out
+
+
+def _rosbags_messages(path):
+    """Every message of the bag decoded by rosbags (AnyReader, the Jazzy typestore)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    out = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        for conn, _t, raw in r.messages():
+            out.setdefault(conn.topic, []).append(r.deserialize(raw, conn.msgtype))
+    return out
+
+
+def test_empty_arrays_from_write_message_and_write_run_bag_decode_with_rosbags(tmp_path):
+    """Messages with empty float64[] (JointState without velocity/effort, the controller_terms
+    layout, an empty Float64MultiArray) as the package writes them: no slack bytes, so rosbags
+    reads every one and bag check has no finding."""
+    from robot_dynamics.analysis.synthetic import write_run_bag
+    path = tmp_path / 'empty'
+    with BagWriter(path) as w:
+        for k in range(5):
+            w.write_message('/joint_states', JointState(name=['a', 'b'], position=[float(k), 1.0]), T0 + k)
+            w.write_message('/empty', JointState(), T0 + k)
+            w.write_message('/effort_commands', Float64MultiArray(), T0 + k)
+    got = _rosbags_messages(path)
+    assert [list(m.position) for m in got['/joint_states']] == [[float(k), 1.0] for k in range(5)]
+    assert all(m.velocity.size == 0 and m.effort.size == 0 for m in got['/joint_states'])
+    assert len(got['/empty']) == 5 and all(m.data.size == 0 for m in got['/effort_commands'])
+    assert check_bag(path) == []
+
+    n, joints = 50, ['j1', 'j2']
+    t = np.arange(n, dtype=np.int64) * 1_000_000 + T0
+    q = np.random.default_rng(1).normal(size=(n, 2))
+    run = tmp_path / 'run'
+    write_run_bag(run, joints=joints, stamp_ns=t, q=q, qd=q, tau=q, q_d=q, qd_d=q, tau_cmd=q,
+                  terms={'feedback': q, 'gravity': -q})
+    got = _rosbags_messages(run)
+    assert len(got['/controller_terms']) == n and got['/controller_terms'][0].position.size == 0
+    np.testing.assert_array_equal([m.position for m in got['/joint_states']], q)
+    assert check_bag(run) == []
