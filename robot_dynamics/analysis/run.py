@@ -221,7 +221,8 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
     if CONTROLLER_STATE in by:
         cs = joint_table(by[CONTROLLER_STATE], js.joints)
         keep, pos, unmatched = _match_stamps(stamp, cs.stamp_ns, cs.log_ns)
-        direct = pos.size == N and np.array_equal(pos, np.arange(N)) and np.array_equal(keep, np.arange(N))
+        direct = (cs.stamp_ns.size == N and pos.size == N and np.array_equal(pos, np.arange(N))
+                  and np.array_equal(keep, np.arange(N)))
         for attr, src in (('q_d', cs.position), ('qd_d', cs.velocity), ('tau_cmd', cs.effort)):
             if direct:       # one answer per state, in order: the decoded arrays as they are
                 setattr(series, attr, src)
