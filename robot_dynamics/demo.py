@@ -17,6 +17,8 @@ Gains: both laws get the same closed-loop bandwidth ω (``--bandwidth``, rad/s),
 computed torque K_p = ω², K_d = 2ω (1/s², 1/s, multiplied by D(q) inside the law); PD + gravity
 K_p = ω² D_ii(q₀), K_d = 2ω D_ii(q₀) (N m/rad, N m s/rad) with D(q₀) the mass matrix at the start.
 So the comparison shows what the model terms (D q̈_d, C q̇, coupling) buy, not a gain difference.
+These are the controller's own default gains (``bandwidth_gains``, with its cap for a 1 ms loop,
+which 20 rad/s does not reach), passed explicitly so the report can print them.
 
 ``--lesson gravity`` runs the plain-PD lesson instead (:mod:`robot_dynamics.lessons.gravity`).
 """
@@ -84,15 +86,12 @@ def choose_trajectory(model, trajectory_file=None):
 
 
 def demo_gains(model, q0, law, bandwidth):
-    """(kp, kd) lists for ``law`` with closed-loop bandwidth ω = ``bandwidth`` (see module docstring)."""
-    w = float(bandwidth)
-    n = model.dof
-    if law == 'computed_torque':
-        return [w * w] * n, [2.0 * w] * n
-    if law in ('pd', 'pd_gravity'):
-        d = np.diag(model.mass_matrix(np.asarray(q0, dtype=float)))
-        return [float(w * w * x) for x in d], [float(2.0 * w * x) for x in d]
-    return [0.0] * n, [0.0] * n
+    """(kp, kd) lists for ``law`` with closed-loop bandwidth ω = ``bandwidth``, critically damped
+    (see module docstring): the controller's own default-gain rule
+    (:func:`robot_dynamics.control.gains.bandwidth_gains`) at the trajectory's start."""
+    from robot_dynamics.control.gains import bandwidth_gains
+    kp, kd, _w = bandwidth_gains(model, law, q0, bandwidth, 1.0)
+    return kp.tolist(), kd.tolist()
 
 
 # --- the monitor: sim time and the plan, from inside this process -----------------------------

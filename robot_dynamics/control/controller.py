@@ -30,6 +30,11 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   the loop (holding the position measured then, unless a fresh setpoint is there).
   A timeout of 0 disables the check; any other is between :data:`TIMEOUT_MIN` and
   :data:`TIMEOUT_MAX` s (a value in between 0 and the minimum would round to "off").
+* **Default gains** (``kp`` / ``kd`` empty, the default): from the closed-loop ``bandwidth`` ω and
+  ``damping_ratio`` ζ (:func:`~robot_dynamics.control.gains.bandwidth_gains`): computed torque
+  ω², 2ζω; PD laws ω² D_ii(q₀), 2ζω D_ii(q₀) with q₀ the **first measured position** (the start
+  configuration; until then no command is computed), kept for the life of the controller (a
+  later law or bandwidth change uses the same q₀). An explicit ``kp`` or ``kd`` wins.
 
 Determinism: the command depends only on the inputs, the settings and the times passed in;
 equal inputs give bit-identical outputs.
@@ -42,7 +47,7 @@ from typing import Optional
 
 import numpy as np
 
-from robot_dynamics.control.gains import ControlConfigError
+from robot_dynamics.control.gains import ControlConfigError, bandwidth_gains
 from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap, finite
 from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
@@ -55,8 +60,10 @@ WRENCH_CAUSES = ('non_finite', 'unknown_frame')
 # settings (the node's runtime parameters of the same names) and their defaults
 DEFAULTS = {
     'control_law': 'pd_gravity',
-    'kp': [100.0],
-    'kd': [20.0],
+    'kp': [],                   # []: from bandwidth and damping_ratio (bandwidth_gains)
+    'kd': [],
+    'bandwidth': 20.0,          # rad/s, closed-loop natural frequency of the default gains
+    'damping_ratio': 1.0,
     'effort_limits': [],
     'gravity': [],
     'reference_acceleration': 'differentiate',
@@ -167,6 +174,9 @@ class TorqueControllerCore:
         self._wrench_ns = None
         self._held = []                 # (stamp_ns, q, qd_received, qd, ff, outside), by stamp
         self._last_state_stamp = None
+        self.q_start = None             # the first measured position: D(q0) of the default gains
+        self._gains_pending = False
+        self.gain_info = None
         self.settings = {}
         self.configure(**{**DEFAULTS, **settings})
 
@@ -186,7 +196,9 @@ class TorqueControllerCore:
         if unknown:
             raise ControlConfigError(f'unknown controller setting(s) {unknown}; known: {", ".join(DEFAULTS)}')
         merged = {**self.settings, **settings}
-        law, ref, gravity, timeouts = self._build(merged)
+        law, ref, gravity, timeouts, info = self._build(merged)
+        self.gain_info = info
+        self._gains_pending = info['pending']
         self.model.gravity = gravity
         if ref.mode != getattr(getattr(self, 'reference', None), 'mode', None):
             self.reference = ref
@@ -218,8 +230,8 @@ class TorqueControllerCore:
                                      f'(m/s^2, base frame), got {g.tolist()}')
         else:
             gravity = g
-        law = make_law(s['control_law'], self.model, self._to_model_order(s['kp']),
-                       self._to_model_order(s['kd']), self._to_model_order(s['effort_limits']))
+        kp, kd, info = self._gains(s)
+        law = make_law(s['control_law'], self.model, kp, kd, self._to_model_order(s['effort_limits']))
         if s['reference_acceleration'] not in REFERENCE_MODES:
             raise ControlConfigError(f'reference_acceleration: must be one of {", ".join(REFERENCE_MODES)}, '
                                      f'got {s["reference_acceleration"]!r}')
@@ -231,7 +243,39 @@ class TorqueControllerCore:
                 raise ControlConfigError(f'{key}: must be 0 (off) or a number of seconds from '
                                          f'{TIMEOUT_MIN:g} to {TIMEOUT_MAX:g}, got {v!r}')
             timeouts.append(int(round(v * 1e9)))
-        return law, ref, gravity, tuple(timeouts)
+        return law, ref, gravity, tuple(timeouts), info
+
+    def _gains(self, s):
+        """(kp, kd, info) in model order: the explicit ``kp`` / ``kd``, or for an empty one the
+        default gains from ``bandwidth`` and ``damping_ratio`` (D(q₀) at the first measured
+        position; before it, at the clamped zero position, never used for a command)."""
+        auto = tuple(k for k in ('kp', 'kd') if np.size(s[k]) == 0)
+        law = s['control_law']
+        needs_q0 = law in ('pd', 'pd_gravity') and bool(auto)
+        q0 = self.q_start
+        if q0 is None:
+            q0 = np.clip(np.zeros(self.n), self.lower, self.upper)
+        kp_b, kd_b, w = bandwidth_gains(self.model, law, q0, s['bandwidth'], s['damping_ratio'])
+        kp = kp_b if 'kp' in auto else self._to_model_order(s['kp'])
+        kd = kd_b if 'kd' in auto else self._to_model_order(s['kd'])
+        info = {'auto': auto, 'omega': w, 'capped': w < float(s['bandwidth']),
+                'pending': needs_q0 and self.q_start is None, 'uses_q0': needs_q0}
+        return kp, kd, info
+
+    def gains_text(self) -> str:
+        """One line on where the gains come from, in ``joints`` order (for the node's log)."""
+        info, g = self.gain_info, self.law.gains
+        kp, kd = _fmt(g.kp[self.out_index]), _fmt(g.kd[self.out_index])
+        if not info['auto'] or self.law.name not in ('pd', 'pd_gravity', 'computed_torque'):
+            return f'gains kp={kp}, kd={kd}'
+        s = self.settings
+        w = (f'{info["omega"]:g} rad/s (capped from {s["bandwidth"]:g}: the fastest closed-loop '
+             f'rate x 1 ms <= 0.5)'
+             if info['capped'] else f'{info["omega"]:g} rad/s')
+        where = ' with D(q0) at the first measured position' if info['uses_q0'] else ''
+        which = ' and '.join(info['auto'])
+        return (f'{which} from bandwidth {w}, damping ratio {s["damping_ratio"]:g}{where}: '
+                f'kp={kp}, kd={kd}')
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -259,18 +303,25 @@ class TorqueControllerCore:
             self._last_state_stamp = stamp_ns
         self.state = State(q, qd)
         event = None
+        if self.q_start is None:
+            self.q_start = q.copy()
+            if self._gains_pending:          # the default PD gains need D(q0): now they have it
+                self.configure()
+                event = self.gains_text()
         mode = self.mode
         if mode == WAITING or mode == STOPPED:
             if mode == STOPPED:
                 c['events.resumed'] += 1
             if self._setpoint is not None and not self._setpoint_stale(now_ns):
                 self.mode = TRACKING
-                event = 'tracking the setpoint' if mode == WAITING else 'fresh joint_states: resumed, tracking the setpoint'
+                track = 'tracking the setpoint' if mode == WAITING else 'fresh joint_states: resumed, tracking the setpoint'
+                event = track if event is None else f'{track}; {event}'
             else:
                 self._start_hold(q)
-                event = (f'holding the first measured position {_fmt(q)} until a setpoint arrives'
-                         if mode == WAITING else
-                         f'fresh joint_states: resumed, holding the measured position {_fmt(q)}')
+                hold = (f'holding the first measured position {_fmt(q)} until a setpoint arrives'
+                        if mode == WAITING else
+                        f'fresh joint_states: resumed, holding the measured position {_fmt(q)}')
+                event = hold if event is None else f'{hold}; {event}'
         elif mode == TRACKING and self._setpoint_stale(now_ns):
             c['events.setpoint_stale'] += 1
             self._setpoint = None

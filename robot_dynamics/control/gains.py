@@ -100,3 +100,57 @@ class EffortLimits:
 
     def __repr__(self):
         return f'EffortLimits({self.limit.tolist()})'
+
+
+# --- default gains from a closed-loop bandwidth ------------------------------------------------
+
+CONTROL_PERIOD = 1e-3       # s: the loop period the cap below assumes (1 kHz, the plant's default dt)
+MAX_RATE_STEP = 0.5         # the fastest closed-loop rate times CONTROL_PERIOD stays at most this
+BANDWIDTH_LAWS = ('pd', 'pd_gravity', 'computed_torque')
+
+
+def coupling_factor(mass_matrix) -> float:
+    """λ_max(D⁻¹ diag(D)) ≥ 1: how much faster than 2ζω the fastest mode of diagonal gains
+    K = c·diag(D) is, because the joints are coupled (1 for a diagonal D; 9.1 for the UR5e at
+    zero, whose wrist inertias are small next to what moves with them)."""
+    D = np.asarray(mass_matrix, dtype=float)
+    lam = np.linalg.eigvals(np.linalg.solve(D, np.diag(np.diag(D))))
+    return max(1.0, float(lam.real.max()))
+
+
+def bandwidth_gains(model, law: str, q0, bandwidth: float, damping_ratio: float,
+                    period: float = CONTROL_PERIOD):
+    """Gains that close the loop with natural frequency ω = ``bandwidth`` (rad/s) and damping
+    ratio ζ = ``damping_ratio``; returns ``(kp, kd, omega)``: (n,) arrays in model order and the ω
+    used.
+
+    * ``computed_torque``: K_p = ω², K_d = 2ζω (1/s², 1/s): ë + K_d ė + K_p e = 0 on a perfect
+      model;
+    * ``pd``, ``pd_gravity``: K_p = ω² D_ii(q₀), K_d = 2ζω D_ii(q₀) (N m/rad, N m s/rad), D(q₀)
+      the mass matrix at ``q0``: each joint, alone, gets ω and ζ;
+    * ``gravity``: zeros (no feedback).
+
+    The cap: a discrete loop is stable only while its fastest rate times the period is small
+    (semi-implicit Euler at step h: h·K_d/D_ii < 2, < 1 when the command lags one step). The
+    fastest rates of these gains are 2ζω·λ (damping) and ω·√λ (stiffness), λ =
+    :func:`coupling_factor` of D(q₀) (1 for computed torque); ω is lowered until both, times
+    ``period``, are at most :data:`MAX_RATE_STEP` (0.5). At ω = 20 rad/s, ζ = 1 and 1 ms no
+    bundled model is capped (the UR5e's rate is 364 1/s: 0.36).
+
+    Raises:
+        ControlConfigError: bandwidth or damping ratio not finite and > 0.
+    """
+    for name, v in (('bandwidth', bandwidth), ('damping_ratio', damping_ratio)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ControlConfigError(f'{name}: must be a finite number > 0, got {v!r}')
+    n = model.dof
+    if law not in BANDWIDTH_LAWS:
+        return np.zeros(n), np.zeros(n), float(bandwidth)
+    if law == 'computed_torque':
+        d, lam = np.ones(n), 1.0
+    else:
+        D = model.mass_matrix(np.asarray(q0, dtype=float))
+        d, lam = np.diag(D).copy(), coupling_factor(D)
+    w = min(float(bandwidth), MAX_RATE_STEP / (period * 2.0 * damping_ratio * lam),
+            MAX_RATE_STEP / (period * math.sqrt(lam)))
+    return w * w * d, 2.0 * damping_ratio * w * d, w

@@ -71,10 +71,20 @@ SPECS = [
               validate=one_of(*LAWS)),
     ParamSpec('kp', Type.DOUBLE_ARRAY, DEFAULTS['kp'],
               'Proportional gain per joint (one value = all joints), >= 0. pd/pd_gravity: N m/rad; '
-              'computed_torque: 1/s^2 (omega^2).', validate=finite_list(min_value=0.0, allow_empty=False)),
+              'computed_torque: 1/s^2 (omega^2). Default []: from bandwidth and damping_ratio.',
+              validate=finite_list(min_value=0.0)),
     ParamSpec('kd', Type.DOUBLE_ARRAY, DEFAULTS['kd'],
               'Derivative gain per joint (one value = all joints), >= 0. pd/pd_gravity: N m s/rad; '
-              'computed_torque: 1/s (2 zeta omega).', validate=finite_list(min_value=0.0, allow_empty=False)),
+              'computed_torque: 1/s (2 zeta omega). Default []: from bandwidth and damping_ratio.',
+              validate=finite_list(min_value=0.0)),
+    ParamSpec('bandwidth', Type.DOUBLE, DEFAULTS['bandwidth'],
+              'rad/s: closed-loop natural frequency omega of the default gains (kp/kd empty): '
+              'computed_torque omega^2, 2 zeta omega; pd/pd_gravity omega^2 D_ii(q0), 2 zeta omega D_ii(q0), '
+              'q0 = the first measured position; lowered so that the fastest closed-loop rate x 1 ms <= 0.5.',
+              validate=in_range(0.0, 10000.0, 'rad/s', lo_open=True)),
+    ParamSpec('damping_ratio', Type.DOUBLE, DEFAULTS['damping_ratio'],
+              'Damping ratio zeta of the default gains (1 = critically damped), > 0.',
+              validate=in_range(0.0, 100.0, lo_open=True)),
     ParamSpec('effort_limits', Type.DOUBLE_ARRAY, [],
               'Saturation |tau_i| <= limit_i per joint (one value = all joints), N m (N for prismatic), '
               '> 0, .inf = none. Default []: the model\'s effort limits.', validate=_limits_check),
@@ -272,9 +282,11 @@ def make_node(**node_kwargs):
                                          apply=self._apply)
             self._sim_time = bool(self.get_parameter('use_sim_time').value)
             self.add_post_set_parameters_callback(self._on_use_sim_time)
+            gains = ('gains from bandwidth and D(q0) at the first measured position'
+                     if self.core.gain_info['pending'] else self.core.gains_text())
             self._log.info(
                 f'model {model.name!r} ({model.source}), joints {list(self.core.joints)}, law '
-                f'{values["control_law"]}, effort limits {self.core.law.limits.limit.tolist()}; '
+                f'{values["control_law"]}, {gains}, effort limits {self.core.law.limits.limit.tolist()}; '
                 f'waiting for {self.resolve_topic_name(topics.JOINT_STATES)}')
             # everything allocated so far (model, modules) lives as long as the node: keep it
             # out of the collector's full passes, which would otherwise pause a callback
@@ -293,7 +305,10 @@ def make_node(**node_kwargs):
             self._singular_threshold = float(candidate['singularity_threshold'])
             if 'state_timeout' in changed:
                 self._make_watchdog()
-            self._log.info('parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed))
+            text = 'parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed)
+            if set(changed) & {'control_law', 'kp', 'kd', 'bandwidth', 'damping_ratio'}:
+                text += '; ' + self.core.gains_text()
+            self._log.info(text)
 
         def _on_use_sim_time(self, params):
             for p in params:
@@ -461,6 +476,8 @@ def make_node(**node_kwargs):
             loop = []
             loop.append(kv('mode', core.mode))
             loop.append(kv('control_law', core.settings['control_law']))
+            loop.append(kv('kp', ', '.join(_num(x) for x in core.law.gains.kp[core.out_index])))
+            loop.append(kv('kd', ', '.join(_num(x) for x in core.law.gains.kd[core.out_index])))
             loop.append(kv('commands', counters['commands']))
             loop.append(kv('commands_in_window', commands))
             for label, w, unit in (('compute_time', self._compute_us, 'us'),

@@ -176,3 +176,22 @@ def test_realtime_closed_loop_settles(launch, probe):
     d = latest_diagnostics(diags)
     # most commands answer the state just published (97-99 % on an idle machine)
     assert float(d['loop_answered_share']) > 0.5, d
+
+
+@pytest.mark.parametrize('model', ['planar_2r', 'planar_elbow', 'single_link', 'puma560', 'ur5e'])
+def test_default_parameters_close_a_stable_loop(launch, probe, model):
+    """`simulated_plant -p model:=M -p mode:=lockstep` with `torque_controller -p model:=M`, every
+    other parameter at its default (pd_gravity, gains from the 20 rad/s bandwidth at the first
+    measured state): 2 s of simulated time without a plant fault, the arm held where it started.
+    (The old defaults, K_p = 100 and K_d = 20 on every joint, faulted the UR5e plant after 11 ms.)"""
+    ctl = launch(CONTROLLER, params={'model': model})
+    states = record_states(probe)
+    plant = launch(PLANT, params={'model': model, 'mode': 'lockstep', 'qos_depth': DEEP,
+                                  'lockstep_subscribers': 2})       # the controller and this recorder
+    wait(probe, plant, lambda: (states and states[-1][0] >= 2_000_000_000) or 'plant fault' in plant.output(), 120)
+    assert 'plant fault' not in plant.output(), plant.output()
+    q = np.array([s[1] for s in states])
+    qd = np.array([s[2] for s in states])
+    assert np.abs(q - q[0]).max() < 5e-3, (model, np.abs(q - q[0]).max(axis=0))
+    assert np.abs(qd[-100:]).max() < 1e-2, (model, qd[-1])
+    assert wait(probe, ctl, lambda: 'from bandwidth 20 rad/s, damping ratio 1 with D(q0)' in ctl.output(), 10)

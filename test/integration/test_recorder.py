@@ -3,8 +3,9 @@ for message (own reader, rosbags, mcap CRC validation, bag check), SIGINT and SI
 after SIGKILL every message but those of the last, unfinished chunk is readable, and a full disk
 stops it with one line, leaving a readable bag.
 
-rosbags 0.11.9 refuses JointState with an empty float64[] as Fast CDR writes it: every array is
-filled here (ros-environment.md, "Bags"). Messages are compared decoded, never as bytes."""
+The recorder stores the bytes as received (publish(msg) sends no slack after empty arrays; the
+controller's own outputs are checked with rosbags in test_demo). Messages are compared decoded,
+never as bytes."""
 import os
 import signal
 import subprocess

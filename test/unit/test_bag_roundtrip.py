@@ -3,8 +3,9 @@ independent `rosbags` library (as a rosbag2 folder) and with `mcap`'s CRC-valida
 carries everything rosbag2 writes (metadata.yaml v9, schemas, channel metadata, rosbag2 record).
 
 Messages are compared decoded, never as bytes (rclpy leaves padding bytes uninitialised).
-rosbags 0.11.9 refuses JointState messages with an empty float64[] as Fast CDR writes them, so every
-array is filled in the rosbags comparison (ros-environment.md, "Bags")."""
+rosbags refuses bytes after a message's last field, which rclpy's serialize_message() leaves after an
+empty float64[] (publish(msg) does not): the writer's own serialisation cuts them, pinned with empty
+arrays at the end of this file."""
 import math
 
 import numpy as np

@@ -41,7 +41,8 @@ def test_defaults_are_valid_and_shared_with_the_core():
     assert all(s.description for s in SPECS)
 
 
-@pytest.mark.parametrize('name, value', [('kp', [-1.0]), ('kp', []), ('kd', [float('nan')]),
+@pytest.mark.parametrize('name, value', [('kp', [-1.0]), ('bandwidth', 0.0), ('kd', [float('nan')]),
+                                         ('damping_ratio', -1.0), ('bandwidth', float('inf')),
                                          ('effort_limits', [0.0]), ('gravity', [0.0, 1.0]),
                                          ('control_law', 'pid'), ('state_timeout', -0.1),
                                          ('state_qos_reliability', 'fast'), ('state_qos_depth', 0)])
