@@ -18,8 +18,8 @@ CDR as ROS 2 Jazzy's Fast DDS writes it (XCDR1, plain CDR):
 * the message ends with its last field: ``publish(msg)`` sends exactly that many bytes. The buffer
   that ``rclpy.serialization.serialize_message()`` returns is sized by an estimate and can be
   longer when a ``float64[]`` is empty (the alignment its elements would have needed): 4 or 8
-  unused bytes at the end of the buffer, measured with these wheels. Strict readers (``rosbags``) refuse those bytes ("CDR message size mismatch");
-  :func:`serialize` cuts them, :func:`message_end` says where the fields end.
+  unused bytes at the end of the buffer, measured with these wheels. Strict readers (``rosbags``)
+  refuse those bytes ("CDR message size mismatch"); :func:`serialize` cuts them, :func:`message_end` says where the fields end.
 
 Only the length prefixes, string bytes and the encapsulation id define a layout; padding and numbers
 do not. ``wstring`` fields and other encapsulations are not handled here (:class:`NotColumnar`).

@@ -472,6 +472,6 @@ def _check_message_ends(bag: Bag, fi: int) -> list:
         example = f'{length} bytes, the fields end at {end}'
         out.append(f'topic {f.channels[cid].topic}: {bad} of {counts[cid]} messages have {many} bytes after '
                    f'the end of their last field ({"e.g. " if len(shapes) > 1 else ""}{example}); strict '
-                   f'readers (rosbags: "CDR message size mismatch") refuse them; publish(msg) sends the exact '
-                   f'size, rclpy.serialization.serialize_message() may not')
+                   f'readers (rosbags: "CDR message size mismatch") refuse them; publish(msg) sends the '
+                   f'exact size, rclpy.serialization.serialize_message() may not')
     return out

@@ -314,7 +314,8 @@ class TorqueControllerCore:
                 c['events.resumed'] += 1
             if self._setpoint is not None and not self._setpoint_stale(now_ns):
                 self.mode = TRACKING
-                track = 'tracking the setpoint' if mode == WAITING else 'fresh joint_states: resumed, tracking the setpoint'
+                track = ('tracking the setpoint' if mode == WAITING else
+                         'fresh joint_states: resumed, tracking the setpoint')
                 event = track if event is None else f'{track}; {event}'
             else:
                 self._start_hold(q)

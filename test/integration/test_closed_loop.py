@@ -188,7 +188,8 @@ def test_default_parameters_close_a_stable_loop(launch, probe, model):
     states = record_states(probe)
     plant = launch(PLANT, params={'model': model, 'mode': 'lockstep', 'qos_depth': DEEP,
                                   'lockstep_subscribers': 2})       # the controller and this recorder
-    wait(probe, plant, lambda: (states and states[-1][0] >= 2_000_000_000) or 'plant fault' in plant.output(), 120)
+    wait(probe, plant, lambda: (states and states[-1][0] >= 2_000_000_000) or 'plant fault' in plant.output(),
+         120)
     assert 'plant fault' not in plant.output(), plant.output()
     q = np.array([s[1] for s in states])
     qd = np.array([s[2] for s in states])

@@ -419,7 +419,7 @@ def test_panda_computed_torque_and_wrench_frames(rig):
         w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = W[:3]
         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = W[3:]
         b.wrench_pub.publish(w)
-        ct = make_law('computed_torque', model, 400.0, 40.0)     # the default gains: omega = 20 rad/s, zeta = 1
+        ct = make_law('computed_torque', model, 400.0, 40.0)     # the default gains: omega 20 rad/s, zeta 1
         expected = ct.compute(State(q, qd), Setpoint(q_d, np.zeros(7), np.zeros(7), wrench=W))
         for _ in range(100):      # the wrench arrives on its own topic: wait until it is in force
             answer = b.exchange(names, qf, qdf)

@@ -192,11 +192,11 @@ def test_bytes_past_the_last_field_are_reported(tmp_path):
         for k in range(20):
             w.write('/joint_states', serialize_message(js(k)), T0 + k * 1_000_000)     # arrays filled: exact
             w.write('/controller_terms', slack if k % 2 else exact, T0 + k * 1_000_000 + 1)
-            w.write('/note', serialize_message(String(data='ab')) + b'\x00', T0 + k * 1_000_000 + 2)  # 11 + 1
+            w.write('/note', serialize_message(String(data='ab')) + b'\x00', T0 + k * 1_000_000 + 2)  # 11+1
     findings = check_bag(path)
     assert len(findings) == 1, findings
-    assert findings[0] == ('slack_0.mcap: topic /controller_terms: 10 of 20 messages have 8 bytes after the end '
-                           'of their last field (76 bytes, the fields end at 68); strict readers (rosbags: "CDR '
-                           'message size mismatch") refuse them; publish(msg) sends the exact size, '
+    assert findings[0] == ('slack_0.mcap: topic /controller_terms: 10 of 20 messages have 8 bytes after the '
+                           'end of their last field (76 bytes, the fields end at 68); strict readers (rosbags: '
+                           '"CDR message size mismatch") refuse them; publish(msg) sends the exact size, '
                            'rclpy.serialization.serialize_message() may not'), findings
     assert bag_main(['check', str(path)]) == 1

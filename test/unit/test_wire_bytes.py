@@ -103,11 +103,12 @@ def test_template_bytes_are_what_publish_sends(wire, label, make, n):
     sent = bytes(wire(label, ref))
     ours = bytes(tpl.buf)
     type_name = msgdefs.type_name_of(ref)
-    assert len(ours) == len(sent), (f'{label} n={n}: template {len(ours)} bytes, publish(msg) sends {len(sent)} '
-                                    f'(serialize_message gives {len(serialize_message(ref))})')
+    assert len(ours) == len(sent), (f'{label} n={n}: template {len(ours)} bytes, publish(msg) sends '
+                                    f'{len(sent)} (serialize_message gives {len(serialize_message(ref))})')
     where = _meaningful(type_name, sent)
     a, b = np.frombuffer(ours, np.uint8), np.frombuffer(sent, np.uint8)
-    assert (a[where] == b[where]).all(), f'{label} n={n}: bytes differ at {where[a[where] != b[where]].tolist()}'
+    assert (a[where] == b[where]).all(), \
+        f'{label} n={n}: bytes differ at {where[a[where] != b[where]].tolist()}'
     # and nothing after the last field: the exact CDR length
     assert cdr.message_end(cdr.types_of(type_name), type_name, ours) == len(ours)
 
