@@ -202,16 +202,20 @@ BAD_INPUTS = {
     'too_short': (np.array([0.1]), r'expected .*\(2,\)|expected 2'),
     'too_long': ([0.1, 0.2, 0.3], r'expected .*\(2,\)|expected 2'),
     'column': (np.array([[0.1], [0.2]]), r'expected shape \(2,\).*got shape \(2, 1\)'),
-    'row_matrix': (np.array([[0.1, 0.2]]), r'expected shape \(2,\).*got shape \(1, 2\)'),
+    # (N, n) is a batch of N samples; a batch of the wrong width is refused
+    'row_matrix': (np.array([[0.1, 0.2, 0.3]]), r'expected shape \(2,\).*got shape \(1, 3\)'),
     'scalar': (0.5, r'expected .*\(2,\)|expected 2'),
     'nan': (np.array([0.1, np.nan]), r'non-finite.*fore_joint'),
     'inf': ([np.inf, 0.0], r'non-finite.*upper_joint'),
     'text': (['a', 'b'], r'expected 2 numbers'),
     'none': (None, r'expected'),
 }
+# inverse_dynamics(q, qd=None, qdd=None) means q̇ = q̈ = 0 (test_model_api.py), not a bad input
+DEFAULTS_TO_ZERO = {('inverse_dynamics', 'qd', 'none'), ('inverse_dynamics', 'qdd', 'none')}
 ARG_CASES = [pytest.param(meth, i, bad,
                           id=f'{meth}-{args[i][0]}-{bad}')
-             for meth, (args, _) in METHODS.items() for i in range(len(args)) for bad in BAD_INPUTS]
+             for meth, (args, _) in METHODS.items() for i in range(len(args)) for bad in BAD_INPUTS
+             if (meth, args[i][0], bad) not in DEFAULTS_TO_ZERO]
 
 
 def call(model, method, args, kwargs):
