@@ -35,3 +35,7 @@ class UnknownLink(RobotDynamicsError, ValueError):
 
 class JointMismatch(RobotDynamicsError, ValueError):
     """Joint names that do not match the model's joints."""
+
+
+class GripperJointsWarning(UserWarning):
+    """A URDF loaded with gripper or finger joints as movable joints of the arm (say which to lock)."""

@@ -3,16 +3,24 @@
 Fixed-base serial chains only. ``continuous`` joints are read as unbounded revolute joints, so
 that every joint has one coordinate (nq == nv) and joint vectors are plain angles. Joints not in
 a requested ``joints`` list are locked at a reference position (zero, clamped to the limits).
-No rclpy here.
+
+Physical checks, as for DH tables (:func:`check_inertials`, :func:`check_moves_mass`): every
+number of an ``<inertial>`` and of a joint ``<origin>`` / ``<axis>`` is finite; a mass is >= 0
+(0 only with a zero tensor: a massless link, the same as no ``<inertial>``); an inertia tensor
+is positive semi-definite and obeys the triangle inequality; and every movable joint moves some
+inertia (else D(q) is singular and a simulation fails on its first step). Errors name the
+source, the link (or joint) and the field. No rclpy here.
 """
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
 from robot_dynamics.exceptions import ModelLoadError
+from robot_dynamics.model.dh import check_physical_inertia
 
 SUPPORTED_JOINTS = ('revolute', 'prismatic', 'continuous', 'fixed')
 # preferred tool frames, first match wins; otherwise the last link of the chain
@@ -31,6 +39,7 @@ def normalise_urdf(xml_text: str, source: str) -> str:
         raise ModelLoadError(f'not valid URDF XML: {exc}', source=source) from exc
     if root.tag != 'robot':
         raise ModelLoadError(f'the root element is <{root.tag}>, expected <robot>', source=source)
+    check_inertials(root, source)
     changed = False
     for joint in root.findall('joint'):   # top level only (<transmission> has <joint> too)
         jtype = joint.get('type')
@@ -86,10 +95,104 @@ def build_model_from_urdf(xml_text: str, label: str, joints=None):
         lock = [model.getJointId(n) for n in known if n not in joints]
         if lock:
             q_ref = np.clip(np.zeros(model.nq), model.lowerPositionLimit, model.upperPositionLimit)
-            model = pin.buildReducedModel(model, lock, q_ref)
+            try:
+                model = pin.buildReducedModel(model, lock, q_ref)
+            except (RuntimeError, ValueError) as exc:
+                raise ModelLoadError(f'Pinocchio could not lock joint(s) '
+                                     f'{", ".join(n for n in known if n not in joints)}: {exc}',
+                                     source=label, field='joints') from exc
     if model.nv == 0:
         raise ModelLoadError('the URDF has no movable joint', source=label)
+    check_moves_mass(model, label)
     return model
+
+
+INERTIA_KEYS = ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')
+
+
+def _numbers(element, attr, count, source, link, field, default=None):
+    """``count`` finite floats from an attribute (space separated), or a ModelLoadError."""
+    text = element.get(attr, default)
+    if text is None:
+        raise ModelLoadError(f'missing attribute {attr!r}', source=source, link=link, field=field)
+    try:
+        values = [float(v) for v in text.split()]
+    except ValueError:
+        values = None
+    if values is None or len(values) != count or not all(math.isfinite(v) for v in values):
+        raise ModelLoadError(f'{attr}={text!r}: expected {count} finite number{"s" if count > 1 else ""}',
+                             source=source, link=link, field=field)
+    return values
+
+
+def check_inertials(root, source) -> None:
+    """The DH path's physical checks on every ``<link><inertial>`` and the finite numbers of
+    every joint ``<origin>`` and ``<axis>`` of a parsed URDF (raises ModelLoadError)."""
+    for link in root.findall('link'):
+        name = link.get('name')
+        inertial = link.find('inertial')
+        if inertial is None:
+            continue                      # a massless link
+        origin = inertial.find('origin')
+        if origin is not None:
+            _numbers(origin, 'xyz', 3, source, name, 'inertial/origin', '0 0 0')
+            _numbers(origin, 'rpy', 3, source, name, 'inertial/origin', '0 0 0')
+        mass_el = inertial.find('mass')
+        if mass_el is None:
+            raise ModelLoadError('<inertial> without <mass value=...>', source=source, link=name,
+                                 field='inertial/mass')
+        mass, = _numbers(mass_el, 'value', 1, source, name, 'inertial/mass')
+        if mass < 0.0:
+            raise ModelLoadError(f'mass must be >= 0 kg, got {mass}', source=source, link=name,
+                                 field='inertial/mass')
+        inertia_el = inertial.find('inertia')
+        if inertia_el is None:
+            raise ModelLoadError('<inertial> without <inertia ixx= ixy= ixz= iyy= iyz= izz=>', source=source,
+                                 link=name, field='inertial/inertia')
+        v = {k: _numbers(inertia_el, k, 1, source, name, f'inertial/inertia/{k}')[0] for k in INERTIA_KEYS}
+        I = np.array([[v['ixx'], v['ixy'], v['ixz']], [v['ixy'], v['iyy'], v['iyz']],
+                      [v['ixz'], v['iyz'], v['izz']]])
+        check_physical_inertia(I, lambda msg: ModelLoadError(msg, source=source, link=name,
+                                                             field='inertial/inertia'))
+        if mass == 0.0 and np.any(I != 0.0):
+            raise ModelLoadError(f'mass 0 with a non-zero inertia tensor {I.tolist()}: no rigid body has '
+                                 'this; give the mass, or zeros for a massless link', source=source,
+                                 link=name, field='inertial/mass')
+    for joint in root.findall('joint'):
+        name = joint.get('name')
+        for tag, attrs in (('origin', ('xyz', 'rpy')), ('axis', ('xyz',))):
+            el = joint.find(tag)
+            if el is not None:
+                for a in attrs:
+                    values = _numbers(el, a, 3, source, None, f'joint {name!r} {tag}/{a}',
+                                      '1 0 0' if tag == 'axis' else '0 0 0')
+                    if tag == 'axis' and not any(values):
+                        raise ModelLoadError('the axis is the zero vector', source=source,
+                                             field=f'joint {name!r} axis/xyz')
+
+
+def check_moves_mass(model, source) -> None:
+    """Refuse a model in which a movable joint moves no inertia: D(q) would be singular (the
+    first simulated step fails). Checked at the reference posture q = 0 clamped to the limits:
+    the joint's subtree has zero mass and inertia, or (a point mass on its axis) none about it."""
+    import pinocchio as pin
+
+    q = np.clip(np.zeros(model.nq), model.lowerPositionLimit, model.upperPositionLimit)
+    D = pin.crba(model, model.createData(), q)
+    for jid in range(1, model.njoints):
+        k = model.joints[jid].idx_v
+        if D[k, k] > 1e-12 * max(float(np.trace(D)), 1e-300) and D[k, k] > 0.0:
+            continue
+        name = model.names[jid]
+        bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint in
+                  set(model.subtrees[jid])]
+        mass = sum(model.inertias[j].mass for j in model.subtrees[jid])
+        why = ('the links it moves have no <inertial> (or zero mass)' if mass == 0.0 else
+               f'the links it moves ({mass:.4g} kg) have no inertia about its axis')
+        raise ModelLoadError(
+            f'joint {name!r} moves no inertia: {why}: {", ".join(bodies)}; the mass matrix would be '
+            f'singular. Give a link an <inertial> with mass and inertia, or lock the joint '
+            f'(load_model(..., joints=[...]) without {name!r})', source=source, field=f'joint {name!r}')
 
 
 def default_tool_frame(model) -> str:
