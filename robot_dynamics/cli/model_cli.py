@@ -581,7 +581,10 @@ EXPORT_EPILOG = """\
 Every DH link becomes a URDF link whose frame is DH frame i, so <inertial> holds the DH COM and
 inertia unchanged; a revolute standard-DH row with a != 0 also gets a massless link <link>_axis
 (the joint frame on the joint axis); a fixed link 'tool' sits at the tool frame. Limits,
-damping and Coulomb friction are written (<limit>, <dynamics damping friction>).
+damping and Coulomb friction are written (<limit>, <dynamics damping friction>). URDF needs an
+effort and a velocity in every <limit> and other tools read 0 as a real zero limit: a limit the
+DH model does not give is written 1e10 (= none), with a comment on the joint and a note here.
+Visuals for RViz: a cylinder along every DH a and d, a sphere at every joint.
 
 Not representable in URDF: armature (reflected rotor inertia) and gravity. Both are written
 into a <robot_dynamics> element that other URDF parsers ignore and load_model() reads, so the
@@ -613,7 +616,7 @@ def _export_urdf(argv):
     if model.dh is None:
         raise CommandError(f'{args.model} is a URDF model already; export-urdf converts DH models '
                            '(a .yaml file or a bundled DH model)', 2)
-    from robot_dynamics.model.urdf_export import DEFAULT_URDF_GRAVITY, dh_to_urdf
+    from robot_dynamics.model.urdf_export import DEFAULT_URDF_GRAVITY, UNBOUNDED, dh_to_urdf
 
     text = dh_to_urdf(model.dh)
     notes = []
@@ -621,6 +624,13 @@ def _export_urdf(argv):
         notes.append(f'armature {model.armature.tolist()} kg m^2 has no URDF field: it is kept in '
                      'the <robot_dynamics> element, which only robot_dynamics reads; other tools '
                      'see D(q) without it')
+    unbounded = [f'{j} ({", ".join(k for k, v in (("effort", e), ("velocity", w)) if not np.isfinite(v))})'
+                 for j, e, w in zip(model.joint_names, model.limits.effort, model.limits.velocity)
+                 if not (np.isfinite(e) and np.isfinite(w))]
+    if unbounded:
+        notes.append(f'no effort/velocity limit in the DH model for {", ".join(unbounded)}: written as '
+                     f'{UNBOUNDED:g} (= none) because URDF requires one; add limits: {{effort: .., velocity: ..}} '
+                     'to the DH file for limits that ros2_control and MoveIt can enforce')
     if not np.allclose(model.gravity, DEFAULT_URDF_GRAVITY, rtol=0.0, atol=0.0):
         notes.append(f'gravity {model.gravity.tolist()} is not a URDF field: it is kept in the '
                      '<robot_dynamics> element (load_model reads it); other tools assume their own')

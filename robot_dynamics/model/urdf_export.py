@@ -25,9 +25,19 @@ What URDF cannot hold, and where it goes instead:
   :func:`robot_dynamics.load_model` reads: loaded back with robot_dynamics the model is the same,
   armature and gravity included. Another tool (RViz, Pinocchio alone, a simulator) sees D(q)
   without ``diag(armature)`` and its own gravity (values also in the header comment).
-* Unbounded limits: a revolute joint without position limits is written ``continuous``; a
-  prismatic one gets ``±1e10`` (read back as unbounded); a missing effort/velocity limit is
-  written ``0``, which ``load_model`` reads as "not given".
+* Limits: the DH model's limits where it has them. A revolute joint without position limits is
+  written ``continuous``; a prismatic one gets ``±1e10``. URDF requires ``effort`` and
+  ``velocity`` in every ``<limit>``, and other tools (Pinocchio, ros2_control, MoveIt) read a 0
+  there as a real zero limit; so a limit the DH model does not give is written as
+  ``1e10`` (``UNBOUNDED``, i.e. none), marked with an XML comment on the joint, and
+  ``load_model`` reads any ``|limit| >= 1e9`` back as "not given". Give real limits in the DH
+  file (``limits: {velocity: .., effort: ..}``) for a URDF other tools can enforce.
+
+Visual geometry (``<visual>``, no ``<collision>``), so that RViz shows the arm: a cylinder
+along every DH ``a`` and ``d`` offset and a sphere at every joint, drawn in the link that holds
+them (standard DH: row i's ``d`` along z_{i-1} in link i-1, its ``a`` along x_i in link i;
+modified DH: row i's ``a`` along x_{i-1} in link i-1, its ``d`` along z_i in link i). The
+sliding length of a prismatic joint is drawn at q = 0.
 
 Damping and Coulomb friction go to ``<dynamics damping= friction=>``, which Pinocchio reads.
 Numbers are written with 17 significant digits, so a round trip is exact to ~1e-16.
@@ -44,6 +54,8 @@ from robot_dynamics.exceptions import ModelLoadError
 from robot_dynamics.model import dh as dhmod
 
 BIG_LIMIT = 1e10          # |limit| >= 1e9 is read back by load_model as "no limit"
+UNBOUNDED = BIG_LIMIT     # written for an effort/velocity limit the DH model does not give
+VISUAL_RGBA = '0.6 0.65 0.7 1'
 DEFAULT_URDF_GRAVITY = (0.0, 0.0, -9.81)
 
 
@@ -88,16 +100,64 @@ def _unique(name: str, taken: set) -> str:
     return candidate
 
 
-def _limit(link: dhmod.DHLink, continuous: bool) -> str:
-    effort = link.effort if math.isfinite(link.effort) else 0.0
-    velocity = link.velocity if math.isfinite(link.velocity) else 0.0
+def _limit(link: dhmod.DHLink, continuous: bool) -> tuple[str, list]:
+    """The ``<limit>`` element, and the names of the effort/velocity limits written as UNBOUNDED."""
+    missing = [k for k in ('effort', 'velocity') if not math.isfinite(getattr(link, k))]
+    effort = link.effort if math.isfinite(link.effort) else UNBOUNDED
+    velocity = link.velocity if math.isfinite(link.velocity) else UNBOUNDED
     attrs = f'effort="{_num(effort)}" velocity="{_num(velocity)}"'
     if not continuous:
         lower = link.lower if math.isfinite(link.lower) else -BIG_LIMIT
         upper = link.upper if math.isfinite(link.upper) else BIG_LIMIT
         attrs = f'lower="{_num(lower)}" upper="{_num(upper)}" ' + attrs
-    return f'<limit {attrs}/>'
+    return f'<limit {attrs}/>', missing
 
+
+def _segment(p0, p1, radius) -> list:
+    """A ``<visual>`` cylinder from p0 to p1 (link-frame coordinates), or nothing if too short."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    length = float(np.linalg.norm(p1 - p0))
+    if length < 1e-9:
+        return []
+    z = (p1 - p0) / length
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    R = np.column_stack([x, np.cross(z, x), z])
+    return ['    <visual>',
+            f'      <origin xyz="{_vec((p0 + p1) / 2)}" rpy="{_vec(rotation_to_rpy(R))}"/>',
+            f'      <geometry><cylinder radius="{_num(radius)}" length="{_num(length)}"/></geometry>',
+            '      <material name="robot_dynamics_grey"/>',
+            '    </visual>']
+
+
+def _sphere(p, radius) -> list:
+    return ['    <visual>',
+            f'      <origin xyz="{_vec(p)}" rpy="0 0 0"/>',
+            f'      <geometry><sphere radius="{_num(radius)}"/></geometry>',
+            '      <material name="robot_dynamics_grey"/>',
+            '    </visual>']
+
+
+def _visuals(dh: dhmod.DHModel) -> dict:
+    """{URDF link name: [visual lines]}: cylinders along a and d, spheres at the joints (see the
+    module docstring for which link holds which)."""
+    links = dh.links
+    size = sum(abs(lk.a) + abs(lk.d) for lk in links) or 1.0
+    r = round(min(max(0.03 * size, 0.005), 0.05), 4)
+    holders = ['base'] + [lk.name for lk in links]
+    out = {name: [] for name in holders}
+    for i, lk in enumerate(links):
+        parent, own = holders[i], holders[i + 1]
+        if dh.convention == 'standard':
+            # frame i = frame i-1 · Rz(θ) Tz(d) Tx(a) Rx(α): joint i on z_{i-1} at O_{i-1}
+            out[parent] += _sphere([0.0, 0.0, 0.0], 1.5 * r) + _segment([0, 0, 0], [0, 0, lk.d], r)
+            out[own] += _segment([-lk.a, 0.0, 0.0], [0.0, 0.0, 0.0], r)
+        else:
+            # frame i = frame i-1 · Rx(α) Tx(a) Rz(θ) Tz(d): joint i on z_i at O_i
+            out[parent] += _segment([0, 0, 0], [lk.a, 0, 0], r)
+            out[own] += _segment([0.0, 0.0, -lk.d], [0.0, 0.0, 0.0], r) + _sphere([0.0, 0.0, 0.0], 1.5 * r)
+    return out
 
 def _inertial(link: dhmod.DHLink) -> list:
     I = np.asarray(link.inertia, dtype=float)
@@ -108,6 +168,12 @@ def _inertial(link: dhmod.DHLink) -> list:
         f'      <inertia ixx="{_num(I[0, 0])}" iyy="{_num(I[1, 1])}" izz="{_num(I[2, 2])}" '
         f'ixy="{_num(I[0, 1])}" ixz="{_num(I[0, 2])}" iyz="{_num(I[1, 2])}"/>',
         '    </inertial>']
+
+
+def _link(name, visual_lines) -> list:
+    if not visual_lines:
+        return [f'  <link name={quoteattr(name)}/>']
+    return [f'  <link name={quoteattr(name)}>', *visual_lines, '  </link>']
 
 
 def dh_to_urdf(dh: dhmod.DHModel) -> str:
@@ -147,7 +213,10 @@ def dh_to_urdf(dh: dhmod.DHModel) -> str:
     ]
     out += [f'    <joint name={quoteattr(lk.joint_name)} link={quoteattr(lk.name)} '
             f'armature="{_num(lk.armature)}"/>' for lk in dh.links]
-    out += ['  </robot_dynamics>', '  <link name="base"/>']
+    visuals = _visuals(dh)
+    out += ['  </robot_dynamics>',
+            f'  <material name="robot_dynamics_grey"><color rgba="{VISUAL_RGBA}"/></material>',
+            *_link('base', visuals['base'])]
 
     parent = 'base'
     for lk in dh.links:
@@ -162,13 +231,17 @@ def dh_to_urdf(dh: dhmod.DHModel) -> str:
             origin, axis, child = P, np.array([0.0, 0.0, 1.0]), aux
         else:
             origin, axis, child = P @ L, L[:3, :3].T @ np.array([0.0, 0.0, 1.0]), lk.name
+        limit, missing = _limit(lk, continuous)
+        if missing:
+            out.append(f'  <!-- {escape(lk.joint_name)}: no {" and no ".join(missing)} limit in the DH model: '
+                       f'written as {_num(UNBOUNDED)} (= none; robot_dynamics reads it back as not given) -->')
         out += [
             f'  <joint name={quoteattr(lk.joint_name)} type="{jtype}">',
             f'    <parent link={quoteattr(parent)}/>',
             f'    <child link={quoteattr(child)}/>',
             f'    {_origin(origin)}',
             f'    <axis xyz="{_vec(axis)}"/>',
-            f'    {_limit(lk, continuous)}',
+            f'    {limit}',
             f'    <dynamics damping="{_num(lk.damping)}" friction="{_num(lk.friction)}"/>']
         if lk.armature != 0.0:
             out.append(f'    <!-- armature {_num(lk.armature)} kg m^2: no URDF field (not loaded back) -->')
@@ -182,7 +255,7 @@ def dh_to_urdf(dh: dhmod.DHModel) -> str:
                 f'    <child link={quoteattr(lk.name)}/>',
                 f'    {_origin(L)}',
                 '  </joint>']
-        out += [f'  <link name={quoteattr(lk.name)}>', *_inertial(lk), '  </link>']
+        out += [f'  <link name={quoteattr(lk.name)}>', *_inertial(lk), *visuals[lk.name], '  </link>']
         parent = lk.name
 
     tool = _unique('tool', taken)

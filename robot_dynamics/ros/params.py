@@ -15,6 +15,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
@@ -39,7 +40,7 @@ def model_from_parameters(values: dict, missing: str, joints=(), tool_frame=None
     ModelLoadError naming the parameter when the model does not load.
     """
     from robot_dynamics import load_model
-    from robot_dynamics.exceptions import ModelLoadError
+    from robot_dynamics.exceptions import GripperJointsWarning, ModelLoadError
 
     which = 'model' if values.get('model') else 'robot_description'
     source = values.get(which)
@@ -47,7 +48,10 @@ def model_from_parameters(values: dict, missing: str, joints=(), tool_frame=None
         raise ParameterError(missing)
     joints = list(joints or ())
     try:
-        model = load_model(source, tool_frame=tool_frame)
+        with warnings.catch_warnings():
+            if joints:     # the gripper-joints warning is for a URDF loaded without `joints`
+                warnings.simplefilter('ignore', GripperJointsWarning)
+            model = load_model(source, tool_frame=tool_frame)
         if joints and model.urdf_xml is not None and set(joints) != set(model.joint_names):
             model = load_model(source, joints=joints, tool_frame=tool_frame)
     except ModelLoadError as exc:
