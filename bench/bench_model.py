@@ -15,9 +15,19 @@ bare Pinocchio call; the second ("raw + damping") adds the same numpy operation,
 calling Pinocchio directly would have to write to get the same torque.
 
 The issue's bar: API time ≤ 2 × raw Pinocchio (raw RNEA here ≈ 1.1 µs, see
-shared/notes/performance-anchors.md). Writes bench/results/model.json and prints a table.
+shared/notes/performance-anchors.md).
+
+Batches (second table): ``inverse_dynamics`` and ``gravity_torque`` of (N, n) arrays, N states of
+a trajectory, in samples per second (wall clock), next to raw Pinocchio: a Python loop over
+``pin.rnea`` / ``pin.computeGeneralizedGravity`` (what a user writes without the API) and the C++
+batch ``pin.rneaInParallel`` on one thread. The API runs on ``model.batch_threads`` threads
+(default min(4, CPUs)); the same API on one thread is reported beside it. Bars: batch inverse
+dynamics ≥ 0.8 M samples/s, batch gravity ≥ 1 M samples/s. Interleaved repeats, median.
+
+Writes bench/results/model.json and prints the tables.
 
     python bench/bench_model.py [--repeats 201] [--batch 300] [--json PATH]
+    python bench/bench_model.py --batch-only [--samples 20000] [--batch-repeats 21]   # ~10 s idle
 """
 from __future__ import annotations
 
@@ -140,6 +150,103 @@ def run(repeats: int, batch: int, seed: int = 1):
     return m, wall, cpu
 
 
+BATCH_BARS = {'inverse_dynamics': 0.8e6, 'gravity_torque': 1.0e6}
+
+
+def batch_entries(m, N, seed=2):
+    """[(function, label, callable)] of the batch benchmark, each computing N samples."""
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(m.limits.lower, m.limits.upper, (N, m.dof))
+    QD = rng.uniform(-1.0, 1.0, (N, m.dof))
+    QDD = rng.uniform(-2.0, 2.0, (N, m.dof))
+    model, data = m.model, m.data
+    damping = m.damping
+    one = m.copy()
+    one.batch_threads = 1
+    pool = pin.ModelPool(model, 1)
+    Qc, QDc, QDDc = (np.asfortranarray(x.T) for x in (Q, QD, QDD))
+    out_c = np.empty((m.dof, N), order='F')
+
+    def rnea_loop():
+        out = np.empty((N, m.dof))
+        for k in range(N):
+            out[k] = pin.rnea(model, data, Q[k], QD[k], QDD[k])
+        out += damping * QD
+        return out
+
+    def gravity_loop():
+        out = np.empty((N, m.dof))
+        for k in range(N):
+            out[k] = pin.computeGeneralizedGravity(model, data, Q[k])
+        return out
+
+    def rnea_parallel():
+        pin.rneaInParallel(1, pool, Qc, QDc, QDDc, out_c)
+        return out_c.T + damping * QD
+
+    # the batch results equal the one-sample results (the bench measures the same computation)
+    assert np.allclose(m.inverse_dynamics(Q, QD, QDD), rnea_loop(), atol=1e-9)
+    assert np.allclose(rnea_parallel(), rnea_loop(), atol=1e-9)
+    assert np.allclose(m.gravity_torque(Q), gravity_loop(), atol=1e-9)
+    assert np.allclose(one.gravity_torque(Q), gravity_loop(), atol=1e-9)
+    return [
+        ('inverse_dynamics', f'API, {m.batch_threads} threads', lambda: m.inverse_dynamics(Q, QD, QDD)),
+        ('inverse_dynamics', 'API, 1 thread', lambda: one.inverse_dynamics(Q, QD, QDD)),
+        ('inverse_dynamics', 'raw rneaInParallel, 1 thread', rnea_parallel),
+        ('inverse_dynamics', 'raw Python loop of pin.rnea', rnea_loop),
+        ('gravity_torque', f'API, {m.batch_threads} threads', lambda: m.gravity_torque(Q)),
+        ('gravity_torque', 'API, 1 thread', lambda: one.gravity_torque(Q)),
+        ('gravity_torque', 'raw Python loop of computeGeneralizedGravity', gravity_loop),
+    ]
+
+
+def run_batch(m, N, repeats, seed=3):
+    entries = batch_entries(m, N)
+    times = {(fn, label): [] for fn, label, _ in entries}
+    cpu = {(fn, label): [] for fn, label, _ in entries}
+    order = list(range(len(entries)))
+    rnd = random.Random(seed)
+    for _ in range(repeats):
+        rnd.shuffle(order)
+        for i in order:
+            fn, label, f = entries[i]
+            c0, t0 = time.process_time(), time.perf_counter()
+            f()
+            t1, c1 = time.perf_counter(), time.process_time()
+            times[(fn, label)].append(t1 - t0)
+            cpu[(fn, label)].append(c1 - c0)
+    rows = []
+    for (fn, label), ts in times.items():
+        t = statistics.median(ts)
+        rows.append({'function': fn, 'label': label, 'samples': N, 'median_s': t,
+                     'samples_per_s': N / t, 'p10_samples_per_s': N / sorted(ts)[int(0.9 * (len(ts) - 1))],
+                     'p90_samples_per_s': N / sorted(ts)[int(0.1 * (len(ts) - 1))],
+                     'cpu_per_wall': statistics.median(cpu[(fn, label)]) / t,
+                     'samples_per_cpu_s': N / max(statistics.median(cpu[(fn, label)]), 1e-9)})
+    for r in rows:
+        if r['label'].startswith('API') and r['function'] in BATCH_BARS:
+            r['bar_samples_per_s'] = BATCH_BARS[r['function']]
+            r['meets_bar'] = r['samples_per_s'] >= BATCH_BARS[r['function']]
+    return rows
+
+
+def batch_table(rows, repeats) -> str:
+    N = rows[0]['samples']
+    lines = [f'Panda 7-DOF batches of N = {N} samples ((N, 7) arrays), wall clock, median of {repeats} '
+             'interleaved repeats (p10–p90)', '',
+             f'{"function":17} {"how":46} {"M samples/s":>12} {"p10–p90":>13} {"CPU/wall":>8} {"bar":>10} '
+             f'{"M/CPU-s":>8}']
+    for r in rows:
+        bar = (f'≥{r["bar_samples_per_s"] / 1e6:.1f} {"yes" if r["meets_bar"] else "NO"}'
+               if 'meets_bar' in r else '')
+        lines.append(f'{r["function"]:17} {r["label"]:46} {r["samples_per_s"] / 1e6:12.3f} '
+                     f'{r["p10_samples_per_s"] / 1e6:6.2f}–{r["p90_samples_per_s"] / 1e6:<6.2f} '
+                     f'{r["cpu_per_wall"]:8.2f} {bar:>10} {r["samples_per_cpu_s"] / 1e6:8.3f}')
+    lines += ['', 'M/CPU-s: samples per second of process CPU time (all threads): the throughput of one core, '
+                  'robust to the load of a shared machine; CPU/wall < threads means the process waited for a CPU']
+    return '\n'.join(lines)
+
+
 def stats(xs):
     xs = sorted(xs)
     k = len(xs)
@@ -209,25 +316,39 @@ def main(argv=None) -> int:
     parser.add_argument('--batch', type=int, default=300, help='calls per timed batch (default 300)')
     parser.add_argument('--json', type=Path, default=HERE / 'results' / 'model.json',
                         help='where to write the results (default bench/results/model.json)')
+    parser.add_argument('--batch-only', action='store_true',
+                        help='only the batch table (about 10 s), not the per-call one')
+    parser.add_argument('--samples', type=int, default=20000, help='samples per batch call (default 20000)')
+    parser.add_argument('--batch-repeats', type=int, default=21, help='repeats of the batch table (default 21)')
     args = parser.parse_args(argv)
-    if args.repeats < 3 or args.batch < 10:
-        parser.error('--repeats must be >= 3 and --batch >= 10')
-    m, wall, cpu = run(args.repeats, args.batch)
-    rows = summarise(wall, cpu)
-    print(table(rows, args.repeats, args.batch))
+    if args.repeats < 3 or args.batch < 10 or args.samples < 100 or args.batch_repeats < 3:
+        parser.error('--repeats and --batch-repeats must be >= 3, --batch >= 10, --samples >= 100')
+    load_before = os.getloadavg()
+    rows = None
+    if args.batch_only:
+        m = rd.load_model(panda_urdf(), joints=PANDA_JOINTS)
+    else:
+        m, wall, cpu = run(args.repeats, args.batch)
+        rows = summarise(wall, cpu)
+        print(table(rows, args.repeats, args.batch))
+        print()
+    batch_rows = run_batch(m, args.samples, args.batch_repeats)
+    print(batch_table(batch_rows, args.batch_repeats))
     env = environment()
     print(f'\nenvironment: Python {env["python"]}, Pinocchio {env["pinocchio"]}, numpy {env["numpy"]}, '
-          f'{env["cpus"]} CPUs, load average {env["loadavg"]}, thread env {env["env"]}')
+          f'{env["cpus"]} CPUs, load average {env["loadavg"]} (at the start {list(load_before)}), '
+          f'thread env {env["env"]}')
     result = {'benchmark': 'model API vs raw Pinocchio', 'robot': 'panda (7 arm joints, fingers locked)',
               'dof': m.dof, 'damping': m.damping.tolist(), 'repeats': args.repeats, 'batch': args.batch,
-              'bar_ratio': BAR, 'functions': rows, 'environment': env,
-              'time': time.strftime('%Y-%m-%dT%H:%M:%S%z')}
+              'bar_ratio': BAR, 'functions': rows, 'batches': batch_rows, 'environment': env,
+              'loadavg_at_start': list(load_before), 'time': time.strftime('%Y-%m-%dT%H:%M:%S%z')}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + '\n')
     print(f'wrote {args.json}')
-    missed = [fn for fn, r in rows.items() if r.get('meets_bar') is False]
+    missed = [fn for fn, r in (rows or {}).items() if r.get('meets_bar') is False]
+    missed += [f'batch {r["function"]} ({r["label"]})' for r in batch_rows if r.get('meets_bar') is False]
     if missed:
-        print(f'bar missed (API > {BAR}× raw): {", ".join(missed)}')
+        print(f'bar missed: {", ".join(missed)}')
     return 0
 
 

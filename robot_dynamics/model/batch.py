@@ -13,14 +13,21 @@ RobotModel` and :mod:`robot_dynamics.analysis.dynamics`). No rclpy here.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pinocchio as pin
 
 HAVE_BATCH = hasattr(pin, 'rneaInParallel') and hasattr(pin, 'abaInParallel') and hasattr(pin, 'ModelPool')
+# RobotModel's batches: up to this many threads (Pinocchio's OpenMP pool), never more than the CPUs
+DEFAULT_THREADS = max(1, min(4, os.cpu_count() or 1))
+# fewer samples than this per thread run on fewer threads (starting a thread costs more)
+MIN_SAMPLES_PER_THREAD = 512
 
 
 class DynamicsPool:
-    """Batch RNEA / ABA / gravity for one ``pin.Model`` (a fixed-base model with nq == nv)."""
+    """Batch RNEA / ABA / gravity for one ``pin.Model`` (a fixed-base model with nq == nv), on up
+    to ``threads`` threads (at least MIN_SAMPLES_PER_THREAD samples each)."""
 
     def __init__(self, pin_model, threads: int = 1):
         if pin_model.nq != pin_model.nv:
@@ -39,6 +46,9 @@ class DynamicsPool:
         if self._pool is None or self._pool.getModel(0) != self.model:
             self._pool = pin.ModelPool(self.model, self.threads)
         return self._pool
+
+    def _threads_for(self, N):
+        return max(1, min(self.threads, N // MIN_SAMPLES_PER_THREAD))
 
     def _zeros_like(self, N):
         if self._zeros.shape[1] != N:
@@ -61,7 +71,7 @@ class DynamicsPool:
         A = zeros if qdd is None else self._columns(qdd)
         if self.batch:
             tau = np.empty((n, N), order='F')
-            pin.rneaInParallel(self.threads, self._current_pool(), Q, V, A, tau)
+            pin.rneaInParallel(self._threads_for(N), self._current_pool(), Q, V, A, tau)
             return tau.T
         data = self._loop_data()
         return np.array([pin.rnea(self.model, data, Q[:, k], V[:, k], A[:, k]) for k in range(N)])
@@ -78,7 +88,7 @@ class DynamicsPool:
         Q, V, T = self._columns(q), self._columns(qd), self._columns(tau)
         if self.batch:
             qdd = np.empty((n, N), order='F')
-            pin.abaInParallel(self.threads, self._current_pool(), Q, V, T, qdd)
+            pin.abaInParallel(self._threads_for(N), self._current_pool(), Q, V, T, qdd)
             return qdd.T
         data = self._loop_data()
         return np.array([pin.aba(self.model, data, Q[:, k], V[:, k], T[:, k]) for k in range(N)])

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from robot_dynamics.exceptions import UnknownLink
-from robot_dynamics.model.batch import DynamicsPool
+from robot_dynamics.model.batch import DEFAULT_THREADS, DynamicsPool
 
 # module-level aliases: a global lookup is cheaper than two attribute lookups on the hot path
 _rnea = pin.rnea
@@ -85,6 +85,8 @@ class RobotModel:
         self._frame_ids = {f.name: i for i, f in enumerate(pin_model.frames)}
         self._tool_id = self._frame_ids[tool_frame]
         self._textbook = None
+        # threads of the batch RNEA / ABA / gravity ((N, n) inputs; Pinocchio's OpenMP pool)
+        self.batch_threads = DEFAULT_THREADS
         self._bind_hot_paths()
 
     def _bind_hot_paths(self):
@@ -284,10 +286,11 @@ class RobotModel:
         return [None if x is None and n in optional else check(x, n) for n, x in named.items()], batch
 
     def _pool(self) -> DynamicsPool:
-        """The batch machinery of this model (rebuilt when ``model.model`` was replaced)."""
+        """The batch machinery of this model (rebuilt when ``model.model`` was replaced or
+        ``batch_threads`` changed)."""
         pool = self.__dict__.get('_batch')
-        if pool is None or pool.model is not self.model:
-            pool = self._batch = DynamicsPool(self.model)
+        if pool is None or pool.model is not self.model or pool.threads != self.batch_threads:
+            pool = self._batch = DynamicsPool(self.model, self.batch_threads)
         return pool
 
     def _joint_friction(self, qd):
