@@ -11,15 +11,18 @@ class ModelLoadError(RobotDynamicsError, ValueError):
     The message names the source, and where it applies the link and field, and says how to fix it.
     """
 
-    def __init__(self, message, *, source=None, link=None, field=None):
+    def __init__(self, message, *, source=None, link=None, field=None, joint=None):
         self.source = source
         self.link = link
         self.field = field
+        self.joint = joint
         where = []
         if source is not None:
             where.append(str(source))
         if link is not None:
             where.append(f'link {link!r}')
+        if joint is not None:
+            where.append(f'joint {joint!r}')
         if field is not None:
             where.append(f'field {field!r}')
         super().__init__(f"{': '.join(where)}: {message}" if where else message)

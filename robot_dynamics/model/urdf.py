@@ -110,18 +110,18 @@ def build_model_from_urdf(xml_text: str, label: str, joints=None):
 INERTIA_KEYS = ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')
 
 
-def _numbers(element, attr, count, source, link, field, default=None):
+def _numbers(element, attr, count, source, link, field, default=None, joint=None):
     """``count`` finite floats from an attribute (space separated), or a ModelLoadError."""
     text = element.get(attr, default)
     if text is None:
-        raise ModelLoadError(f'missing attribute {attr!r}', source=source, link=link, field=field)
+        raise ModelLoadError(f'missing attribute {attr!r}', source=source, link=link, field=field, joint=joint)
     try:
         values = [float(v) for v in text.split()]
     except ValueError:
         values = None
     if values is None or len(values) != count or not all(math.isfinite(v) for v in values):
         raise ModelLoadError(f'{attr}={text!r}: expected {count} finite number{"s" if count > 1 else ""}',
-                             source=source, link=link, field=field)
+                             source=source, link=link, field=field, joint=joint)
     return values
 
 
@@ -164,11 +164,11 @@ def check_inertials(root, source) -> None:
             el = joint.find(tag)
             if el is not None:
                 for a in attrs:
-                    values = _numbers(el, a, 3, source, None, f'joint {name!r} {tag}/{a}',
-                                      '1 0 0' if tag == 'axis' else '0 0 0')
+                    values = _numbers(el, a, 3, source, None, f'{tag}/{a}',
+                                      '1 0 0' if tag == 'axis' else '0 0 0', joint=name)
                     if tag == 'axis' and not any(values):
-                        raise ModelLoadError('the axis is the zero vector', source=source,
-                                             field=f'joint {name!r} axis/xyz')
+                        raise ModelLoadError('the axis is the zero vector', source=source, joint=name,
+                                             field='axis/xyz')
 
 
 def check_moves_mass(model, source) -> None:
@@ -190,9 +190,9 @@ def check_moves_mass(model, source) -> None:
         why = ('the links it moves have no <inertial> (or zero mass)' if mass == 0.0 else
                f'the links it moves ({mass:.4g} kg) have no inertia about its axis')
         raise ModelLoadError(
-            f'joint {name!r} moves no inertia: {why}: {", ".join(bodies)}; the mass matrix would be '
-            f'singular. Give a link an <inertial> with mass and inertia, or lock the joint '
-            f'(load_model(..., joints=[...]) without {name!r})', source=source, field=f'joint {name!r}')
+            f'moves no inertia: {why}: {", ".join(bodies)}; the mass matrix would be singular. Give a '
+            f'link an <inertial> with mass and inertia, or lock the joint (load_model(..., joints=[...]) '
+            f'without {name!r}; nodes: the `joints` parameter)', source=source, joint=name)
 
 
 def default_tool_frame(model) -> str:

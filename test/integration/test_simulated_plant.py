@@ -282,6 +282,33 @@ def test_bad_configuration_exits_with_a_message(launch, params, message):
     assert message in plant.output()
 
 
+BAD_URDF = """<robot name="bad"><link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+  <link name="arm"><inertial><mass value="{mass}"/><origin xyz="0.3 0 0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j2" type="revolute"><parent link="arm"/><child link="hand"/><origin xyz="0.5 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+  <link name="hand"/>
+</robot>"""
+
+
+@pytest.mark.parametrize('mass, message', [
+    ('-1.0', "link 'arm': field 'inertial/mass': mass must be >= 0 kg, got -1.0"),
+    ('nan', "link 'arm': field 'inertial/mass': value='nan': expected 1 finite number"),
+    ('2.0', "joint 'j2': moves no inertia: the links it moves have no <inertial> (or zero mass): hand"),
+])
+def test_a_non_physical_urdf_stops_the_plant_with_one_line(launch, tmp_path, mass, message):
+    path = tmp_path / 'bad.urdf'
+    path.write_text(BAD_URDF.format(mass=mass))
+    plant = launch(PLANT, params={'model': str(path)})
+    assert plant.proc.wait(60) == 1
+    lines = [ln for ln in plant.output().splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f'simulated_plant: error: {path}: {message}'), lines
+    assert lines[0].endswith('(parameter model)')
+
+
 def test_the_example_parameters_file_runs_and_help_lists_every_parameter(launch, probe):
     import subprocess
 
