@@ -201,3 +201,95 @@ def test_dh_to_urdf_refuses_a_link_named_base():
         dict(name='base', joint='revolute', theta=0, d=0, a=0, alpha=0, **_inertial(1.0, [0, 0, 0], [0.01, 0.01, 0.01]))]}
     with pytest.raises(rd.ModelLoadError, match="'base'"):
         dh_to_urdf(rd.load_model(raw).dh)
+
+
+# --- fit for other tools: limits and visuals (issue 14) ----------------------------------------
+
+def _export_models():
+    return [rd.load_model(n) for n in BUNDLED_DH] + [rd.load_model(raw) for raw in synthetic_models().values()]
+
+
+@pytest.mark.parametrize('model', _export_models(), ids=lambda m: m.name)
+def test_limits_are_the_models_or_marked_unbounded_never_zero(model):
+    import pinocchio as pin
+
+    text = dh_to_urdf(model.dh)
+    assert 'effort="0"' not in text and 'velocity="0"' not in text
+    root = ET.fromstring(text)
+    pm = pin.buildModelFromXML(text)            # what Pinocchio alone (and every URDF tool) reads
+    for i, name in enumerate(model.joint_names):
+        k = pm.joints[pm.getJointId(name)].idx_v
+        for field, limit in (('effort', pm.effortLimit), ('velocity', pm.velocityLimit)):
+            want = getattr(model.limits, field)[i]
+            assert limit[k] == (want if math.isfinite(want) else 1e10), (name, field)
+        limit_el = [j for j in root.findall('joint') if j.get('name') == name][0].find('limit')
+        assert float(limit_el.get('effort')) > 0 and float(limit_el.get('velocity')) > 0
+    unbounded = [n for i, n in enumerate(model.joint_names)
+                 if not (math.isfinite(model.limits.effort[i]) and math.isfinite(model.limits.velocity[i]))]
+    for name in unbounded:                      # each marked by a comment on the joint
+        assert f'<!-- {name}: no ' in text and 'written as 10000000000.0 (= none' in text
+    reloaded = rd.load_model(text)
+    np.testing.assert_array_equal(reloaded.limits.effort, model.limits.effort)
+    np.testing.assert_array_equal(reloaded.limits.velocity, model.limits.velocity)
+
+
+def _segments(model, q):
+    """The DH offsets as world segments (unordered end-point pairs) and the joint positions."""
+    origins = [np.zeros(3)] + [model.link_pose(q, i)[:3, 3] for i in range(1, model.dof + 1)]
+    axes = [np.eye(3)] + [model.link_pose(q, i)[:3, :3] for i in range(1, model.dof + 1)]
+    segments, joints = [], []
+    for i, lk in enumerate(model.dh.links):
+        if model.dh.convention == 'standard':
+            mid = origins[i] + lk.d * axes[i][:, 2]
+            joints.append(origins[i])
+        else:
+            mid = origins[i] + lk.a * axes[i][:, 0]
+            joints.append(origins[i + 1])
+        segments += [(origins[i], mid), (mid, origins[i + 1])]
+    return [s for s in segments if np.linalg.norm(s[1] - s[0]) > 1e-9], joints
+
+
+@pytest.mark.parametrize('model', _export_models(), ids=lambda m: m.name)
+def test_visuals_draw_a_and_d_as_cylinders_and_the_joints_as_spheres(model):
+    """Pinocchio reads the <visual> geometry (as RViz does): at a random posture (prismatic joints
+    at 0, where the drawn sliding length is exact) every cylinder is one DH a or d offset between
+    consecutive DH frames, each offset drawn once, and a sphere sits on every joint axis."""
+    import pinocchio as pin
+
+    text = dh_to_urdf(model.dh)
+    reloaded = rd.load_model(text, gravity=model.gravity)
+    geom = pin.buildGeomFromUrdfString(reloaded.model, reloaded.urdf_xml, pin.GeometryType.VISUAL)
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-1.0, 1.0, model.dof) * np.array([lk.joint == 'revolute' for lk in model.dh.links])
+    gdata = geom.createData()
+    pin.updateGeometryPlacements(reloaded.model, reloaded.data, geom, gdata, q)
+    cylinders, spheres = [], []
+    for obj, placement in zip(geom.geometryObjects, gdata.oMg):
+        shape = type(obj.geometry).__name__
+        if shape == 'Cylinder':
+            half = obj.geometry.halfLength * placement.rotation[:, 2]
+            cylinders.append((placement.translation - half, placement.translation + half))
+        else:
+            assert shape == 'Sphere', shape
+            spheres.append(placement.translation.copy())
+    want, joints = _segments(model, q)
+    assert len(cylinders) == len(want)
+    for a, b in want:
+        hits = [c for c in cylinders if (np.allclose(c[0], a, atol=1e-9) and np.allclose(c[1], b, atol=1e-9))
+                or (np.allclose(c[0], b, atol=1e-9) and np.allclose(c[1], a, atol=1e-9))]
+        assert len(hits) == 1, (a, b)
+    assert len(spheres) == model.dof
+    for p in joints:
+        assert min(np.linalg.norm(s - p) for s in spheres) < 1e-9
+
+
+def test_export_urdf_cli_notes_the_unbounded_limits(tmp_path, capsys):
+    from robot_dynamics.cli.model_cli import export_urdf_main
+
+    out = tmp_path / 'puma.urdf'
+    assert export_urdf_main(['puma560', '-o', str(out)]) == 0
+    err = capsys.readouterr().err
+    assert 'note: no effort/velocity limit in the DH model for joint1 (effort, velocity)' in err
+    assert 'written as 1e+10 (= none)' in err
+    assert export_urdf_main(['ur5e', '-o', str(tmp_path / 'ur5e.urdf')]) == 0
+    assert 'effort/velocity limit' not in capsys.readouterr().err      # ur5e gives its limits
