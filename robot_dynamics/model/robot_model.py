@@ -148,7 +148,8 @@ class RobotModel:
         widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
         right = {0, 3, 4, 5, 6, 8}
         lines = [f'RobotModel {self.name!r}: {self.dof} joints, tool frame {self.tool_frame!r}, '
-                 f'total mass {sum(I.mass for I in self.model.inertias):.4g} kg, gravity '
+                 f'moving mass {sum(self.model.inertias[j].mass for j in range(1, self.model.njoints)):.4g} kg, '
+                 f'gravity '
                  f'{np.round(self.gravity, 4).tolist()} m/s^2, from {self.source}']
         for r in rows:
             lines.append('  '.join(c.rjust(w) if k in right else c.ljust(w)
