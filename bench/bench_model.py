@@ -242,8 +242,9 @@ def batch_table(rows, repeats) -> str:
         lines.append(f'{r["function"]:17} {r["label"]:46} {r["samples_per_s"] / 1e6:12.3f} '
                      f'{r["p10_samples_per_s"] / 1e6:6.2f}–{r["p90_samples_per_s"] / 1e6:<6.2f} '
                      f'{r["cpu_per_wall"]:8.2f} {bar:>10} {r["samples_per_cpu_s"] / 1e6:8.3f}')
-    lines += ['', 'M/CPU-s: samples per second of process CPU time (all threads): the throughput of one core, '
-                  'robust to the load of a shared machine; CPU/wall < threads means the process waited for a CPU']
+    lines += ['', 'M/CPU-s: samples per second of process CPU time (all threads): the throughput of one '
+                  'core, robust to the load of a shared machine;',
+              'CPU/wall < threads means the process waited for a CPU']
     return '\n'.join(lines)
 
 
@@ -319,7 +320,8 @@ def main(argv=None) -> int:
     parser.add_argument('--batch-only', action='store_true',
                         help='only the batch table (about 10 s), not the per-call one')
     parser.add_argument('--samples', type=int, default=20000, help='samples per batch call (default 20000)')
-    parser.add_argument('--batch-repeats', type=int, default=21, help='repeats of the batch table (default 21)')
+    parser.add_argument('--batch-repeats', type=int, default=21,
+                        help='repeats of the batch table (default 21)')
     args = parser.parse_args(argv)
     if args.repeats < 3 or args.batch < 10 or args.samples < 100 or args.batch_repeats < 3:
         parser.error('--repeats and --batch-repeats must be >= 3, --batch >= 10, --samples >= 100')

@@ -629,8 +629,8 @@ def _export_urdf(argv):
                  if not (np.isfinite(e) and np.isfinite(w))]
     if unbounded:
         notes.append(f'no effort/velocity limit in the DH model for {", ".join(unbounded)}: written as '
-                     f'{UNBOUNDED:g} (= none) because URDF requires one; add limits: {{effort: .., velocity: ..}} '
-                     'to the DH file for limits that ros2_control and MoveIt can enforce')
+                     f'{UNBOUNDED:g} (= none) because URDF requires one; add limits: {{effort: .., '
+                     'velocity: ..}} to the DH file for limits that ros2_control and MoveIt can enforce')
     if not np.allclose(model.gravity, DEFAULT_URDF_GRAVITY, rtol=0.0, atol=0.0):
         notes.append(f'gravity {model.gravity.tolist()} is not a URDF field: it is kept in the '
                      '<robot_dynamics> element (load_model reads it); other tools assume their own')

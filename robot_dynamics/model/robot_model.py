@@ -148,8 +148,7 @@ class RobotModel:
         widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
         right = {0, 3, 4, 5, 6, 8}
         lines = [f'RobotModel {self.name!r}: {self.dof} joints, tool frame {self.tool_frame!r}, '
-                 f'moving mass {sum(self.model.inertias[j].mass for j in range(1, self.model.njoints)):.4g} kg, '
-                 f'gravity '
+                 f'moving mass {sum(I.mass for I in list(self.model.inertias)[1:]):.4g} kg, gravity '
                  f'{np.round(self.gravity, 4).tolist()} m/s^2, from {self.source}']
         for r in rows:
             lines.append('  '.join(c.rjust(w) if k in right else c.ljust(w)
@@ -235,7 +234,8 @@ class RobotModel:
             a = a.reshape(1)
         if a.shape != self._shape:
             return ValueError(f'{name}: expected shape ({self.dof},) in joint order '
-                              f'{list(self.joint_names)}, or (N, {self.dof}) for N samples, got shape {a.shape}')
+                              f'{list(self.joint_names)}, or (N, {self.dof}) for N samples, '
+                              f'got shape {a.shape}')
         bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(a))]
         if bad:
             return ValueError(f'{name}: non-finite value(s) at joint(s) {", ".join(bad)}: {a.tolist()}')

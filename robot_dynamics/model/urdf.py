@@ -114,7 +114,8 @@ def _numbers(element, attr, count, source, link, field, default=None, joint=None
     """``count`` finite floats from an attribute (space separated), or a ModelLoadError."""
     text = element.get(attr, default)
     if text is None:
-        raise ModelLoadError(f'missing attribute {attr!r}', source=source, link=link, field=field, joint=joint)
+        raise ModelLoadError(f'missing attribute {attr!r}', source=source, link=link, field=field,
+                             joint=joint)
     try:
         values = [float(v) for v in text.split()]
     except ValueError:

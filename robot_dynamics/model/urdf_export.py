@@ -233,8 +233,9 @@ def dh_to_urdf(dh: dhmod.DHModel) -> str:
             origin, axis, child = P @ L, L[:3, :3].T @ np.array([0.0, 0.0, 1.0]), lk.name
         limit, missing = _limit(lk, continuous)
         if missing:
-            out.append(f'  <!-- {escape(lk.joint_name)}: no {" and no ".join(missing)} limit in the DH model: '
-                       f'written as {_num(UNBOUNDED)} (= none; robot_dynamics reads it back as not given) -->')
+            out.append(f'  <!-- {escape(lk.joint_name)}: no {" and no ".join(missing)} limit in the DH '
+                       f'model: written as {_num(UNBOUNDED)} (= none; robot_dynamics reads it back as '
+                       'not given) -->')
         out += [
             f'  <joint name={quoteattr(lk.joint_name)} type="{jtype}">',
             f'    <parent link={quoteattr(parent)}/>',

@@ -206,7 +206,8 @@ def test_dh_to_urdf_refuses_a_link_named_base():
 # --- fit for other tools: limits and visuals (issue 14) ----------------------------------------
 
 def _export_models():
-    return [rd.load_model(n) for n in BUNDLED_DH] + [rd.load_model(raw) for raw in synthetic_models().values()]
+    return ([rd.load_model(n) for n in BUNDLED_DH]
+            + [rd.load_model(raw) for raw in synthetic_models().values()])
 
 
 @pytest.mark.parametrize('model', _export_models(), ids=lambda m: m.name)

@@ -195,7 +195,8 @@ def test_jacobian_frames_are_pinocchios(m):
     q, _, _ = states(m, 1)
     q = q[0]
     fid = m.frame_id(None)
-    for frame, rf in (('world', pin.WORLD), ('local', pin.LOCAL), ('local_world_aligned', pin.LOCAL_WORLD_ALIGNED)):
+    for frame, rf in (('world', pin.WORLD), ('local', pin.LOCAL),
+                      ('local_world_aligned', pin.LOCAL_WORLD_ALIGNED)):
         ref = pin.computeFrameJacobian(m.model, m.data, q, fid, rf)
         np.testing.assert_allclose(m.jacobian(q, frame=frame), ref, atol=1e-12, err_msg=frame)
     np.testing.assert_array_equal(m.jacobian(q), m.jacobian(q, frame='local_world_aligned'))
@@ -216,14 +217,17 @@ def test_the_point_velocity_is_the_derivative_of_its_position(m):
 
 
 @pytest.mark.parametrize('m', MODELS, ids=IDS)
-@pytest.mark.parametrize('frame, point', [('local_world_aligned', None), ('local_world_aligned', [0.1, 0.0, -0.2]),
-                                          ('local', None), ('local', [0.0, 0.3, 0.1]), ('world', None)])
+@pytest.mark.parametrize('frame, point', [('local_world_aligned', None),
+                                          ('local_world_aligned', [0.1, 0.0, -0.2]),
+                                          ('local', None), ('local', [0.0, 0.3, 0.1]),
+                                          ('world', None)])
 def test_jacobian_derivative_is_the_time_derivative_of_the_jacobian(m, frame, point):
     q, qd, _ = states(m, 1)
     q, qd = q[0], qd[0]
     h = 1e-6
     for link in (None, 1):
-        fd = (m.jacobian(q + h * qd, link, point, frame) - m.jacobian(q - h * qd, link, point, frame)) / (2 * h)
+        fd = (m.jacobian(q + h * qd, link, point, frame)
+              - m.jacobian(q - h * qd, link, point, frame)) / (2 * h)
         np.testing.assert_allclose(m.jacobian_derivative(q, qd, link, point, frame), fd, atol=1e-6)
 
 

@@ -56,7 +56,8 @@ def test_a_good_urdf_loads():
     ({'link2': {'com': '0.2 nan 0'}}, 'fore', 'inertial/origin', 'expected 3 finite numbers'),
     ({'link2': {'com': '0.2 0'}}, 'fore', 'inertial/origin', 'expected 3 finite numbers'),
 ])
-def test_a_non_physical_inertial_is_refused_naming_file_link_and_field(tmp_path, kwargs, link, field, message):
+def test_a_non_physical_inertial_is_refused_naming_file_link_and_field(tmp_path, kwargs, link, field,
+                                                                       message):
     path = tmp_path / 'arm.urdf'
     path.write_text(two_link_urdf(**kwargs))
     with pytest.raises(ModelLoadError) as info:
@@ -78,8 +79,8 @@ def test_a_last_link_without_inertial_is_refused_naming_the_joint(tmp_path):
 
 def test_a_point_mass_on_the_last_axis_is_refused():
     urdf = two_link_urdf(link2={'com': '0 0 0.1', 'ixx': '0', 'iyy': '0', 'izz': '0'})
-    with pytest.raises(ModelLoadError, match=r"joint 'j2': moves no inertia: the links it moves \(1.5 kg\) have "
-                                             'no inertia about its axis'):
+    with pytest.raises(ModelLoadError, match=r"joint 'j2': moves no inertia: the links it moves "
+                                             r'\(1.5 kg\) have no inertia about its axis'):
         rd.load_model(urdf)
 
 
@@ -129,7 +130,8 @@ def test_ur5_in_one_line():
 
 
 def test_unknown_example_robot_and_missing_package(monkeypatch):
-    with pytest.raises(ModelLoadError, match=r"example-robot-data:kuka: unknown robot 'kuka'; known: panda, ur3"):
+    with pytest.raises(ModelLoadError,
+                       match=r"example-robot-data:kuka: unknown robot 'kuka'; known: panda, ur3"):
         rd.load_model('example-robot-data:kuka')
     from robot_dynamics.model import loader
     monkeypatch.setattr(loader, 'example_robot_data_dir', lambda: None)
