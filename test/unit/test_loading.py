@@ -12,6 +12,7 @@ import yaml
 import erd_models
 import robot_dynamics as rd
 from robot_dynamics import ModelLoadError
+from robot_dynamics.exceptions import GripperJointsWarning
 
 PANDA_ARM = erd_models.PANDA_JOINTS
 Q7 = np.array([0.1, -0.5, 0.3, -2.0, 0.2, 1.4, -0.6])
@@ -170,7 +171,8 @@ def test_panda_fingers_locked(panda_urdf):
     carried by the hand, so the arm block of the full model's dynamics at fingers = 0 is the
     locked model's."""
     arm = rd.load_model(panda_urdf, joints=PANDA_ARM)
-    full = rd.load_model(panda_urdf)
+    with pytest.warns(GripperJointsWarning):      # the fingers stay movable: said so
+        full = rd.load_model(panda_urdf)
     assert full.dof == 9 and arm.dof == 7
     assert arm.joint_names == tuple(PANDA_ARM)
     assert arm.link_names[-1] == 'panda_link7'
