@@ -246,9 +246,9 @@ class RobotModel:
             a = np.asarray(x, dtype=np.float64)
         except (TypeError, ValueError):
             raise self._bad(name, x) from None
-        if a.shape == () and self.dof == 1:      # a scalar for a one-joint model
-            a = a.reshape(1)
         if a.shape != self._shape or not math.isfinite(sum(a.tolist())):
+            if a.shape == () and self.dof == 1 and math.isfinite(a):   # a number for one joint
+                return a.reshape(1)
             raise self._bad(name, x)
         return a
 
@@ -279,12 +279,23 @@ class RobotModel:
         and every other input must then be (N, n) too; ``None`` for a name in ``optional`` stays
         None (a default of zero)."""
         first = next(iter(named.values()))
-        try:
-            batch = np.ndim(first) == 2
-        except ValueError:                        # ragged nested lists
-            batch = False
+        if type(first) is np.ndarray:
+            batch = first.ndim == 2
+        else:
+            try:
+                batch = np.ndim(first) == 2
+            except ValueError:                    # ragged nested lists
+                batch = False
         check = partial(self._samples, N=np.shape(first)[0]) if batch else self._vec
         return [None if x is None and n in optional else check(x, n) for n, x in named.items()], batch
+
+    def _q(self, q):
+        """(q, batch) for a method of q alone: the one-sample ndarray case without the general
+        path's overhead."""
+        if type(q) is np.ndarray and q.ndim == 1:
+            return self._vec(q), False
+        (q,), batch = self._inputs(q=q)
+        return q, batch
 
     def _pool(self) -> DynamicsPool:
         """The batch machinery of this model (rebuilt when ``model.model`` was replaced or
@@ -457,7 +468,7 @@ class RobotModel:
     def potential_energy(self, q):
         """P(q) = −Σ m_i gravityᵀ r_ci (J), zero with every COM at the base origin; (N,) for
         (N, n) samples."""
-        (q,), batch = self._inputs(q=q)
+        q, batch = self._q(q)
         if batch:
             return self._each(self._potential, [q], ())
         return self._potential(q)
@@ -490,7 +501,7 @@ class RobotModel:
     def forward_kinematics(self, q) -> dict:
         """Pose (4 × 4 homogeneous, base frame) of every link frame and of the tool frame,
         keyed by name, in chain order; each (N, 4, 4) for (N, n) samples."""
-        (q,), batch = self._inputs(q=q)
+        q, batch = self._q(q)
         names = list(self.link_names) + [self.tool_frame]
         ids = [self._frame_ids[n] for n in names]
         if batch:
@@ -506,7 +517,10 @@ class RobotModel:
     def link_pose(self, q, link=None) -> np.ndarray:
         """Pose (4 × 4, base frame) of one link frame (default: the tool); (N, 4, 4) for (N, n)."""
         fid = self.frame_id(link)
-        (q,), batch = self._inputs(q=q)
+        if type(q) is np.ndarray and q.ndim == 1:
+            pin.framesForwardKinematics(self.model, self.data, self._vec(q))
+            return self.data.oMf[fid].homogeneous.copy()
+        q, batch = self._q(q)
         if batch:
             return self._each(lambda qk: self._pose(qk, fid), [q], (4, 4))
         return self._pose(q, fid)
@@ -557,9 +571,13 @@ class RobotModel:
         Columns of joints beyond the link are 0. (N, n) samples give (N, 6, n).
         """
         fid = self.frame_id(link)
+        if point is None and frame == 'local_world_aligned' and type(q) is np.ndarray and q.ndim == 1:
+            # the common case, one call: forward kinematics, data.oMf[fid] and the Jacobian
+            return pin.computeFrameJacobian(self.model, self.data, self._vec(q), fid,
+                                            pin.LOCAL_WORLD_ALIGNED).reshape(6, self.dof)
         rf = self._reference_frame(frame, point)
         p = None if point is None else self._point(point)
-        (q,), batch = self._inputs(q=q)
+        q, batch = self._q(q)
         if batch:
             return self._each(lambda qk: self._jacobian(qk, fid, p, rf), [q], (6, self.dof))
         return self._jacobian(q, fid, p, rf)
@@ -570,6 +588,8 @@ class RobotModel:
         # one call: forward kinematics, the frame's placement (data.oMf[fid]) and its Jacobian
         J = pin.computeFrameJacobian(self.model, self.data, q, fid,
                                      pin.LOCAL_WORLD_ALIGNED).reshape(6, self.dof)
+        if p is None and rf == pin.LOCAL_WORLD_ALIGNED:
+            return J
         R = self.data.oMf[fid].rotation
         if p is not None:
             J[:3] -= skew(R @ p) @ J[3:]
