@@ -194,9 +194,11 @@ class RobotModel:
 
     def copy(self) -> 'RobotModel':
         """An independent model (own ``pin.Model`` and ``pin.Data``), e.g. for another thread."""
-        return RobotModel(self.model.copy(), name=self.name, link_names=self.link_names,
-                          tool_frame=self.tool_frame, limits=self.limits, source=self.source,
-                          dh=self.dh, urdf_xml=self.urdf_xml)
+        new = RobotModel(self.model.copy(), name=self.name, link_names=self.link_names,
+                         tool_frame=self.tool_frame, limits=self.limits, source=self.source,
+                         dh=self.dh, urdf_xml=self.urdf_xml)
+        new.batch_threads = self.batch_threads
+        return new
 
     def scaled(self, mass_scale: float = 1.0, payload_mass: float = 0.0,
                payload_com=(0.0, 0.0, 0.0)) -> 'RobotModel':

@@ -104,6 +104,22 @@ def test_batch_threads_change_nothing_but_speed_and_the_pool_follows_the_model()
     np.testing.assert_allclose(m.gravity_torque(q[:2]), [m.gravity_torque(x) for x in q[:2]], atol=1e-12)
 
 
+def test_the_python_loop_fallback_gives_the_same_batch_and_copies_keep_the_threads():
+    from robot_dynamics.model.batch import DynamicsPool
+
+    m = friction_arm()
+    q, qd, qdd = states(m, 7)
+    pool, loop = DynamicsPool(m.model), DynamicsPool(m.model)
+    loop.batch = False                 # as with a Pinocchio without rneaInParallel / abaInParallel
+    np.testing.assert_allclose(loop.rnea(q, qd, qdd), pool.rnea(q, qd, qdd), atol=1e-12)
+    np.testing.assert_allclose(loop.gravity(q), pool.gravity(q), atol=1e-12)
+    np.testing.assert_allclose(loop.aba(q, qd, qdd), pool.aba(q, qd, qdd), atol=1e-10)
+    m.batch_threads = 1
+    assert m.copy().batch_threads == 1 and m.scaled(1.1).batch_threads == 1
+    with pytest.raises(ValueError, match='threads must be an integer >= 1'):
+        DynamicsPool(m.model, 0)
+
+
 def test_an_empty_batch_gives_empty_results():
     m = rd.load_model('planar_2r')
     z = np.zeros((0, 2))
