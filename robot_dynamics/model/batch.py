@@ -7,6 +7,13 @@ One :class:`DynamicsPool` per model: it keeps the pool (a copy of the ``pin.Mode
 computes. Where the batch functions are missing (an older Pinocchio) a Python loop over
 ``pin.rnea`` / ``pin.aba`` gives the same numbers, slower.
 
+Gravity has no C++ batch in Pinocchio's bindings, and its RNEA at rest costs as much as a full
+RNEA. So :meth:`DynamicsPool.gravity` runs ``pin.computeGeneralizedGravity`` on a model made of
+K copies of the arm side by side on the base (K = STACK_NV // n, e.g. 4 for a 7-joint arm): one
+call computes K samples, the Python cost of a call is shared by K, and the numbers are the same
+algorithm's (equal to the one-sample call to ~1e-14). K stays small because ``pin.Data`` grows
+with the cube of the model's size.
+
 Only the rigid-body part is here (RNEA: D q̈ + C q̇ + g; ABA of a given torque); the joint
 damping and Coulomb friction are added by the callers (:class:`~robot_dynamics.model.robot_model.
 RobotModel` and :mod:`robot_dynamics.analysis.dynamics`). No rclpy here.
@@ -23,6 +30,8 @@ HAVE_BATCH = hasattr(pin, 'rneaInParallel') and hasattr(pin, 'abaInParallel') an
 DEFAULT_THREADS = max(1, min(4, os.cpu_count() or 1))
 # fewer samples than this per thread run on fewer threads (starting a thread costs more)
 MIN_SAMPLES_PER_THREAD = 512
+# gravity batches: copies of the arm in one stacked model, at most this many joints in all
+STACK_NV = 32
 
 
 class DynamicsPool:
@@ -77,8 +86,46 @@ class DynamicsPool:
         return np.array([pin.rnea(self.model, data, Q[:, k], V[:, k], A[:, k]) for k in range(N)])
 
     def gravity(self, q) -> np.ndarray:
-        """g(q_k) for k = 1..N, (N, n): RNEA at rest."""
-        return self.rnea(q, None, None)
+        """g(q_k) for k = 1..N, (N, n): K samples per call of ``computeGeneralizedGravity`` on the
+        stacked model (see the module docstring), or RNEA at rest where stacking does not apply."""
+        N, n = q.shape
+        stack = self._current_stack()
+        if stack is None or N < stack[2]:
+            return self.rnea(q, None, None)
+        S, d, K = stack
+        M = N - N % K
+        out = np.empty((N, n))
+        rows = np.ascontiguousarray(q[:M], dtype=np.float64).reshape(-1, K * n)
+        blocks = out[:M].reshape(-1, K * n)               # a view: rows of K samples
+        g = pin.computeGeneralizedGravity
+        for i in range(len(rows)):
+            blocks[i] = g(S, d, rows[i])
+        if M < N:
+            data = self._loop_data()
+            for k in range(M, N):
+                out[k] = g(self.model, data, np.asarray(q[k], dtype=np.float64))
+        return out
+
+    def _current_stack(self):
+        """(stacked model, its data, K) for the current model, or None (K < 2, or joints whose
+        coordinates are not in joint order)."""
+        model = self.model
+        K = STACK_NV // max(model.nv, 1)
+        if K < 2 or any(model.joints[j].idx_q != j - 1 for j in range(1, model.njoints)):
+            return None
+        if getattr(self, '_stack_of', None) is None or self._stack_of != model:
+            S = pin.Model()
+            S.gravity = model.gravity
+            for k in range(K):
+                ids = [0]
+                for j in range(1, model.njoints):
+                    jid = S.addJoint(ids[model.parents[j]], model.joints[j], model.jointPlacements[j],
+                                     f'{k}:{model.names[j]}')
+                    S.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
+                    ids.append(jid)
+            self._stack = (S, S.createData(), K)
+            self._stack_of = model.copy()
+        return self._stack
 
     def aba(self, q, qd, tau) -> np.ndarray:
         """ABA(q_k, q̇_k, τ_k) for k = 1..N: the accelerations, (N, n)."""

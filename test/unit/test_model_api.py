@@ -97,11 +97,14 @@ def test_batch_threads_change_nothing_but_speed_and_the_pool_follows_the_model()
     m.batch_threads = 2
     np.testing.assert_allclose(m.inverse_dynamics(q, qd, qdd), one, atol=1e-12)
     np.testing.assert_allclose(m.forward_dynamics(q, qd, one), qdd, atol=1e-8)
-    # gravity changed after the pool was built: the batch follows (the pool is rebuilt)
-    before = m.gravity_torque(q[:2])
+    # gravity changed after the pool was built: the batch follows (the pool is rebuilt); 12
+    # samples: two calls of the stacked gravity model (5 copies of the 6-joint arm) + 2 alone
+    before = m.gravity_torque(q[:12])
     m.gravity = [0.0, 0.0, -2 * 9.81]
-    np.testing.assert_allclose(m.gravity_torque(q[:2]), 2 * before, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(m.gravity_torque(q[:2]), [m.gravity_torque(x) for x in q[:2]], atol=1e-12)
+    np.testing.assert_allclose(m.gravity_torque(q[:12]), 2 * before, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(m.gravity_torque(q[:12]), [m.gravity_torque(x) for x in q[:12]], atol=1e-12)
+    m.model.inertias[6] = pin.Inertia(2.0, np.array([0.0, 0.0, 0.1]), np.eye(3) * 0.01)  # an edit
+    np.testing.assert_allclose(m.gravity_torque(q[:12]), [m.gravity_torque(x) for x in q[:12]], atol=1e-12)
 
 
 def test_the_python_loop_fallback_gives_the_same_batch_and_copies_keep_the_threads():
