@@ -20,9 +20,10 @@ shared/notes/performance-anchors.md).
 Batches (second table): ``inverse_dynamics`` and ``gravity_torque`` of (N, n) arrays, N states of
 a trajectory, in samples per second (wall clock), next to raw Pinocchio: a Python loop over
 ``pin.rnea`` / ``pin.computeGeneralizedGravity`` (what a user writes without the API) and the C++
-batch ``pin.rneaInParallel`` on one thread. The API runs on ``model.batch_threads`` threads
-(default min(4, CPUs)); the same API on one thread is reported beside it. Bars: batch inverse
-dynamics ≥ 0.8 M samples/s, batch gravity ≥ 1 M samples/s. Interleaved repeats, median.
+batch ``pin.rneaInParallel`` on one thread. The API runs on ``model.batch_threads`` threads:
+1 (the default) and 2 are reported. Bars: batch inverse dynamics ≥ 0.8 M samples/s, batch
+gravity ≥ 1 M samples/s, on one thread. Interleaved repeats, median; the samples per CPU second
+(process CPU time) are given beside the wall-clock rate, as they hold on a loaded machine.
 
 Writes bench/results/model.json and prints the tables.
 
@@ -163,6 +164,8 @@ def batch_entries(m, N, seed=2):
     damping = m.damping
     one = m.copy()
     one.batch_threads = 1
+    m = m.copy()
+    m.batch_threads = 2
     pool = pin.ModelPool(model, 1)
     Qc, QDc, QDDc = (np.asfortranarray(x.T) for x in (Q, QD, QDD))
     out_c = np.empty((m.dof, N), order='F')
@@ -224,7 +227,7 @@ def run_batch(m, N, repeats, seed=3):
                      'cpu_per_wall': statistics.median(cpu[(fn, label)]) / t,
                      'samples_per_cpu_s': N / max(statistics.median(cpu[(fn, label)]), 1e-9)})
     for r in rows:
-        if r['label'].startswith('API') and r['function'] in BATCH_BARS:
+        if r['label'] == 'API, 1 thread' and r['function'] in BATCH_BARS:
             r['bar_samples_per_s'] = BATCH_BARS[r['function']]
             r['meets_bar'] = r['samples_per_s'] >= BATCH_BARS[r['function']]
     return rows

@@ -20,14 +20,14 @@ RobotModel` and :mod:`robot_dynamics.analysis.dynamics`). No rclpy here.
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pinocchio as pin
 
 HAVE_BATCH = hasattr(pin, 'rneaInParallel') and hasattr(pin, 'abaInParallel') and hasattr(pin, 'ModelPool')
-# RobotModel's batches: up to this many threads (Pinocchio's OpenMP pool), never more than the CPUs
-DEFAULT_THREADS = max(1, min(4, os.cpu_count() or 1))
+# RobotModel's batches: one thread unless ``model.batch_threads`` says more (Pinocchio's OpenMP
+# pool). One thread is the most samples per CPU second and leaves the other cores to the caller;
+# 2 threads on an idle 2-core machine nearly double the samples per wall second (bench_model.py).
+DEFAULT_THREADS = 1
 # fewer samples than this per thread run on fewer threads (starting a thread costs more)
 MIN_SAMPLES_PER_THREAD = 512
 # gravity batches: copies of the arm in one stacked model, at most this many joints in all
