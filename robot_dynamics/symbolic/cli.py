@@ -41,8 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='a Python module (NumPy) with mass_matrix, coriolis_matrix, gravity_torque, '
                           'inverse_dynamics')
     fmt.add_argument('--json', dest='format', action='store_const', const='json',
-                     help='one JSON object: mass_matrix, coriolis_matrix, gravity_torque, '
-                          'inverse_dynamics (SymPy strings), parameters (nominal values)')
+                     help='one JSON object: mass_matrix, coriolis_matrix, gravity_torque, christoffel '
+                          '(c_ijk at [i-1][j-1][k-1]), inverse_dynamics (SymPy strings), parameters '
+                          '(nominal values)')
     p.set_defaults(format='text')
     p.add_argument('--simplify', action='store_true',
                    help='trigonometric simplification and common factors (compact, slower)')

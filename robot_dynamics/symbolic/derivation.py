@@ -19,25 +19,29 @@ For a chain of n links with DH transforms A_i(q_i) (``doc/conventions.md``):
 
 Symbols: joint variables ``q1..qn``, velocities ``qd1..qdn``, accelerations ``qdd1..qddn`` and the
 file's parameter names (all real). Numbers of the file enter exactly (see
-:func:`robot_dynamics.symbolic.simplify.exact`). With ``simplify=True`` every intermediate and
-every printed entry is put in the compact textbook form (:func:`~robot_dynamics.symbolic.simplify.tidy`:
-sin² + cos² = 1, sums of angles, common factors); without it each is put in the canonical expanded
-form (:func:`~robot_dynamics.symbolic.simplify.trig_normal_form`: products of sin q_k, cos q_k of
-single angles, sin q_k at most to the first power), which is cheaper and exact but longer.
+:func:`robot_dynamics.symbolic.simplify.exact`). Every step runs on exact polynomials in
+sin q_k, cos q_k (:mod:`robot_dynamics.symbolic.trigpoly`), kept in the canonical expanded form of
+:func:`~robot_dynamics.symbolic.simplify.trig_normal_form` (products of sin q_k, cos q_k of single
+angles, sin q_k at most to the first power): exact, zero tests are exact, and a 6-joint arm derives
+in seconds. With ``simplify=True`` every printed entry is then put in the compact textbook form
+(:func:`~robot_dynamics.symbolic.simplify.tidy`: sin² + cos² = 1, sums of angles, common factors;
+above 3 joints only sums of at most ``TIDY_MAX_TERMS`` terms are trigsimp'ed, the longer ones get
+their common factors pulled out).
 
 Pure (SymPy); no rclpy, no Pinocchio.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import sympy as sp
 
 from robot_dynamics.exceptions import ModelLoadError
 from robot_dynamics.symbolic.expressions import parameter_symbol
-from robot_dynamics.symbolic.simplify import exact, is_zero, rationalize, tidy, trig_normal_form
+from robot_dynamics.symbolic.simplify import TIDY_MAX_TERMS, exact, rationalize, tidy
+from robot_dynamics.symbolic.trigpoly import TrigRing
 
 INERTIA_INDEX = {'ixx': (0, 0), 'iyy': (1, 1), 'izz': (2, 2), 'ixy': (0, 1), 'ixz': (0, 2), 'iyz': (1, 2)}
 
@@ -241,25 +245,8 @@ def derive(source, simplify: bool = False, progress=None) -> Derivation:
     say = progress or (lambda message: None)
     n = model.dof
     q, qd, qdd = joint_symbols(n)
-    # A numeric DH angle whose sine SymPy cannot evaluate (theta = 0.3, alpha = 1.0) is derived
-    # as a symbol and substituted back at the end, so sin² + cos² = 1 holds for it exactly.
-    constant_angles = {}
-
-    def angle(value):
-        if value.free_symbols or sp.sin(value).func is not sp.sin:
-            return value
-        if value not in constant_angles:
-            constant_angles[value] = sp.Dummy(f'angle{len(constant_angles) + 1}', real=True)
-        return constant_angles[value]
-
-    links = [replace(lk, theta=angle(lk.theta), alpha=angle(lk.alpha)) for lk in model.links]
-    back = {sym: value for value, sym in constant_angles.items()}
-    angles = list(q) + list(model.parameter_symbols().values()) + list(back)
-    if simplify:
-        clean = tidy
-    else:
-        def clean(e):
-            return trig_normal_form(e, angles)
+    params = list(model.parameter_symbols().values())
+    links = model.links
     result = Derivation(model=model, q=q, qd=qd, qdd=qdd, simplified=simplify)
     clock = time.perf_counter()
 
@@ -269,94 +256,184 @@ def derive(source, simplify: bool = False, progress=None) -> Derivation:
         result.timings[name] = now - clock
         clock = now
 
+    # the ring: which field values and constant angles need a variable of their own (trigpoly)
+    atom_values, atom_angles = {}, []
+
+    def is_plain(e):
+        if e.is_Rational:
+            return True
+        try:
+            sp.Poly(e, *params, domain='QQ') if params else None
+        except (sp.PolynomialError, sp.CoercionFailed, sp.GeneratorsNeeded):
+            return False
+        return bool(params) and not (e.free_symbols - set(params))
+
+    def plan_value(e):
+        if not is_plain(e) and e not in atom_values.values():
+            atom_values[sp.Dummy(f'field{len(atom_values) + 1}', real=True)] = e
+
+    def plan_angle(a):
+        s, c = sp.sin(a), sp.cos(a)
+        if not (s.is_Rational and c.is_Rational) and a not in atom_angles:
+            atom_angles.append(a)
+
+    for lk in links:
+        for e in (lk.d if lk.joint == 'revolute' else None, lk.a, lk.mass, lk.damping, lk.friction,
+                  lk.armature, *lk.com, *lk.inertia):
+            if e is not None:
+                plan_value(e)
+        plan_angle(lk.theta)
+        plan_angle(lk.alpha)
+        if lk.joint == 'prismatic':
+            plan_value(lk.d)
+    for e in model.gravity:
+        plan_value(e)
+    signs = [sp.Dummy(f'sign_qd{k + 1}') for k in range(n)]
+    R = TrigRing(q, [lk.joint == 'revolute' for lk in links], extra=[*qd, *qdd, *signs, *params],
+                 atom_angles=atom_angles, atom_values=atom_values)
+    R.expr_of.update({s: sp.sign(v) for s, v in zip(signs, qd)})
+    value_atom = {e: R.gen(d) for d, e in atom_values.items()}
+
+    def val(e):
+        return value_atom[e] if e in value_atom else R.from_expr(e)
+
+    def trig(a):                      # (sin a, cos a) of a constant angle
+        if a in R.sin_sym:
+            return R.sin(a), R.cos(a)
+        return R.from_expr(sp.sin(a)), R.from_expr(sp.cos(a))
+
+    def transform(lk, k):
+        st, ct = trig(lk.theta)
+        if lk.joint == 'revolute':     # sin, cos of q_k + theta
+            sq, cq = R.sin(q[k]), R.cos(q[k])
+            st, ct = R.reduce(sq * ct + cq * st), R.reduce(cq * ct - sq * st)
+            d = val(lk.d)
+        else:
+            d = val(lk.d) + R.gen(q[k])
+        sa, ca = trig(lk.alpha)
+        a, Z, One = val(lk.a), R.zero, R.one
+        rz = [[ct, -st, Z, Z], [st, ct, Z, Z], [Z, Z, One, Z], [Z, Z, Z, One]]
+        tz = [[One, Z, Z, Z], [Z, One, Z, Z], [Z, Z, One, d], [Z, Z, Z, One]]
+        tx = [[One, Z, Z, a], [Z, One, Z, Z], [Z, Z, One, Z], [Z, Z, Z, One]]
+        rx = [[One, Z, Z, Z], [Z, ca, -sa, Z], [Z, sa, ca, Z], [Z, Z, Z, One]]
+        seq = (rz, tz, tx, rx) if model.convention == 'standard' else (rx, tx, rz, tz)
+        A = seq[0]
+        for B in seq[1:]:
+            A = R.matmul(A, B)
+        return A
+
+    def cross(u, v):
+        return [R.reduce(u[1] * v[2] - u[2] * v[1]), R.reduce(u[2] * v[0] - u[0] * v[2]),
+                R.reduce(u[0] * v[1] - u[1] * v[0])]
+
     say(f'forward kinematics: T_1 .. T_{n} ({model.convention} DH)')
-    T = [sp.eye(4)]
-    for link, qi in zip(links, q):
-        T.append((T[-1] * dh_transform(link, model.convention, qi)).applyfunc(clean))
-    result.transforms = T[1:]
+    T = [[[R.one if r == c else R.zero for c in range(4)] for r in range(4)]]
+    for k, lk in enumerate(links):
+        T.append(R.matmul(T[-1], transform(lk, k)))
     step('kinematics')
 
     say(f'COM Jacobians J_vc, J_w of {n} link(s)')
-    D = sp.diag(*[lk.armature for lk in links])
-    for i, link in enumerate(links):
+    D = [[val(links[r].armature) if r == c else R.zero for c in range(n)] for r in range(n)]
+    pcs, jacobians = [], []
+    for i, lk in enumerate(links):
         Ti = T[i + 1]
-        R, o_i = Ti[:3, :3], Ti[:3, 3]
-        pc = (R * link.com + o_i).applyfunc(clean)
-        Jv, Jw = sp.zeros(3, n), sp.zeros(3, n)
+        Rot = [row[:3] for row in Ti[:3]]
+        pc = [R.reduce(sum((Rot[r][c] * val(lk.com[c]) for c in range(3)), R.zero) + Ti[r][3])
+              for r in range(3)]
+        Jv = [[R.zero] * n for _ in range(3)]
+        Jw = [[R.zero] * n for _ in range(3)]
         for j in range(i + 1):
-            axis_frame = T[j] if model.convention == 'standard' else T[j + 1]
-            z, o = axis_frame[:3, 2], axis_frame[:3, 3]
+            F = T[j] if model.convention == 'standard' else T[j + 1]
+            z, o = [F[r][2] for r in range(3)], [F[r][3] for r in range(3)]
             if links[j].joint == 'revolute':
-                Jv[:, j] = z.cross(pc - o)
-                Jw[:, j] = z
+                col = cross(z, [pc[r] - o[r] for r in range(3)])
+                for r in range(3):
+                    Jv[r][j], Jw[r][j] = col[r], z[r]
             else:
-                Jv[:, j] = z
-        # D_i = m J_vᵀ J_v + J_ωᵀ R I Rᵀ J_ω, formed in frame-i coordinates (module docstring)
-        Jv_i, Jw_i = (R.T * Jv).applyfunc(clean), (R.T * Jw).applyfunc(clean)
-        result.com_positions.append(pc)
-        result.com_jacobians.append((Jv, Jw))
-        D = D + link.mass * (Jv_i.T * Jv_i) + Jw_i.T * link.inertia * Jw_i
+                for r in range(3):
+                    Jv[r][j] = z[r]
+        RT = [[Rot[c][r] for c in range(3)] for r in range(3)]
+        Jv_i, Jw_i = R.matmul(RT, Jv), R.matmul(RT, Jw)
+        I = [[val(lk.inertia[r, c]) for c in range(3)] for r in range(3)]
+        IJ = R.matmul(I, Jw_i)
+        m = val(lk.mass)
+        for r in range(n):
+            for c in range(r, n):
+                v = sum((Jv_i[t][r] * Jv_i[t][c] for t in range(3)), R.zero)
+                w = sum((Jw_i[t][r] * IJ[t][c] for t in range(3)), R.zero)
+                D[r][c] = D[r][c] + R.reduce(m * R.reduce(v) + w)
+        pcs.append(pc)
+        jacobians.append((Jv, Jw))
     step('jacobians')
 
     say(f'inertia matrix D(q): {n * (n + 1) // 2} entries')
     for r in range(n):
         for c in range(r, n):
-            D[r, c] = clean(D[r, c])
-            D[c, r] = D[r, c]
-    result.mass_matrix = D
+            D[r][c] = R.reduce(D[r][c])
+            D[c][r] = D[r][c]
     step('mass_matrix')
 
     say(f'Christoffel symbols c_ijk: {n * n * (n + 1) // 2} distinct')
+    dD = [[[R.diff(D[r][c], q[k]) if c >= r else None for k in range(n)] for c in range(n)] for r in range(n)]
+
+    def dd(r, c, k):
+        return dD[r][c][k] if c >= r else dD[c][r][k]
+    half = R.from_expr(sp.Rational(1, 2))
+    ch = [[[None] * n for _ in range(n)] for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            for k in range(n):
+                ch[i][j][k] = ch[j][i][k] = (dd(k, j, i) + dd(k, i, j) - dd(i, j, k)) * half
+    Cm = [[sum((ch[i][j][k] * R.gen(qd[i]) for i in range(n)), R.zero) for j in range(n)] for k in range(n)]
+    step('christoffel')
+
+    say('potential energy P(q) and gravity torque g(q)')
+    grav = [val(e) for e in model.gravity]
+    P = R.zero
+    for lk, pc in zip(links, pcs):
+        P = P - val(lk.mass) * R.reduce(sum((grav[r] * pc[r] for r in range(3)), R.zero))
+    P = R.reduce(P)
+    g = [R.diff(P, qk) for qk in q]
+    step('gravity')
+
+    # --simplify: the lecture's compact form; above 3 joints trigsimp only the shorter sums (tidy)
+    max_terms = None if n <= 3 else TIDY_MAX_TERMS
+
+    def clean(e):
+        return tidy(e, max_terms) if simplify else e
+    how = ' (simplifying)' if simplify else ''
+    say(f'SymPy expressions{how}: T_i, p_ci, J_vc, J_w, D(q)')
+    result.transforms = [R.to_matrix(Ti) for Ti in T[1:]]
+    result.com_positions = [sp.Matrix([R.to_expr(p) for p in pc]) for pc in pcs]
+    result.com_jacobians = [(R.to_matrix(Jv), R.to_matrix(Jw)) for Jv, Jw in jacobians]
+    Dm = sp.zeros(n, n)
+    for r in range(n):
+        for c in range(r, n):
+            Dm[r, c] = Dm[c, r] = clean(R.to_expr(D[r][c]))
+    result.mass_matrix = Dm
+    say(f'SymPy expressions{how}: c_ijk')
     c = [[[sp.Integer(0)] * n for _ in range(n)] for _ in range(n)]
     for i in range(n):
         for j in range(i, n):
             for k in range(n):
-                e = sp.Rational(1, 2) * (sp.diff(D[k, j], q[i]) + sp.diff(D[k, i], q[j])
-                                         - sp.diff(D[i, j], q[k]))
-                e = sp.Integer(0) if is_zero(e, angles) else clean(e)
-                c[i][j][k] = c[j][i][k] = e
+                c[i][j][k] = c[j][i][k] = clean(R.to_expr(ch[i][j][k]))
     result.christoffel = c
-    C = sp.zeros(n, n)
-    for k in range(n):
-        for j in range(n):
-            C[k, j] = clean(sp.Add(*[c[i][j][k] * qd[i] for i in range(n)]))
-    result.coriolis_matrix = C
-    step('christoffel')
-
-    say('potential energy P(q) and gravity torque g(q)')
-    P = -sp.Add(*[lk.mass * (model.gravity.T * pc)[0, 0]
-                  for lk, pc in zip(links, result.com_positions)])
-    result.potential_energy = clean(P)
-    result.gravity_torque = sp.Matrix([clean(sp.diff(P, qk)) for qk in q])
-    step('gravity')
+    say(f'SymPy expressions{how}: C(q, qd), P(q), g(q)')
+    result.coriolis_matrix = sp.Matrix(n, n, lambda k, j: clean(R.to_expr(Cm[k][j])))
+    result.potential_energy = clean(R.to_expr(P))
+    result.gravity_torque = sp.Matrix([clean(R.to_expr(gk)) for gk in g])
+    step('to_sympy')
 
     say('equations of motion tau_k')
     # τ_k = Σ_j d_kj q̈_j + Σ_i≤j (2 − δ_ij) c_ijk q̇_i q̇_j + g_k + damping_k q̇_k + friction_k sign q̇_k,
     # assembled from the (already simplified) terms, grouped by q̈_j and q̇_i q̇_j
     tau = []
     for k, link in enumerate(links):
-        terms = [D[k, j] * qdd[j] for j in range(n)]
+        terms = [Dm[k, j] * qdd[j] for j in range(n)]
         terms += [(c[i][j][k] if i == j else 2 * c[i][j][k]) * qd[i] * qd[j]
                   for i in range(n) for j in range(i, n)]
         terms += [result.gravity_torque[k], link.damping * qd[k], link.friction * sp.sign(qd[k])]
         tau.append(sp.Add(*terms))
     result.inverse_dynamics = sp.Matrix(tau)
     step('inverse_dynamics')
-    if back:
-        _substitute(result, back)
     return result
-
-
-def _substitute(result: Derivation, values: dict) -> None:
-    """Put the numeric values of the constant angles back into every result."""
-    def sub(e):
-        return e.xreplace(values)
-    result.transforms = [sub(T) for T in result.transforms]
-    result.com_positions = [sub(p) for p in result.com_positions]
-    result.com_jacobians = [(sub(Jv), sub(Jw)) for Jv, Jw in result.com_jacobians]
-    result.mass_matrix = sub(result.mass_matrix)
-    result.christoffel = [[[sub(e) for e in row] for row in plane] for plane in result.christoffel]
-    result.coriolis_matrix = sub(result.coriolis_matrix)
-    result.potential_energy = sub(result.potential_energy)
-    result.gravity_torque = sub(result.gravity_torque)
-    result.inverse_dynamics = sub(result.inverse_dynamics)

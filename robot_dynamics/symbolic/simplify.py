@@ -10,7 +10,8 @@ r"""Simplification helpers for the symbolic equations of motion.
   sin q_k above the first power). Two expressions are equal iff their normal forms are, so
   :func:`is_zero` is exact for the expressions a DH chain produces.
 * :func:`tidy` is the readable form printed with ``--simplify``: expand, ``trigsimp``
-  (sin² + cos² = 1, products into sums of angles), then ``factor_terms`` (common factors).
+  (sin² + cos² = 1, products into sums of angles; only for sums of at most ``TIDY_MAX_TERMS``
+  terms, its cost grows steeply), then ``factor_terms`` (common factors).
 * :func:`for_display` prints rationals with a denominator above 12 as decimals (9/20 → 0.45)
   and keeps small fractions such as 1/2 exact.
 """
@@ -90,12 +91,20 @@ def is_zero(expr, angles) -> bool:
     return trig_normal_form(expr, angles) == 0
 
 
-def tidy(expr) -> sp.Expr:
-    """Readable simplified form: expand, trigsimp, then pull out common factors."""
+# trigsimp's cost grows steeply with the number of terms (a 52-term entry of the Puma 560 takes
+# 5-10 s, the 6-joint arms have hundreds of such entries): longer sums only get their common factors
+TIDY_MAX_TERMS = 12
+
+
+def tidy(expr, max_terms=TIDY_MAX_TERMS) -> sp.Expr:
+    """Readable simplified form: expand, trigsimp (sums of at most ``max_terms`` terms; None: any),
+    then pull out common factors."""
     expr = sp.expand(expr)
     if expr == 0:
         return expr
-    return sp.factor_terms(sp.trigsimp(expr))
+    if max_terms is None or not expr.is_Add or len(expr.args) <= max_terms:
+        expr = sp.trigsimp(expr)
+    return sp.factor_terms(expr)
 
 
 def for_display(expr) -> sp.Expr:

@@ -264,3 +264,40 @@ def test_the_derivation_follows_the_lecture_route(elbow):
     for (Jv, Jw), (nJv, nJw) in zip(elbow.com_jacobians, numeric):
         np.testing.assert_allclose(np.array(Jv.subs(subs), float), nJv, rtol=0, atol=1e-14)
         np.testing.assert_allclose(np.array(Jw.subs(subs), float), nJw, rtol=0, atol=1e-14)
+
+
+# --- 6 joints (issue 14): the fast polynomial route; the full-size timings are in bench/ ----------
+
+def test_six_joint_arm_agrees_with_pinocchio_with_christoffel_symbols_and_generated_code(tmp_path):
+    """puma560: the JSON's D, C, g, τ against Pinocchio, its Christoffel symbols against the
+    numeric textbook route's, and the generated Python module against Pinocchio (1e-12)."""
+    from robot_dynamics.symbolic import to_python
+    path = bundled_models()['puma560']
+    result = derived(str(path))
+    assert result.dof == 6
+    text = to_json(result)
+    obj, f = parse_json(text, 6)
+    local = {f'{p}{i}': sp.Symbol(f'{p}{i}') for p in ('q', 'qd', 'qdd') for i in range(1, 7)}
+    syms = [local[k] for k in local]
+    f_c = sp.lambdify(syms, [sp.parse_expr(s, local_dict=local) for plane in obj['christoffel']
+                             for row in plane for s in row], 'numpy')
+    module = tmp_path / 'puma_eom.py'
+    module.write_text(to_python(result))
+    generated = {}
+    exec(compile(module.read_text(), str(module), 'exec'), generated)     # our own generated code
+    model = rd.load_model(path)
+    rng = np.random.default_rng(SEED)
+    for s in range(2):
+        q, qd, qdd = rng.uniform(-2, 2, 6), rng.uniform(-2, 2, 6), rng.uniform(-3, 3, 6)
+        args = [*q, *qd, *qdd]
+        what = f'puma560 state {s}'
+        assert_rel(f['mass_matrix'](*args), model.mass_matrix(q), f'{what}: D')
+        assert_rel(f['coriolis_matrix'](*args), model.coriolis_matrix(q, qd), f'{what}: C')
+        assert_rel(np.ravel(f['gravity_torque'](*args)), model.gravity_torque(q), f'{what}: g')
+        assert_rel(np.ravel(f['inverse_dynamics'](*args)), model.inverse_dynamics(q, qd, qdd), f'{what}: tau')
+        assert_rel(np.reshape(f_c(*args), (6, 6, 6)), model.textbook.christoffel(q), f'{what}: c_ijk')
+        assert_rel(generated['mass_matrix'](q), model.mass_matrix(q), f'{what}: generated D')
+        assert_rel(generated['coriolis_matrix'](q, qd), model.coriolis_matrix(q, qd), f'{what}: generated C')
+        assert_rel(generated['gravity_torque'](q), model.gravity_torque(q), f'{what}: generated g')
+        assert_rel(generated['inverse_dynamics'](q, qd, qdd), model.inverse_dynamics(q, qd, qdd),
+                   f'{what}: generated tau')

@@ -37,7 +37,8 @@ def test_progress_goes_to_stderr(capsys):
 def test_json_has_exactly_the_issue_keys(capsys):
     status, out, _ = run(capsys, 'single_link', '--json', '-q')
     obj = json.loads(out)
-    assert set(obj) == {'mass_matrix', 'coriolis_matrix', 'gravity_torque', 'inverse_dynamics', 'parameters'}
+    assert set(obj) == {'mass_matrix', 'coriolis_matrix', 'gravity_torque', 'christoffel', 'inverse_dynamics',
+                        'parameters'}
     assert obj['parameters'] == {'m': 1.0, 'l': 0.4, 'l_c': 0.2, 'J_m': 3.3e-6, 'B_m': 1e-5, 'r': 100.0,
                                  'g0': 9.81}
     assert obj['mass_matrix'] == [['J_m*r**2 + l**2*m/12 + l_c**2*m']]
@@ -66,6 +67,15 @@ def test_generated_python_module_computes_the_model(capsys, tmp_path, name):
     key = 'm2' if name == 'planar_elbow' else 'm'
     heavier = namespace['gravity_torque'](np.zeros(model.dof), params={key: 2 * params[key]})
     assert not np.allclose(heavier, namespace['gravity_torque'](np.zeros(model.dof)))
+
+
+def test_json_carries_the_christoffel_symbols(capsys):
+    status, out, _ = run(capsys, 'planar_elbow', '--json', '--simplify', '-q')
+    obj = json.loads(out)
+    c = obj['christoffel']
+    assert status == 0 and len(c) == 2 and all(len(row) == 2 and len(row[0]) == 2 for row in c)
+    assert c[0][1][0] == c[1][0][0] == '-a1*a_c2*m2*sin(q2)'          # c121 = c211 = -h
+    assert c[0][0][1] == 'a1*a_c2*m2*sin(q2)' and c[1][1][1] == '0'     # c112 = h, c222 = 0
 
 
 def test_text_lines_share_symmetric_entries(capsys):
