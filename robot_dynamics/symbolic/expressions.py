@@ -10,8 +10,13 @@ named ``parameters`` (name → nominal value), the constant ``pi`` and the funct
 2. only then is it handed to SymPy's parser (``parse_expr``) with a namespace that holds nothing
    but those names and SymPy's number classes, so the result is a SymPy expression.
 
-Exponents are limited (no nested powers, constants in an exponent at most 64 in magnitude) so a
-hostile file cannot make the parser compute a gigantic integer.
+The cost of evaluating an expression is bounded before SymPy sees it (SymPy evaluates numbers
+exactly, so ``(((9**64)**64)**64)**64`` would be a 16-million-digit integer and
+``exp(exp(exp(100)))`` a number no computer holds): exponents are limited (no nested powers in an
+exponent, constants in an exponent at most 64 in magnitude), the nesting depth is at most
+``MAX_DEPTH``, and a bound on the size of every intermediate value, in decimal digits of
+max(|x|, 1/|x|) with the parameters at their nominal values, must stay within ``MAX_DIGITS``
+(a double holds 1e±308). Such an expression is refused with the reason, before any evaluation.
 
 No rclpy here. SymPy is imported only when an expression is actually parsed.
 """
@@ -36,6 +41,8 @@ RESERVED = set(FUNCTIONS) | set(CONSTANTS) | {'I', 'E', 'S', 'N', 'O', 'Q', 'oo'
 NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 MAX_LENGTH = 500
 MAX_EXPONENT = 64
+MAX_DEPTH = 32
+MAX_DIGITS = 300
 
 _BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.BitXor)
 _UNARY = (ast.UAdd, ast.USub)
@@ -123,9 +130,50 @@ def parameter_symbol(name: str):
     return sympy.Symbol(name, real=True)
 
 
+def _digits(node, values, depth=0) -> float:
+    """An upper bound of log10 max(|x|, 1/|x|) over the values the (whitelisted) tree can take
+    with the parameters at ``values`` (unknown ones count as 1e±6); raises ExpressionError past
+    MAX_DIGITS or MAX_DEPTH (module docstring)."""
+    if depth > MAX_DEPTH:
+        raise ExpressionError(f'expression is nested deeper than {MAX_DEPTH} levels')
+    if isinstance(node, ast.Expression):
+        return _digits(node.body, values, depth)
+    if isinstance(node, ast.Constant):
+        x = abs(float(node.value))
+        d = abs(math.log10(x)) if x and math.isfinite(x) else (0.0 if not x else math.inf)
+    elif isinstance(node, ast.Name):
+        v = values.get(node.id, math.pi if node.id == 'pi' else None)
+        d = 6.0 if v is None else (abs(math.log10(abs(v))) if v else 0.0)
+    elif isinstance(node, ast.UnaryOp):
+        d = _digits(node.operand, values, depth + 1)
+    elif isinstance(node, ast.BinOp):
+        a, b = _digits(node.left, values, depth + 1), _digits(node.right, values, depth + 1)
+        if isinstance(node.op, (ast.Pow, ast.BitXor)):
+            d = a * 10.0 ** b if b < MAX_DIGITS else math.inf
+        else:                     # a sum of rationals can have the digits of both denominators
+            d = a + b + 1.0
+    else:                         # ast.Call of a whitelisted function
+        args = [_digits(x, values, depth + 1) for x in node.args]
+        name = node.func.id
+        if name == 'exp':
+            d = 10.0 ** args[0] / math.log(10) if args[0] < 5 else math.inf
+        elif name == 'sqrt':
+            d = args[0] / 2
+        elif name == 'log':
+            d = math.log10(args[0] * math.log(10) + 1.0) + 1.0
+        else:                     # sin cos tan asin acos atan atan2: bounded values (tan: a double)
+            d = 20.0
+    if d > MAX_DIGITS:
+        raise ExpressionError(f'a value in it exceeds 1e{MAX_DIGITS} in magnitude (or 1e-{MAX_DIGITS}): '
+                              'a dynamics parameter is a number of ordinary size; use smaller powers '
+                              'and exponentials')
+    return d
+
+
 def parse_expression(text: str, names) -> 'sympy.Expr':
     """Parse ``text`` into a SymPy expression whose free symbols are among ``names``
-    (real symbols, see :func:`parameter_symbol`). Raises :class:`ExpressionError`."""
+    (real symbols, see :func:`parameter_symbol`; a mapping name -> nominal value sharpens the
+    cost bound of the module docstring). Raises :class:`ExpressionError`."""
     if not isinstance(text, str):
         raise ExpressionError(f'expected an expression string, got {text!r}')
     if len(text) > MAX_LENGTH:
@@ -137,6 +185,8 @@ def parse_expression(text: str, names) -> 'sympy.Expr':
     except SyntaxError as exc:
         raise ExpressionError(f'not a valid expression: {text!r} ({exc.msg})') from None
     _check_tree(tree, set(names))
+    # SymPy reads ^ as ** (convert_xor), with the precedence of **: bound that reading
+    _digits(ast.parse(text.strip().replace('^', '**'), mode='eval'), dict(names) if isinstance(names, dict) else {})
     from sympy.parsing.sympy_parser import convert_xor, parse_expr, standard_transformations
     local = {n: parameter_symbol(n) for n in names}
     try:

@@ -309,6 +309,20 @@ def test_a_non_physical_urdf_stops_the_plant_with_one_line(launch, tmp_path, mas
     assert lines[0].endswith('(parameter model)')
 
 
+def test_a_costly_expression_in_the_model_file_exits_quickly_naming_the_field(launch, tmp_path):
+    """Issue 16: such a mass used to cost minutes of CPU (the plant needed SIGKILL)."""
+    import yaml
+
+    from robot_dynamics.paths import robots_dir
+    raw = yaml.safe_load((robots_dir() / 'planar_2r.yaml').read_text())
+    raw['links'][1]['mass'] = '(((9**64)**64)**64)**64'
+    path = tmp_path / 'hostile.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    plant = launch(PLANT, params={'model': str(path)})
+    assert plant.proc.wait(60) == 1
+    assert "field 'mass'" in plant.output() and 'exceeds 1e300' in plant.output()
+
+
 def test_the_example_parameters_file_runs_and_help_lists_every_parameter(launch, probe):
     import subprocess
 

@@ -21,6 +21,7 @@ import robot_dynamics as rd
 from robot_dynamics import InvalidDHTable
 from robot_dynamics.model.dh import load_dh_file, parse_dh
 from robot_dynamics.model.loader import bundled_models
+from robot_dynamics.symbolic.expressions import ExpressionError, nominal_value, parse_expression
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -212,3 +213,41 @@ def test_plain_files_do_not_import_sympy():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == 'False'
+
+
+# --- the cost of an expression is bounded (issue 16, item 6) -----------------------------------
+
+HOSTILE = ['(((9**64)**64)**64)**64', '((((9**64)**64)**64)**64)**64', 'exp(exp(exp(100)))',
+           'exp(exp(100))', '(2**64)**64 / 3']
+
+
+@pytest.mark.parametrize('text', HOSTILE)
+def test_inspect_refuses_a_costly_expression_quickly_naming_the_field(capsys, tmp_path, text):
+    import time
+
+    from robot_dynamics.cli.main import main as dispatcher
+    from robot_dynamics.paths import robots_dir
+    path = tmp_path / 'hostile.yaml'
+    raw = yaml.safe_load((robots_dir() / 'planar_2r.yaml').read_text())
+    raw['links'][1]['mass'] = text
+    path.write_text(yaml.safe_dump(raw))
+    t0 = time.process_time()
+    status = dispatcher(['inspect', str(path)])
+    cpu = time.process_time() - t0
+    out, err = capsys.readouterr()
+    assert status == 1 and out == ''
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "field 'mass'" in lines[0] and 'exceeds 1e300' in lines[0], err
+    assert cpu < 20, f'{cpu:.1f} s of CPU to refuse {text}'   # generous: the old code spent 50 s to minutes
+
+
+def test_ordinary_powers_and_exponentials_are_accepted():
+    names = {'m1': 2.0, 'l1': 0.5}
+    for text, want in (('m1**2 + (l1/2)**3', 4.015625), ('exp(3)*sqrt(2)/pi', math.exp(3) * math.sqrt(2) / math.pi),
+                       ('9**64', 9.0 ** 64), ('1/(l1**10)', 1024.0)):
+        assert math.isclose(nominal_value(parse_expression(text, names), names), want, rel_tol=1e-12)
+
+
+def test_deep_nesting_is_refused():
+    with pytest.raises(ExpressionError, match='nested deeper'):
+        parse_expression('(' * 40 + '1' + '+1)' * 40, {})
