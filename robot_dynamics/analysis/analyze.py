@@ -175,9 +175,9 @@ def effort_lag(series: RunSeries, max_lag: int = MAX_EFFORT_LAG):
 
 
 def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
-                qdd_window=DEFAULT_QDD_WINDOW, effort_lag_samples=None):
+                qdd_window=DEFAULT_QDD_WINDOW, effort_lag_samples=None, stage=None):
     """(figures, derived arrays) of an aligned run; ``model`` (RobotModel or None) for the
-    residual and the effort limits."""
+    residual and the effort limits; ``stage``: an optional callable(message) told of the residual."""
     J = series.joints
     t = series.t
     notes = list(series.notes)
@@ -252,6 +252,8 @@ def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_TH
     elif np.isnan(series.qd).all() or np.isnan(series.tau).all():
         notes.append('joint_states lack velocities or efforts: no model residual')
     else:
+        if stage:
+            stage(f'model residual: inverse dynamics of {model.name} at {series.t.size} states')
         t0 = time.perf_counter()
         res, arrays = model_residual(series, model, qdd_window=qdd_window, lag=lag)
         res['seconds'] = time.perf_counter() - t0
@@ -379,7 +381,7 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
 
 def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
                 qdd_window=DEFAULT_QDD_WINDOW, effort_lag=None, plots=True, csv_rows=20000,
-                progress=None, label=None) -> Summary:
+                progress=None, label=None, stage=None) -> Summary:
     """Analyse a bag folder or .mcap file; write the report to ``out_dir`` if given.
 
     Args:
@@ -391,12 +393,16 @@ def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_T
         plots: write PNG plots; csv_rows: at most this many rows in ``series.csv`` (every k-th
             sample; 0: all).
         progress: callback(done, total) while reading.
+        stage: callable(message), called as each phase starts (read, figures, residual, plots,
+            report); the command line prints these on stderr.
     Raises:
         NotABagError, MissingTopicsError, BagError: naming what was found and what is missing.
     """
     from robot_dynamics.bag.reader import open_bag
+    say = stage or (lambda message: None)
     timing = {}
     t0 = time.perf_counter()
+    say(f'reading {path}')
     with open_bag(path) as bag:
         m, model_info = resolve_model(model, bag)
         series = load_run(bag, progress=progress)
@@ -406,8 +412,9 @@ def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_T
                     'topics': {t.name: {'type': t.type, 'count': t.message_count} for t in bag.topics.values()}}
     timing['read_s'] = time.perf_counter() - t0
     t1 = time.perf_counter()
+    say(f'figures: {series.t.size} states of {len(series.joints)} joint(s)')
     fig, derived = analyze_run(series, m, step_threshold=step_threshold, qdd_window=qdd_window,
-                               effort_lag_samples=effort_lag)
+                               effort_lag_samples=effort_lag, stage=say)
     timing['metrics_s'] = time.perf_counter() - t1
     if not bag_info['closed']:
         fig['notes'].insert(0, 'the bag was not closed: ' + '; '.join(bag_info['problems']))
@@ -416,7 +423,7 @@ def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_T
     if out_dir is not None:
         from robot_dynamics.analysis.report import write_report
         t2 = time.perf_counter()
-        write_report(summary, out_dir, plots=plots, csv_rows=csv_rows)
+        write_report(summary, out_dir, plots=plots, csv_rows=csv_rows, stage=say)
         summary.figures['timing']['report_s'] = time.perf_counter() - t2
         (Path(out_dir) / 'summary.json').write_text(summary.to_json() + '\n', encoding='utf-8')
     summary.figures['timing']['total_s'] = time.perf_counter() - t0

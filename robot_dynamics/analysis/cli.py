@@ -67,7 +67,20 @@ def _parser():
                    help='at most N rows in series.csv (every k-th state; 0: all)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     p.add_argument('--json', action='store_true', help='print summary.json instead of the table')
+    p.add_argument('-q', '--quiet', action='store_true', help='no progress lines on stderr')
     return p
+
+
+class Stages:
+    """One progress line per phase on stderr: ``analyze [  1.2 s] figures: ...``."""
+
+    def __init__(self, quiet=False, stream=None):
+        self.quiet, self.stream = quiet, stream or sys.stderr
+        self.t0 = time.monotonic()
+
+    def __call__(self, message):
+        if not self.quiet:
+            print(f'analyze [{time.monotonic() - self.t0:5.1f} s] {message}', file=self.stream, flush=True)
 
 
 def main(argv=None) -> int:
@@ -89,6 +102,7 @@ def main(argv=None) -> int:
     if args.compare and not args.output:
         print('robot-dynamics analyze: --compare needs -o DIR', file=sys.stderr)
         return 2
+    stage = Stages(args.quiet)
     summaries = []
     for i, bag in enumerate(args.bags):
         label = args.labels[i] if args.labels else Path(bag).name
@@ -98,8 +112,8 @@ def main(argv=None) -> int:
         try:
             s = analyze_bag(bag, model=model, out_dir=out, step_threshold=args.step_threshold,
                             qdd_window=args.qdd_window, effort_lag=args.effort_lag, plots=not args.no_plots,
-                            csv_rows=args.csv_rows, progress=ProgressBar(f'reading {Path(bag).name}'),
-                            label=label)
+                            csv_rows=args.csv_rows, label=label, stage=stage,
+                            progress=None if args.quiet else ProgressBar(f'reading {Path(bag).name}'))
         except (RobotDynamicsError, ValueError) as exc:
             print(f'robot-dynamics analyze: {exc}', file=sys.stderr)
             return 1
@@ -113,9 +127,11 @@ def main(argv=None) -> int:
             print()
     if args.compare:
         from robot_dynamics.analysis.report import compare_reports
+        stage(f'comparison of {len(summaries)} runs: {Path(args.output) / "comparison.md"}')
         path = compare_reports(summaries, args.output, labels=[s.label for s in summaries],
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, stage=stage)
         print(f'comparison: {path}')
+    stage(f'done: {len(summaries)} run(s)')
     return 0
 
 

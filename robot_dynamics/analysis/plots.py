@@ -38,8 +38,37 @@ def _save(fig, path):
     return path
 
 
-def write_plots(summary, out_dir) -> list:
-    """Write the plots of a :class:`~robot_dynamics.analysis.analyze.Summary`; return the paths."""
+def term_colours(names) -> dict:
+    """One colour per controller term, the same in every panel (matplotlib's C0, C1, ... in the
+    order of the terms), whether or not a panel draws the term."""
+    return {name: f'C{i % 10}' for i, name in enumerate(names)}
+
+
+def command_minus_applied(series, lag=0):
+    """τ_commanded[k] − τ_applied[k + lag] (N, n): what the plant did not apply of the command
+    answering state k (saturation, a lost command, the plant's own limits); NaN where either is
+    missing. ``lag``: samples by which joint_states.effort trails the state it acted on."""
+    tau, cmd = series.tau, series.tau_cmd
+    applied = np.full_like(tau, np.nan)
+    applied[:tau.shape[0] - lag] = tau[lag:]
+    return cmd - applied
+
+
+def log_floor(values, decades=6.0):
+    """A lower limit for a log axis of ``values``: the 1st percentile of the positive finite values,
+    but at most ``decades`` below the largest (so a zero start or a 1e-21 rounding residue does not
+    stretch the axis over twenty decades); None if there is nothing positive."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size == 0:
+        return None
+    return float(max(np.percentile(v, 1), v.max() * 10.0 ** -decades))
+
+
+def write_plots(summary, out_dir, stage=None) -> list:
+    """Write the plots of a :class:`~robot_dynamics.analysis.analyze.Summary`; return the paths.
+    ``stage``: an optional callable(message), told of each plot before it is drawn."""
+    say = stage or (lambda message: None)
     plt = _plt()
     out = Path(out_dir)
     s, d = summary.series, summary.derived
@@ -47,6 +76,7 @@ def write_plots(summary, out_dir) -> list:
     t = s.t[::k]
     J = s.joints
     paths = []
+    say(f'plots: {out}/*.png ({len(J)} joint(s), {t.size} points per line)')
     if s.reference_source:
         fig, axes = _grid(plt, len(J), f'positions and reference ({s.reference_source})')
         for i, ax in enumerate(axes):
@@ -65,27 +95,33 @@ def write_plots(summary, out_dir) -> list:
         ax.legend(fontsize=8, ncol=min(4, len(J)))
         ax.grid(alpha=0.3)
         paths.append(_save(fig, out / 'errors.png'))
-    fig, axes = _grid(plt, len(J), 'torques')
+    # the applied torque, and on its own scale (right) what the plant did not apply of the command:
+    # the two torques overlap to the width of a line in a healthy run, their difference does not
+    lag = d.get('effort_lag', 0) or 0
+    diff = command_minus_applied(s, lag)
+    fig, axes = _grid(plt, len(J), f'torques: applied, and commanded - applied (lag {lag} sample(s))')
     for i, ax in enumerate(axes):
-        if not np.isnan(s.tau[:, i]).all():
-            ax.plot(t, s.tau[::k, i], lw=1.0, label='applied (joint_states)')
-        if not np.isnan(s.tau_cmd[:, i]).all():
-            ax.plot(t, s.tau_cmd[::k, i], lw=0.8, ls='--', label='commanded (controller_state)')
-        if 'residual' in d and len(d.get('residual_joints', J)) == len(J):
-            lag = d.get('effort_lag', 0) or 0     # τ_model = τ_applied (shifted by the lag) − r
-            applied = s.tau[lag::k, i][:t.size]
-            model = applied - d['residual'][::k, i][:applied.size]
-            ax.plot(t[:model.size], model, lw=0.8, ls=':', label='model ID(q, qd, qdd)')
+        applied = not np.isnan(s.tau[:, i]).all()
+        tau = s.tau if applied else s.tau_cmd
+        lines = ax.plot(t, tau[::k, i], lw=1.0, color='tab:blue',
+                        label='applied (joint_states)' if applied else 'commanded (controller_state)')
         ax.set_ylabel(f'{J[i]}\n[N m]')
-    axes[0].legend(loc='upper right', fontsize=8)
+        if not np.isnan(diff[:, i]).all():
+            ax2 = ax.twinx()
+            lines += ax2.plot(t, diff[::k, i], lw=0.8, color='tab:red', label='commanded - applied')
+            ax2.set_ylabel('cmd - applied\n[N m]', color='tab:red', fontsize=8)
+            ax2.tick_params(axis='y', colors='tab:red', labelsize=7)
+        if i == 0:
+            ax.legend(lines, [ln.get_label() for ln in lines], loc='upper left', fontsize=8)
     axes[-1].set_xlabel('t [s]')
     paths.append(_save(fig, out / 'torques.png'))
     if s.terms:
+        colours = term_colours(s.terms)
         fig, axes = _grid(plt, len(J), 'controller terms (controller_terms)')
         for i, ax in enumerate(axes):
             for name, arr in s.terms.items():
                 if np.nanmax(np.abs(arr[:, i])) > 0 if not np.isnan(arr[:, i]).all() else False:
-                    ax.plot(t, arr[::k, i], lw=0.8, label=name)
+                    ax.plot(t, arr[::k, i], lw=0.8, label=name, color=colours[name])
             ax.set_ylabel(f'{J[i]}\n[N m]')
             ax.legend(loc='upper right', fontsize=7, ncol=4)
         axes[-1].set_xlabel('t [s]')
@@ -126,10 +162,15 @@ def write_comparison_plots(summaries, labels, out_dir) -> list:
     with_err = [(s, lab) for s, lab in zip(summaries, labels) if s.series is not None and 'error' in s.derived]
     if with_err:
         fig, ax = plt.subplots(figsize=(9, 4))
+        norms = []
         for s, lab in with_err:
             k = _every(s.series.t.size)
-            ax.plot(s.series.t[::k], np.linalg.norm(np.nan_to_num(s.derived['error'][::k]), axis=1), lw=0.9, label=lab)
+            norms.append(np.linalg.norm(np.nan_to_num(s.derived['error'][::k]), axis=1))
+            ax.plot(s.series.t[::k], norms[-1], lw=0.9, label=lab)
         ax.set_yscale('log')
+        floor = log_floor(np.concatenate(norms))
+        if floor is not None:
+            ax.set_ylim(bottom=floor / 2)
         ax.set_xlabel('t [s]')
         ax.set_ylabel('|e| [rad]')
         ax.set_title('tracking error norm')

@@ -20,9 +20,14 @@ from robot_dynamics.analysis.analyze import Summary, _fmt, format_table, headlin
 MAX_STEP_ROWS = 100
 
 
+def _md_cell(x) -> str:
+    """A table cell: ``|`` escaped (``p99 |dev|`` would otherwise split the column), no line breaks."""
+    return str(x).replace('|', '\\|').replace('\n', ' ')
+
+
 def _md_table(head, rows) -> list:
-    lines = ['| ' + ' | '.join(str(h) for h in head) + ' |', '|' + '|'.join('---' for _ in head) + '|']
-    lines += ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
+    lines = ['| ' + ' | '.join(_md_cell(h) for h in head) + ' |', '|' + '|'.join('---' for _ in head) + '|']
+    lines += ['| ' + ' | '.join(_md_cell(c) for c in r) + ' |' for r in rows]
     return lines
 
 
@@ -50,15 +55,18 @@ def write_csv(summary: Summary, path, max_rows=20000) -> int:
     return k
 
 
-def write_report(summary: Summary, out_dir, plots=True, csv_rows=20000) -> Path:
-    """Write report.md, summary.json, series.csv and the plots into ``out_dir``."""
+def write_report(summary: Summary, out_dir, plots=True, csv_rows=20000, stage=None) -> Path:
+    """Write report.md, summary.json, series.csv and the plots into ``out_dir``; ``stage``: an
+    optional callable(message) told of each phase (plots, report)."""
+    say = stage or (lambda message: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     f = summary.figures
     plot_paths = []
     if plots:
         from robot_dynamics.analysis.plots import write_plots
-        plot_paths = write_plots(summary, out)
+        plot_paths = write_plots(summary, out, stage=say)
+    say(f'report: {out / "report.md"}, series.csv, summary.json')
     k = write_csv(summary, out / 'series.csv', csv_rows)
     J = f['joints']
     lines = [f'# Run analysis: {Path(f["bag"]["path"]).name}', '',
@@ -145,10 +153,12 @@ def _load(run, label):
     return analyze_bag(p, label=label)
 
 
-def compare_reports(runs, out_dir, labels=None, plots=True) -> Path:
+def compare_reports(runs, out_dir, labels=None, plots=True, stage=None) -> Path:
     """Side-by-side comparison of runs (Summary objects, bag paths, or report folders with a
     summary.json). Writes ``comparison.md`` and ``comparison.json`` (+ overlay plots when the
-    series are available) into ``out_dir``; returns the path of ``comparison.md``."""
+    series are available) into ``out_dir``; returns the path of ``comparison.md``. ``stage``: an
+    optional callable(message) told of each phase."""
+    say = stage or (lambda message: None)
     runs = list(runs)
     labels = list(labels) if labels else [None] * len(runs)
     summaries = [_load(r, lab) for r, lab in zip(runs, labels)]
@@ -202,6 +212,7 @@ def compare_reports(runs, out_dir, labels=None, plots=True) -> Path:
                              _fmt(s['settling_time'], 1e3) if s['settled'] else 'not settled') for lab, s in steps])
     if plots:
         from robot_dynamics.analysis.plots import write_comparison_plots
+        say(f'comparison plots of {len(summaries)} runs')
         paths = write_comparison_plots(summaries, labels, out)
         if paths:
             lines += ['', '## Plots', ''] + [f'![{p.stem}]({p.name})' for p in paths]
