@@ -24,7 +24,6 @@ which 20 rad/s does not reach), passed explicitly so the report can print them.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import shutil
@@ -37,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
@@ -611,7 +611,7 @@ def headline(results, summaries) -> str:
 
 
 def build_parser():
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog='robot-dynamics demo',
         description='Closed-loop torque control of a simulated arm, once per control law: plant '
                     '(lock-step), setpoint generator (relaying the states to the controller) and torque '
@@ -685,8 +685,7 @@ def main(argv=None) -> int:
     try:
         return Demo(o).run()
     except (DemoError, RobotDynamicsError) as exc:
-        print(f'robot-dynamics demo: error: {exc}', file=sys.stderr)
-        return 1
+        return runtime_error('robot-dynamics demo', exc)
     except KeyboardInterrupt:
         print('robot-dynamics demo: interrupted', file=sys.stderr)
         return 130

@@ -42,7 +42,6 @@ point (``1.0``, not ``1``): ROS refuses an integer for a double parameter.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import shutil
@@ -57,6 +56,7 @@ from pathlib import Path
 
 import yaml
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros_env import localhost_environment
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file, load_yaml_text
@@ -557,7 +557,7 @@ def _parse_arguments(items):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog='robot-dynamics launch',
         description='Start the nodes of a YAML launch file as separate processes, echo their output '
                     'with a [name] prefix, stop them all on Ctrl-C/SIGTERM or after --duration. Exit '
@@ -582,15 +582,23 @@ def build_parser():
 
 
 def main(argv=None) -> int:
+    prog = 'robot-dynamics launch'
     args = build_parser().parse_intermixed_args(sys.argv[1:] if argv is None else argv)
-    try:
-        spec = load_launch_file(args.file, _parse_arguments(args.arguments))
-    except LaunchError as exc:
-        print(f'robot-dynamics launch: error: {exc}', file=sys.stderr)
-        return 2
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        print(f'robot-dynamics launch: error: --domain-id must be 0..232, got {args.domain_id}', file=sys.stderr)
-        return 2
+        return usage_error(prog, f'--domain-id must be 0..232, got {args.domain_id}')
+    try:
+        overrides = _parse_arguments(args.arguments)
+    except LaunchError as exc:                       # the command line: a usage mistake
+        return usage_error(prog, exc)
+    try:
+        spec = load_launch_file(args.file)           # the file alone: a runtime failure if it is unusable
+    except LaunchError as exc:
+        return runtime_error(prog, exc)
+    if overrides:
+        try:
+            spec = load_launch_file(args.file, overrides)
+        except LaunchError as exc:                   # it is the command line's NAME:=VALUE that breaks it
+            return usage_error(prog, exc)
     if args.stop_timeout is not None:
         spec.stop_timeout = args.stop_timeout
     env_base = dict(os.environ)

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
+
 
 class ProgressBar:
     """A progress bar on stderr for long reads (a line every 25 % when stderr is not a terminal)."""
@@ -42,7 +44,7 @@ class ProgressBar:
 
 
 def _parser():
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog='robot-dynamics analyze', formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Analyse a recorded run (bag folder or .mcap): tracking error, step responses, torques '
                     'and saturation, controller latency, loop period and jitter, power and energy, model '
@@ -88,20 +90,18 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from robot_dynamics.analysis.analyze import analyze_bag
     from robot_dynamics.exceptions import RobotDynamicsError
+    prog = 'robot-dynamics analyze'
+    if args.labels and len(args.labels) != len(args.bags):
+        return usage_error(prog, f'{len(args.labels)} labels for {len(args.bags)} bags')
+    if args.compare and not args.output:
+        return usage_error(prog, '--compare needs -o DIR')
     model = args.model
     if model and args.model_joints:
         from robot_dynamics import load_model
         try:
             model = load_model(model, joints=args.model_joints)
         except RobotDynamicsError as exc:
-            print(f'robot-dynamics analyze: {exc}', file=sys.stderr)
-            return 1
-    if args.labels and len(args.labels) != len(args.bags):
-        print(f'robot-dynamics analyze: {len(args.labels)} labels for {len(args.bags)} bags', file=sys.stderr)
-        return 2
-    if args.compare and not args.output:
-        print('robot-dynamics analyze: --compare needs -o DIR', file=sys.stderr)
-        return 2
+            return runtime_error(prog, exc)
     stage = Stages(args.quiet)
     summaries = []
     for i, bag in enumerate(args.bags):
@@ -115,8 +115,9 @@ def main(argv=None) -> int:
                             csv_rows=args.csv_rows, label=label, stage=stage,
                             progress=None if args.quiet else ProgressBar(f'reading {Path(bag).name}'))
         except (RobotDynamicsError, ValueError) as exc:
-            print(f'robot-dynamics analyze: {exc}', file=sys.stderr)
-            return 1
+            return runtime_error(prog, exc)
+        except OSError as exc:
+            return runtime_error(prog, f'{exc.strerror or exc} ({exc.filename or out})')
         summaries.append(s)
         if args.json:
             print(s.to_json())

@@ -1,15 +1,15 @@
 """``robot-dynamics bag check|info|repair``: validate, describe and repair rosbag2 MCAP bags."""
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 from robot_dynamics.bag.errors import BagError
 
 
 def _parser():
-    p = argparse.ArgumentParser(prog='robot-dynamics bag', description=(
+    p = ArgumentParser(prog='robot-dynamics bag', description=(
         'Bag tools for rosbag2 MCAP bags (a folder NAME/ with NAME_0.mcap and metadata.yaml, or a bare '
         '.mcap file).'))
     sub = p.add_subparsers(dest='cmd', metavar='COMMAND')
@@ -32,29 +32,31 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if args.cmd is None:
-        parser.print_help()
-        return 2
-    if args.cmd == 'check':
-        from robot_dynamics.bag.check import check_bag
-        findings = check_bag(args.bag)
-        for line in findings:
-            print(line)
-        if findings:
-            print(f'{args.bag}: {len(findings)} finding(s)', file=sys.stderr)
-            return 1
-        from robot_dynamics.bag.reader import open_bag
-        with open_bag(args.bag) as bag:
-            print(f'{args.bag}: OK ({len(bag.topics)} topics, {bag.message_count} messages, '
-                  f'{bag.duration_s:.3f} s; metadata, structure, indexes, statistics, CRCs, schemas '
-                  f'and channel metadata checked)')
-        return 0
+        return usage_error('robot-dynamics bag', 'give a command: check, info or repair')
     try:
+        if args.cmd == 'check':
+            return _check(args.bag)
         if args.cmd == 'info':
             return _info(args.bag)
         return _repair(args.bag, args.output)
     except BagError as exc:
-        print(f'robot-dynamics bag {args.cmd}: {exc}', file=sys.stderr)
+        return runtime_error(f'robot-dynamics bag {args.cmd}', exc)
+
+
+def _check(path) -> int:
+    from robot_dynamics.bag.check import check_bag
+    findings = check_bag(path)
+    for line in findings:
+        print(line)
+    if findings:
+        print(f'{path}: {len(findings)} finding(s)', file=sys.stderr)
         return 1
+    from robot_dynamics.bag.reader import open_bag
+    with open_bag(path) as bag:
+        print(f'{path}: OK ({len(bag.topics)} topics, {bag.message_count} messages, '
+              f'{bag.duration_s:.3f} s; metadata, structure, indexes, statistics, CRCs, schemas '
+              f'and channel metadata checked)')
+    return 0
 
 
 def _info(path) -> int:

@@ -39,7 +39,31 @@ def usage() -> str:
 
 
 def main(argv=None) -> int:
+    """Dispatch; the error contract of :mod:`robot_dynamics.cli.errors` holds for every command."""
+    from robot_dynamics.cli import errors
     argv = list(sys.argv[1:] if argv is None else argv)
+    name = argv[0] if argv else ''
+    try:
+        status = _dispatch(argv)
+        sys.stdout.flush()                 # inside the try: a closed pipe is reported here, not at exit
+        return status
+    except BrokenPipeError:
+        errors.silence_stdout()
+        return errors.BROKEN_PIPE
+    except KeyboardInterrupt:
+        print(f'robot-dynamics {name}: interrupted', file=sys.stderr)
+        return 130
+    except Exception as exc:               # what a subcommand let through: one line, status 1
+        from robot_dynamics.exceptions import RobotDynamicsError
+        if isinstance(exc, RobotDynamicsError):
+            return errors.runtime_error(f'robot-dynamics {name}', exc)
+        if isinstance(exc, OSError):       # e.g. an output file that cannot be written
+            where = f' ({exc.filename})' if exc.filename else ''
+            return errors.runtime_error(f'robot-dynamics {name}', f'{exc.strerror or exc}{where}')
+        raise
+
+
+def _dispatch(argv) -> int:
     if not argv or argv[0] in ('-h', '--help', 'help'):
         print(usage())
         return 0 if argv else 2
@@ -49,7 +73,8 @@ def main(argv=None) -> int:
         return 0
     name, rest = argv[0], argv[1:]
     if name not in SUBCOMMANDS:
-        print(f'robot-dynamics: unknown command {name!r}; commands: {", ".join(SUBCOMMANDS)}', file=sys.stderr)
+        print(f'robot-dynamics: error: unknown command {name!r}; commands: {", ".join(SUBCOMMANDS)} '
+              '(see robot-dynamics --help)', file=sys.stderr)
         return 2
     target, _ = SUBCOMMANDS[name]
     module_name, func_name = target.split(':')

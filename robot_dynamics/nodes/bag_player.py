@@ -25,6 +25,8 @@ import argparse
 import sys
 import time
 
+from robot_dynamics.cli.errors import ArgumentParser, one_line
+
 NAME = 'bag_player'
 
 
@@ -259,7 +261,7 @@ class Player:
 
 
 def _argparser():
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog='robot-dynamics play', formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Replay a bag onto its topics with the recorded timing.',
         epilog='The options set the node parameters below (also settable as --ros-args -p name:=value).\n\n'
@@ -355,7 +357,7 @@ def main(argv=None) -> int:
         if player is not None:
             player._progress(final=True)
     except RobotDynamicsError as exc:
-        print(f'{NAME}: error: {exc}', file=sys.stderr, flush=True)
+        print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
         return 1
     finally:
         if executor is not None:          # stop serving ~/pause, ~/resume before tearing down

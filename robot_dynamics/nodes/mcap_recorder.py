@@ -32,6 +32,7 @@ import sys
 import threading
 import time
 
+from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.bag.writer import BagWriter, model_record
 from robot_dynamics.ros import qos as topics_mod
 
@@ -436,7 +437,7 @@ class Recorder:
 
 
 def _argparser():
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog='robot-dynamics record', formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Record topics into a rosbag2 MCAP bag (folder NAME/ with NAME_0.mcap and '
                     'metadata.yaml). Stop with Ctrl-C or SIGTERM; the bag is then closed.',
@@ -503,7 +504,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     except RobotDynamicsError as exc:
-        print(f'{NAME}: error: {exc}', file=sys.stderr, flush=True)
+        print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
         return 1
     finally:
         if node is not None:

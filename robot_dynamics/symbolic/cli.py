@@ -2,7 +2,8 @@
 
 Derives D(q), the Christoffel symbols c_ijk, C(q, q̇), g(q) and τ of a DH model symbolically
 (see :mod:`robot_dynamics.symbolic.derivation`) and prints them. Progress goes to stderr, the
-result to stdout (or ``--output FILE``). Exit status 0, 1 on a model error, 2 on a usage error.
+result to stdout (or ``--output FILE``). Exit status 0, 1 on a model error, 2 on a usage error
+(one line on stderr each, :mod:`robot_dynamics.cli.errors`).
 """
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ import argparse
 import sys
 import time
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error
+
+PROG = 'robot-dynamics derive'
 DESCRIPTION = """\
 Derive the equations of motion of a DH model symbolically, the lecture's way:
 DH transforms -> COM Jacobians J_vc, J_w -> D(q) = sum m J_vc^T J_vc + J_w^T R I R^T J_w
@@ -31,7 +35,7 @@ applies trigonometric simplification and pulls out common factors (slower: about
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='robot-dynamics derive', description=DESCRIPTION, epilog=EPILOG,
+    p = ArgumentParser(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('model', metavar='MODEL', help='a DH model file (.yaml) or a bundled model name')
     fmt = p.add_mutually_exclusive_group()
@@ -68,8 +72,7 @@ def main(argv=None) -> int:
         progress(f'loading {args.model}')
         result = derive(args.model, simplify=args.simplify, progress=progress)
     except RobotDynamicsError as exc:
-        print(f'robot-dynamics derive: {exc}', file=sys.stderr)
-        return 1
+        return runtime_error(PROG, exc)
     progress('printing')
     text = FORMATS[args.format](result)
     if args.output:
@@ -77,8 +80,7 @@ def main(argv=None) -> int:
             with open(args.output, 'w', encoding='utf-8') as f:
                 f.write(text)
         except OSError as exc:
-            print(f'robot-dynamics derive: cannot write {args.output}: {exc.strerror}', file=sys.stderr)
-            return 1
+            return runtime_error(PROG, f'cannot write {args.output}: {exc.strerror}')
     else:
         sys.stdout.write(text)
     progress(f'done ({result.dof} joint(s){", simplified" if args.simplify else ""})')

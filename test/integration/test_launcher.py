@@ -292,13 +292,18 @@ def test_bad_launch_files_are_refused_with_a_reason(tmp_path, data, match):
         launcher.parse_launch(data, source='bad.yaml', dirname=tmp_path)
 
 
-def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
+def test_cli_errors_exit_2_or_1_with_one_line(tmp_path, capsys):
+    """Usage mistakes (the command line) exit 2, an unusable launch file 1; one line each."""
     path = tmp_path / 'l.yaml'
     path.write_text(yaml.safe_dump({'arguments': {'a': 1}, 'nodes': [{'name': 'x', 'command': ['true']}]}))
     assert launcher.main([str(path), 'b:=2']) == 2
-    assert "argument 'b' given on the command line is not declared" in capsys.readouterr().err
-    assert launcher.main([str(tmp_path / 'missing.yaml')]) == 2
-    assert 'cannot read the launch file' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "argument 'b' given on the command line is not declared" in err and len(err.splitlines()) == 1
+    assert launcher.main([str(path), 'b=2']) == 2
+    assert 'expected NAME:=VALUE' in capsys.readouterr().err
+    assert launcher.main([str(tmp_path / 'missing.yaml')]) == 1
+    err = capsys.readouterr().err
+    assert 'cannot read the launch file' in err and len(err.splitlines()) == 1
 
 
 def test_print_shows_the_command_lines_and_the_environment(tmp_path, capsys):
