@@ -269,18 +269,25 @@ def test_the_derivation_follows_the_lecture_route(elbow):
 # --- 6 joints (issue 14): the fast polynomial route; the full-size timings are in bench/ ----------
 
 def test_six_joint_arm_agrees_with_pinocchio_with_christoffel_symbols_and_generated_code(tmp_path):
-    """puma560: the JSON's D, C, g, τ against Pinocchio, its Christoffel symbols against the
-    numeric textbook route's, and the generated Python module against Pinocchio (1e-12)."""
+    """puma560: the JSON's D, g, τ and Christoffel symbols (C_kj = Σ_i c_ijk q̇_i from them) against
+    Pinocchio and the numeric textbook route, and the generated Python module against Pinocchio
+    (1e-12). (Parsing the JSON's 54 kB coriolis_matrix too would double the test's time.)"""
     from robot_dynamics.symbolic import to_python
     path = bundled_models()['puma560']
     result = derived(str(path))
     assert result.dof == 6
-    text = to_json(result)
-    obj, f = parse_json(text, 6)
+    obj = json.loads(to_json(result))
     local = {f'{p}{i}': sp.Symbol(f'{p}{i}') for p in ('q', 'qd', 'qdd') for i in range(1, 7)}
-    syms = [local[k] for k in local]
-    f_c = sp.lambdify(syms, [sp.parse_expr(s, local_dict=local) for plane in obj['christoffel']
-                             for row in plane for s in row], 'numpy')
+    syms = list(local.values())
+
+    def fn(strings):
+        exprs = [sp.parse_expr(s, local_dict=local) for s in strings]
+        assert set().union(*[e.free_symbols for e in exprs]) <= set(syms)
+        return sp.lambdify(syms, exprs, 'numpy')
+    f_D = fn([s for row in obj['mass_matrix'] for s in row])
+    f_g = fn(obj['gravity_torque'])
+    f_tau = fn(obj['inverse_dynamics'])
+    f_c = fn([s for plane in obj['christoffel'] for row in plane for s in row])
     module = tmp_path / 'puma_eom.py'
     module.write_text(to_python(result))
     generated = {}
@@ -291,11 +298,12 @@ def test_six_joint_arm_agrees_with_pinocchio_with_christoffel_symbols_and_genera
         q, qd, qdd = rng.uniform(-2, 2, 6), rng.uniform(-2, 2, 6), rng.uniform(-3, 3, 6)
         args = [*q, *qd, *qdd]
         what = f'puma560 state {s}'
-        assert_rel(f['mass_matrix'](*args), model.mass_matrix(q), f'{what}: D')
-        assert_rel(f['coriolis_matrix'](*args), model.coriolis_matrix(q, qd), f'{what}: C')
-        assert_rel(np.ravel(f['gravity_torque'](*args)), model.gravity_torque(q), f'{what}: g')
-        assert_rel(np.ravel(f['inverse_dynamics'](*args)), model.inverse_dynamics(q, qd, qdd), f'{what}: tau')
-        assert_rel(np.reshape(f_c(*args), (6, 6, 6)), model.textbook.christoffel(q), f'{what}: c_ijk')
+        c = np.reshape(np.array(f_c(*args), float), (6, 6, 6))
+        assert_rel(np.reshape(f_D(*args), (6, 6)), model.mass_matrix(q), f'{what}: D')
+        assert_rel(f_g(*args), model.gravity_torque(q), f'{what}: g')
+        assert_rel(f_tau(*args), model.inverse_dynamics(q, qd, qdd), f'{what}: tau')
+        assert_rel(c, model.textbook.christoffel(q), f'{what}: c_ijk')
+        assert_rel(np.einsum('ijk,i->kj', c, qd), model.coriolis_matrix(q, qd), f'{what}: C from c_ijk')
         assert_rel(generated['mass_matrix'](q), model.mass_matrix(q), f'{what}: generated D')
         assert_rel(generated['coriolis_matrix'](q, qd), model.coriolis_matrix(q, qd), f'{what}: generated C')
         assert_rel(generated['gravity_torque'](q), model.gravity_torque(q), f'{what}: generated g')
