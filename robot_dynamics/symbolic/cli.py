@@ -29,9 +29,10 @@ examples:
   robot-dynamics derive planar_elbow --simplify --latex    # d_{22} = I_{2} + a_{c2}^{2} m_{2} ...
   robot-dynamics derive my_arm.yaml --json > eom.json      # SymPy-parsable strings
   robot-dynamics derive my_arm.yaml --python -o my_arm_eom.py
-Without --simplify every term is printed in an exact expanded form (fast, long); --simplify
-applies trigonometric simplification and pulls out common factors (slower: about 6 s for a
-3R spatial arm with 25 parameters, 1 s for the RRP arm, see bench/bench_symbolic.py)."""
+Without --simplify every term is printed in an exact expanded form (fast, long: 2 s of CPU for
+the Puma 560, 8-12 s for the UR5e); --simplify applies trigonometric simplification and pulls out
+common factors (slower: about 9 s of CPU for a 3R spatial arm with 25 parameters, 18 s for the
+Puma 560, 28 s for the UR5e; see bench/bench_symbolic.py)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
