@@ -121,7 +121,8 @@ def measure(name: str, simplify: bool, repeats: int, fmt: str = 'json') -> dict:
     path = case_path(name)
     runs = []
     for _ in range(repeats):
-        out = subprocess.run([sys.executable, str(Path(__file__).resolve()), '--child', str(path), '--format', fmt]
+        out = subprocess.run([sys.executable, str(Path(__file__).resolve()), '--child', str(path),
+                              '--format', fmt]
                              + (['--simplify'] if simplify else []),
                              capture_output=True, text=True, timeout=900, cwd=REPO)
         if out.returncode != 0:
@@ -137,7 +138,8 @@ def measure(name: str, simplify: bool, repeats: int, fmt: str = 'json') -> dict:
     return {'case': name, 'path': str(path), 'simplify': simplify, 'dof': runs[0]['dof'], 'format': fmt,
             'speedup_median': statistics.median(speed) if speed else None,
             'wall_median_s': statistics.median(wall), 'wall_max_s': max(wall),
-            'cpu_median_s': statistics.median(cpu), 'cpu_max_s': max(cpu), 'startup_median_s': statistics.median(r['startup_s'] for r in runs),
+            'cpu_median_s': statistics.median(cpu), 'cpu_max_s': max(cpu),
+            'startup_median_s': statistics.median(r['startup_s'] for r in runs),
             'max_rel_error': max(r['max_rel_error'] for r in runs), 'chars': runs[0]['chars'],
             'steps_median_s': {k: statistics.median(r['timings'][k] for r in runs) for k in runs[0]['timings']},
             'bar_s': bar, 'bar_kind': bar_kind, 'runs': runs}
@@ -148,7 +150,8 @@ def main(argv=None) -> int:
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--cases', nargs='+',
                    default=['rrp_dh_fk', 'spatial_3r', 'planar_elbow', 'modified_rpr', 'puma560', 'ur5e'])
-    p.add_argument('--formats', nargs='+', default=['json', 'python', 'latex'], choices=['json', 'python', 'latex'],
+    p.add_argument('--formats', nargs='+', default=['json', 'python', 'latex'],
+                   choices=['json', 'python', 'latex'],
                    help='formats timed for the 6-joint arms (the others: json)')
     p.add_argument('--no-simplify-6', action='store_true', help='skip --simplify of the 6-joint arms')
     p.add_argument('--format', default='json', help=argparse.SUPPRESS)
@@ -166,7 +169,8 @@ def main(argv=None) -> int:
         if name in SIX:
             plan = [(False, f) for f in args.formats] + ([] if args.no_simplify_6 else [(True, 'json')])
         for simplify, fmt in plan:
-            print(f'bench_symbolic: {name} {fmt} ({"simplified" if simplify else "expanded"}) x{args.repeats} '
+            mode = 'simplified' if simplify else 'expanded'
+            print(f'bench_symbolic: {name} {fmt} ({mode}) x{args.repeats} '
                   f'(load average {os.getloadavg()[0]:.2f}) ...', file=sys.stderr, flush=True)
             rows.append(measure(name, simplify, args.repeats, fmt))
 
@@ -194,8 +198,10 @@ def main(argv=None) -> int:
     for r in rows:
         bar = f'{r["bar_s"]:.0f} {r["bar_kind"]}' if r['bar_s'] else '-'
         speed = f'{r["speedup_median"]:.1f}x' if r['speedup_median'] else '-'
-        print(f'{r["case"]:14} {r["dof"]:>3} {r["format"]:>6} {"simplified" if r["simplify"] else "expanded":>10} '
-              f'{r["wall_median_s"]:8.2f} {r["wall_max_s"]:7.2f} {r["cpu_median_s"]:7.2f} {r["cpu_max_s"]:7.2f} '
+        mode = 'simplified' if r['simplify'] else 'expanded'
+        print(f'{r["case"]:14} {r["dof"]:>3} {r["format"]:>6} {mode:>10} '
+              f'{r["wall_median_s"]:8.2f} {r["wall_max_s"]:7.2f} {r["cpu_median_s"]:7.2f} '
+              f'{r["cpu_max_s"]:7.2f} '
               f'{bar:>8} {r["chars"]:>9} {speed:>8} {r["max_rel_error"]:12.1e}')
     print(f'\nbars (every run): RRP and 3R derive and simplify in < {BAR_S:.0f} s wall, 6-joint arms '
           f'{BAR_SIX_S:.0f} s CPU per format and {BAR_SIX_SIMPLIFIED_S:.0f} s simplified, generated code '

@@ -186,7 +186,8 @@ def parse_expression(text: str, names) -> 'sympy.Expr':
         raise ExpressionError(f'not a valid expression: {text!r} ({exc.msg})') from None
     _check_tree(tree, set(names))
     # SymPy reads ^ as ** (convert_xor), with the precedence of **: bound that reading
-    _digits(ast.parse(text.strip().replace('^', '**'), mode='eval'), dict(names) if isinstance(names, dict) else {})
+    values = dict(names) if isinstance(names, dict) else {}
+    _digits(ast.parse(text.strip().replace('^', '**'), mode='eval'), values)
     from sympy.parsing.sympy_parser import convert_xor, parse_expr, standard_transformations
     local = {n: parameter_symbol(n) for n in names}
     try:

@@ -4,7 +4,8 @@ r"""Printers for a :class:`~robot_dynamics.symbolic.derivation.Derivation`.
 * :func:`to_latex` — the same lines in LaTeX: ``d_{22} = I_{2} + a_{c2}^{2} m_{2}``; q̇, q̈ print as
   ``\dot{q}_{k}``, ``\ddot{q}_{k}``; symmetric entries share a line (``d_{12} = d_{21} = ...``,
   ``c_{121} = c_{211} = ...``).
-* :func:`to_python` — a self-contained Python module (math, NumPy for the arrays returned) with ``PARAMETERS`` and the functions
+* :func:`to_python` — a self-contained Python module (math, NumPy for the arrays returned) with
+  ``PARAMETERS`` and the functions
   ``mass_matrix(q)``, ``coriolis_matrix(q, qd)``, ``gravity_torque(q)``,
   ``inverse_dynamics(q, qd, qdd)`` (each also takes ``params``, a mapping overriding values). Each
   function computes its common subexpressions once (``sympy.cse``: sin q_k, cos q_k and the products
@@ -131,7 +132,8 @@ def to_json(der, indent=2) -> str:
         'mass_matrix': [[s(der.mass_matrix[i, j]) for j in range(n)] for i in range(n)],
         'coriolis_matrix': [[s(der.coriolis_matrix[i, j]) for j in range(n)] for i in range(n)],
         'gravity_torque': [s(der.gravity_torque[k]) for k in range(n)],
-        'christoffel': [[[s(der.christoffel[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)],
+        'christoffel': [[[s(der.christoffel[i][j][k]) for k in range(n)] for j in range(n)]
+                        for i in range(n)],
         'inverse_dynamics': [s(der.inverse_dynamics[k]) for k in range(n)],
         'parameters': dict(der.model.parameters),
     }

@@ -35,8 +35,8 @@ def run_bag(tmp_path_factory):
              'feedback': np.column_stack([np.full(N, 1.0), np.full(N, 0.8)])}
     stamp = np.arange(N, dtype=np.int64) * DT_NS
     write_run_bag(path, joints=JOINTS, stamp_ns=stamp, q=q, qd=qd, tau=applied, log_ns=EPOCH + stamp, q_d=q_d,
-                  qd_d=np.gradient(q_d, t, axis=0), tau_cmd=cmd, cs_log_ns=EPOCH + stamp + 200_000, terms=terms,
-                  model='planar_2r')
+                  qd_d=np.gradient(q_d, t, axis=0), tau_cmd=cmd, cs_log_ns=EPOCH + stamp + 200_000,
+                  terms=terms, model='planar_2r')
     return path
 
 

@@ -243,7 +243,8 @@ def test_inspect_refuses_a_costly_expression_quickly_naming_the_field(capsys, tm
 
 def test_ordinary_powers_and_exponentials_are_accepted():
     names = {'m1': 2.0, 'l1': 0.5}
-    for text, want in (('m1**2 + (l1/2)**3', 4.015625), ('exp(3)*sqrt(2)/pi', math.exp(3) * math.sqrt(2) / math.pi),
+    for text, want in (('m1**2 + (l1/2)**3', 4.015625),
+                       ('exp(3)*sqrt(2)/pi', math.exp(3) * math.sqrt(2) / math.pi),
                        ('9**64', 9.0 ** 64), ('1/(l1**10)', 1024.0)):
         assert math.isclose(nominal_value(parse_expression(text, names), names), want, rel_tol=1e-12)
 
