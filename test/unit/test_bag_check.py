@@ -106,7 +106,7 @@ def test_chunk_that_does_not_decompress_is_a_finding_not_a_crash(good, tmp_path,
     with open_bag(bad) as b, pytest.raises(BagError, match=f'chunk at byte {c.offset}.*corrupt'):
         list(b.messages())
     capsys.readouterr()
-    assert analyze_main([str(bad)]) != 0
+    assert analyze_main([str(bad), '-q']) != 0            # -q: no progress lines, only the error
     err = capsys.readouterr().err
     assert f'chunk at byte {c.offset}' in err and 'Traceback' not in err and len(err.splitlines()) == 1, err
 
