@@ -259,14 +259,16 @@ def derive(source, simplify: bool = False, progress=None) -> Derivation:
     # the ring: which field values and constant angles need a variable of their own (trigpoly)
     atom_values, atom_angles = {}, []
 
-    def is_plain(e):
+    def is_plain(e):                  # a polynomial over the rationals in the parameters
         if e.is_Rational:
             return True
+        if not params or e.free_symbols - set(params):
+            return False
         try:
-            sp.Poly(e, *params, domain='QQ') if params else None
+            sp.Poly(e, *params, domain='QQ')
         except (sp.PolynomialError, sp.CoercionFailed, sp.GeneratorsNeeded):
             return False
-        return bool(params) and not (e.free_symbols - set(params))
+        return True
 
     def plan_value(e):
         if not is_plain(e) and e not in atom_values.values():

@@ -309,3 +309,18 @@ def test_six_joint_arm_agrees_with_pinocchio_with_christoffel_symbols_and_genera
         assert_rel(generated['gravity_torque'](q), model.gravity_torque(q), f'{what}: generated g')
         assert_rel(generated['inverse_dynamics'](q, qd, qdd), model.inverse_dynamics(q, qd, qdd),
                    f'{what}: generated tau')
+
+
+def test_non_polynomial_fields_and_irrational_angles_become_exact_variables(tmp_path):
+    """The polynomial engine's extra variables: a field that is not a polynomial in the parameters
+    (sqrt(m2**2) = |m2|, 1/I2 inverted), a twist of pi/4 (sin irrational) and theta = 0.3."""
+    raw = yaml.safe_load(bundled_models()['planar_elbow'].read_text())
+    raw['links'][0]['alpha'] = 'pi/4'
+    raw['links'][1]['theta'] = 0.3
+    raw['links'][1]['mass'] = 'sqrt(m2**2)'
+    raw['links'][1]['inertia']['izz'] = '1/(1/I2)'
+    path = tmp_path / 'elbow_variants.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    result = derived(str(path))
+    assert any(e.has(sp.Abs) for e in result.mass_matrix)
+    check_against_pinocchio(path, simplify=False)
