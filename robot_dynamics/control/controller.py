@@ -47,15 +47,16 @@ from typing import Optional
 
 import numpy as np
 
+from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, detail, quote_names, verdict
 from robot_dynamics.control.gains import ControlConfigError, bandwidth_gains
-from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap, finite
+from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap
 from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
 
 WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
 
-WRENCH_CAUSES = ('non_finite', 'unknown_frame')
+WRENCH_CAUSES = ('non_finite', 'out_of_range', 'unknown_frame', 'malformed')
 
 # settings (the node's runtime parameters of the same names) and their defaults
 DEFAULTS = {
@@ -112,7 +113,7 @@ def counter_names() -> list:
     keys += [f'joint_states.rejected.{c}' for c in CAUSES if c != 'unknown_joint']
     keys += ['joint_states.rejected.command_not_finite', 'joint_states.rejected.malformed']
     keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped', 'setpoint.held_ahead']
-    keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
+    keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity'] + ['setpoint.rejected.malformed']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
              'events.resumed']
@@ -279,7 +280,7 @@ class TorqueControllerCore:
 
     # --- inputs ----------------------------------------------------------------------------
 
-    def count_malformed(self, topic: str = 'joint_states'):
+    def count_malformed(self, topic: str = 'joint_states'):  # or 'setpoint', 'wrench'
         """A message on ``topic`` that could not be read as its type at all (counted)."""
         self.counters[f'{topic}.received'] += 1
         self.counters[f'{topic}.rejected.malformed'] += 1
@@ -403,14 +404,17 @@ class TorqueControllerCore:
         frame origin. All zeros clears it. Raises InputRejected (counted)."""
         c = self.counters
         c['wrench.received'] += 1
-        if not finite(wrench):
-            c['wrench.rejected.non_finite'] += 1
-            raise InputRejected('non_finite', f'non-finite wrench {list(wrench)}')
+        bad = verdict(wrench, EFFORT_BOUND)
+        if bad is not None:
+            c['wrench.rejected.' + bad] += 1
+            what = 'non-finite wrench value(s): ' if bad == NON_FINITE else 'wrench value(s) out of range: '
+            raise InputRejected(bad, what + detail(bad, ('fx', 'fy', 'fz', 'mx', 'my', 'mz'), wrench=wrench))
         R = self._base_frames.get(frame_id)
         if R is None:
             c['wrench.rejected.unknown_frame'] += 1
-            raise InputRejected('unknown_frame', f'wrench frame_id {frame_id!r} is not a frame fixed to '
-                                f'the base; use "" (base axes) or one of {sorted(k for k in self._base_frames if k)}')
+            known = quote_names(sorted(k for k in self._base_frames if k))
+            raise InputRejected('unknown_frame', f'wrench frame_id {quote_names([frame_id])[1:-1]} is not a frame '
+                                f'fixed to the base; use "" (base axes) or one of {known}')
         c['wrench.accepted'] += 1
         w = np.asarray(wrench, dtype=float).reshape(6)
         if R is not True:
@@ -467,7 +471,9 @@ class TorqueControllerCore:
         sp.wrench = self._wrench
         try:
             cmd = self.law.compute(self.state, sp)
-            ok = math.isfinite(sum(cmd.effort.tolist()))
+            # the torque before saturation: saturation would clip an infinite torque to a finite
+            # command while its terms (feedback, saturation) stayed infinite
+            ok = math.isfinite(sum(cmd.unsaturated.tolist()))
         except ValueError:     # the model refuses values too large to compute with
             ok = False
         if not ok:

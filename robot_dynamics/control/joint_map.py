@@ -16,12 +16,16 @@ counters in the controller's diagnostics):
 ``missing_velocity`` ``velocity`` is empty where the consumer needs it (measured state)
 ``non_finite``      NaN or ±Inf anywhere in ``position``, ``velocity`` or ``effort`` (every
                     entry, also of joints that are otherwise ignored)
+``out_of_range``    a finite value beyond the bounds of :mod:`robot_dynamics.bounds`
+                    (|position| <= 1e6, |velocity| <= 1e6, |effort| <= 1e9, SI units), checked
+                    like ``non_finite``: physically absurd, so a fault, never computed with
 ``duplicate_joint`` a name occurs twice
 ``unknown_joint``   a name not in the target order (only where extra names are not allowed)
 ``missing_joint``   a joint of the target order is absent
 =================== ==========================================================================
 
-The name → index resolution is cached for the last ``name`` list seen, so a stream of messages
+A refusal quotes at most a few names and values (:func:`robot_dynamics.bounds.quote_names`),
+whatever the size of the message. The name → index resolution is cached for the last ``name`` list seen, so a stream of messages
 with the same names (the normal case) costs one list comparison per message.
 No rclpy here.
 """
@@ -31,9 +35,11 @@ import math
 
 import numpy as np
 
+from robot_dynamics.bounds import (EFFORT_BOUND, NON_FINITE, POSITION_BOUND, VELOCITY_BOUND, detail,
+                                   quote_names, verdict)
 from robot_dynamics.exceptions import JointMismatch
 
-CAUSES = ('non_finite', 'length_mismatch', 'missing_position', 'missing_velocity',
+CAUSES = ('non_finite', 'out_of_range', 'length_mismatch', 'missing_position', 'missing_velocity',
           'unknown_joint', 'duplicate_joint', 'missing_joint')
 
 
@@ -106,14 +112,15 @@ class JointMap:
                 dups.append(nm)
             where[nm] = k
         if dups:
-            raise InputRejected('duplicate_joint', f'duplicate joint name(s) {sorted(set(dups))} in {names}')
+            raise InputRejected('duplicate_joint', f'duplicate joint name(s) {quote_names(sorted(set(dups)))} '
+                                                   f'in {quote_names(names)}')
         extra = tuple(nm for nm in names if nm not in self._target)
         if extra and not self.allow_extra:
-            raise InputRejected('unknown_joint', f'unknown joint name(s) {list(extra)}; '
-                                                 f'expected the joints {list(self.joints)}')
+            raise InputRejected('unknown_joint', f'unknown joint name(s) {quote_names(extra)}; '
+                                                 f'expected the joints {quote_names(self.joints)}')
         missing = [j for j in self.joints if j not in where]
         if missing:
-            raise InputRejected('missing_joint', f'joint(s) {missing} missing from {names}')
+            raise InputRejected('missing_joint', f'joint(s) {quote_names(missing)} missing from {quote_names(names)}')
         index = np.array([where[j] for j in self.joints], dtype=np.intp)
         self._last_names = names
         self._last_index = index
@@ -136,7 +143,7 @@ class JointMap:
 
         Raises:
             InputRejected: see the module docstring for the causes, checked in this order:
-            lengths, finiteness, names, and the ``missing_*`` cases.
+            lengths, finiteness and range, names, and the ``missing_*`` cases.
         """
         m = len(names)
         np_ = len(position)
@@ -146,13 +153,16 @@ class JointMap:
             raise InputRejected('length_mismatch',
                                 f'{m} names but {np_} positions, {nv} velocities, {ne} efforts '
                                 f'(each must be empty or {m})')
-        if not (finite(position) and finite(velocity) and finite(effort)):
-            raise InputRejected('non_finite', 'non-finite value(s): ' + _non_finite_detail(
-                names, position=position, velocity=velocity, effort=effort))
+        bad = (verdict(position, POSITION_BOUND), verdict(velocity, VELOCITY_BOUND), verdict(effort, EFFORT_BOUND))
+        if bad != _GOOD:
+            cause = NON_FINITE if NON_FINITE in bad else 'out_of_range'
+            what = 'non-finite value(s): ' if cause == NON_FINITE else 'value(s) out of range: '
+            raise InputRejected(cause, what + detail(cause, names, position=position, velocity=velocity,
+                                                     effort=effort))
         if not np_:
-            raise InputRejected('missing_position', f'position is empty (names {list(names)})')
+            raise InputRejected('missing_position', f'position is empty (names {quote_names(names)})')
         if require_velocity and not nv:
-            raise InputRejected('missing_velocity', f'velocity is empty (names {list(names)}); '
+            raise InputRejected('missing_velocity', f'velocity is empty (names {quote_names(names)}); '
                                                     'the measured state needs joint velocities')
         idx = self.resolve(names)
         identity = self._last_identity
@@ -162,16 +172,9 @@ class JointMap:
         return q, qd, tau
 
 
+_GOOD = (None, None, None)
+
+
 def _take(values, idx, identity) -> np.ndarray:
     a = np.asarray(values, dtype=np.float64)
     return a.copy() if identity else a[idx]
-
-
-def _non_finite_detail(names, **arrays) -> str:
-    parts = []
-    for field, values in arrays.items():
-        for k, v in enumerate(values):
-            if not math.isfinite(v):
-                who = names[k] if k < len(names) else f'#{k}'
-                parts.append(f'{field}[{who}]={v}')
-    return ', '.join(parts)

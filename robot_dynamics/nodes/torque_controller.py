@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from robot_dynamics.bounds import clip, quote_names
 from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TIMEOUT_MAX, TIMEOUT_MIN, TRACKING,
                                                WAITING, TorqueControllerCore)
 from robot_dynamics.control.joint_map import InputRejected
@@ -162,6 +163,8 @@ a throttled warning and counted in /diagnostics; nothing non-finite is ever publ
 
 # the fields of joint_states the controller reads (robot_dynamics.ros.raw.LayoutDecoder paths)
 STATE_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
+WRENCH_FIELDS = ('header.frame_id', 'wrench.force.x', 'wrench.force.y', 'wrench.force.z',
+                 'wrench.torque.x', 'wrench.torque.y', 'wrench.torque.z')
 
 
 def make_help() -> str:
@@ -266,8 +269,18 @@ def make_node(**node_kwargs):
             else:
                 self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_msg, qos_state)
             self._JointState = JointState
-            self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint, qos_sp)
-            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
+            # setpoint and wrench arrive serialized too, so that bytes that are no message of the
+            # type are counted and logged (rclpy's own deserializing take drops them silently)
+            self._sp_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
+            self._sp_raw = self._sp_decoder is not None
+            self._sp_sub = self.create_subscription(
+                JointState, topics.SETPOINT, self._on_setpoint_raw if self._sp_raw else self._on_setpoint,
+                qos_sp, raw=self._sp_raw)
+            self._wrench_decoder = raw_decoder('geometry_msgs/msg/WrenchStamped', WRENCH_FIELDS)
+            if self._wrench_decoder is not None:
+                self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
+            else:
+                self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
 
             self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
             self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -331,21 +344,20 @@ def make_node(**node_kwargs):
             ready together would otherwise be served by subscription order). A setpoint stamped
             ahead of the state waits in the core for its own state (``setpoint_hold_ahead``)."""
             h = self._sp_sub.handle
+            raw = self._sp_raw
             while True:
                 with h:
-                    got = h.take_message(self._JointState, False)
+                    got = h.take_message(self._JointState, raw)
                 if got is None:
                     return
-                self._on_setpoint(got[0])
+                (self._on_setpoint_raw if raw else self._on_setpoint)(got[0])
 
         def _on_state_raw(self, buf):
             self._take_waiting_setpoints()
             try:
                 f = self._state_decoder.read(buf)
             except UnreadableMessage as exc:      # not CDR of this type at all
-                self.core.count_malformed('joint_states')
-                self._throttle(('joint_states', 'malformed'), self._log.warning,
-                               f'joint_states: not a readable JointState ({exc}): message dropped')
+                self._malformed('joint_states', 'JointState', exc)
                 return
             self._state(f['name'], f['position'], f['velocity'], f['effort'],
                         f['header.stamp.sec'], f['header.stamp.nanosec'])
@@ -392,9 +404,14 @@ def make_node(**node_kwargs):
             ev[:] = out.effort
             tpl.publish(self._pub_state)
             if self._publish_terms:
+                terms = out.terms
+                if not math.isfinite(sum(terms.ravel().tolist())):     # never a non-finite number out
+                    self._throttle(('controller_terms', 'not_finite'), self._log.error,
+                                   'controller_terms: a term is not finite: not published')
+                    return
                 tpl = self._terms_tpl
                 tpl.set_stamp(sec, nsec)
-                self._terms_view[:] = out.terms
+                self._terms_view[:] = terms
                 tpl.publish(self._pub_terms)
 
         def _on_rate_timer(self):
@@ -405,12 +422,29 @@ def make_node(**node_kwargs):
             self._cmd_tpl.publish(self._pub_cmd)
             self._publish_side(out, self._last_stamp)
 
-        def _on_setpoint(self, msg):
-            now = self._clock.now().nanoseconds
+        def _malformed(self, topic, type_name, exc):
+            self.core.count_malformed(topic)
+            self._throttle((topic, 'malformed'), self._log.warning,
+                           f'{topic}: not a readable {type_name} ({clip(str(exc), 300)}): message dropped')
+
+        def _on_setpoint_raw(self, buf):
+            try:
+                f = self._sp_decoder.read(buf)
+            except UnreadableMessage as exc:
+                self._malformed('setpoint', 'JointState', exc)
+                return
+            self._setpoint_in(f['name'], f['position'], f['velocity'], f['effort'],
+                              f['header.stamp.sec'] * 1_000_000_000 + f['header.stamp.nanosec'])
+
+        def _on_setpoint(self, msg):         # without the layout decoder (definition not installed)
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._setpoint_in(msg.name, msg.position, msg.velocity, msg.effort, stamp)
+
+        def _setpoint_in(self, names, position, velocity, effort, stamp):
+            now = self._clock.now().nanoseconds
             was = self.core.mode
             try:
-                clamped = self.core.on_setpoint(msg.name, msg.position, msg.velocity, msg.effort, stamp, now)
+                clamped = self.core.on_setpoint(names, position, velocity, effort, stamp, now)
             except InputRejected as exc:
                 self._reject('setpoint', exc)
                 return
@@ -419,15 +453,26 @@ def make_node(**node_kwargs):
                 limits = ', '.join(f'{j} to [{self.core.lower[mj.index(j)]:g}, {self.core.upper[mj.index(j)]:g}]'
                                    for j in clamped)
                 self._throttle(('setpoint', 'clamped'), self._log.warning,
-                               f'setpoint: position of {clamped} outside the joint limits: clamped ({limits})')
+                               clip(f'setpoint: position of {quote_names(clamped)} outside the joint limits: '
+                                    f'clamped ({limits})'))
             if was == HOLDING and self.core.mode == TRACKING:
                 self._log.info('setpoint received: tracking it')
 
-        def _on_wrench(self, msg):
-            w = msg.wrench
-            values = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
+        def _on_wrench_raw(self, buf):
             try:
-                self.core.on_wrench(msg.header.frame_id, values, self._clock.now().nanoseconds)
+                f = self._wrench_decoder.read(buf)
+            except UnreadableMessage as exc:
+                self._malformed('wrench', 'WrenchStamped', exc)
+                return
+            self._wrench_in(f['header.frame_id'], [f[k] for k in WRENCH_FIELDS[1:]])
+
+        def _on_wrench(self, msg):           # without the layout decoder (definition not installed)
+            w = msg.wrench
+            self._wrench_in(msg.header.frame_id, (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
+
+        def _wrench_in(self, frame_id, values):
+            try:
+                self.core.on_wrench(frame_id, values, self._clock.now().nanoseconds)
             except InputRejected as exc:
                 self._reject('wrench', exc)
 
@@ -448,7 +493,7 @@ def make_node(**node_kwargs):
                 self._state_tpl.publish(self._pub_state)
 
         def _reject(self, topic, exc):
-            self._throttle((topic, exc.cause), self._log.warning, f'{topic}: {exc}: message dropped')
+            self._throttle((topic, exc.cause), self._log.warning, clip(f'{topic}: {exc}') + ': message dropped')
 
         # --- diagnostics (off the hot path) ----------------------------------------------------
 
@@ -508,7 +553,9 @@ def make_node(**node_kwargs):
 
             # inputs
             inputs = [kv(k, v) for k, v in counters.items()]
-            inputs.append(kv('ignored_joint_names', ','.join(core.ignored_joints)))
+            ignored = core.ignored_joints
+            inputs.append(kv('ignored_joint_names', clip(','.join(ignored[:20]), 400)
+                             + (f',... ({len(ignored)} names)' if len(ignored) > 20 else '')))
             rejected = {k: v for k, v in delta.items() if '.rejected.' in k and v}
             clamped = delta['setpoint.clamped']
             if rejected or clamped:
@@ -521,8 +568,13 @@ def make_node(**node_kwargs):
 
             # kinematics at the latest measured position
             kin = []
+            sv = None
             if core.state is not None:
-                sv = core.model.singular_values(core.state.q)
+                try:
+                    sv = core.model.singular_values(core.state.q)
+                except ValueError as exc:      # never raise from a timer: it would end the node
+                    level, message = DS.ERROR, clip(f'cannot evaluate the Jacobian: {exc}', 300)
+            if sv is not None:
                 smin = float(sv[-1]) if len(sv) else 0.0
                 manip = float(np.prod(sv))
                 kin += [kv('manipulability', manip), kv('smallest_singular_value', smin),
@@ -532,7 +584,7 @@ def make_node(**node_kwargs):
                                                f'{self._singular_threshold:g}')
                 else:
                     level, message = DS.OK, f'smallest singular value {smin:.3g}'
-            else:
+            elif core.state is None:
                 level, message = DS.STALE, 'no joint_states yet'
             s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
 

@@ -1,17 +1,19 @@
 """Torque commands as the plant receives them: checked, counted, held for a bounded time.
 
 A command is ``n`` finite numbers in the order of the plant's ``joints`` parameter (the layout of
-ros2_control's JointGroupEffortController). A bad one (wrong length, NaN/Inf, or values whose
-sum overflows) is rejected and counted by cause; the last good command keeps being applied for
+ros2_control's JointGroupEffortController), each within ``|τ| <= 1e9`` N m or N
+(:data:`robot_dynamics.bounds.EFFORT_BOUND`: beyond it a command is absurd, not a torque). A bad
+one (wrong length, NaN/Inf, out of range, unreadable bytes) is rejected and counted by cause, so
+the plant never integrates it; the last good command keeps being applied for
 at most ``timeout`` seconds after it arrived, then the plant applies zero torque, and reports
 that once per episode (:attr:`CommandInput.events`) until a good command arrives again. The
 clock is the caller's: wall time in real-time mode, simulated time in lock-step mode.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, clip, detail, verdict
 
 NEVER = 'never'          # no good command yet
 FRESH = 'fresh'          # a good command within the timeout
@@ -35,13 +37,14 @@ class CommandInput:
         self.status = NEVER
         self.events = []          # ('timed_out', age) / ('resumed', None): say-once messages
         self.counters = {'received': 0, 'accepted': 0, 'wrong_length': 0, 'non_finite': 0,
-                         'malformed': 0, 'timeouts': 0}
+                         'out_of_range': 0, 'malformed': 0, 'timeouts': 0}
+        self._entries = [f'#{i}' for i in range(n)]
 
-    def malformed(self, detail: str) -> str:
+    def malformed(self, why: str) -> str:
         """A message that could not be read as a Float64MultiArray at all: counted; the reason."""
         self.counters['received'] += 1
         self.counters['malformed'] += 1
-        return f'not a readable Float64MultiArray ({detail})'
+        return f'not a readable Float64MultiArray ({clip(why, 300)})'
 
     def check(self, data):
         """A command in model order (n,) ndarray, or a reason string (counted)."""
@@ -49,9 +52,11 @@ class CommandInput:
         if len(data) != self.n:
             self.counters['wrong_length'] += 1
             return f'wrong length: {len(data)} values, expected {self.n}'
-        if not math.isfinite(sum(data)):
-            self.counters['non_finite'] += 1
-            return 'non-finite value (NaN/Inf) or values too large'
+        bad = verdict(data, EFFORT_BOUND)
+        if bad is not None:
+            self.counters[bad] += 1
+            what = 'non-finite value(s)' if bad == NON_FINITE else 'value(s) out of range'
+            return f'{what}: {detail(bad, self._entries, data=data)}'
         tau = np.array(data, dtype=float)
         if self.order is not None:
             out = np.empty(self.n)

@@ -182,10 +182,14 @@ def test_rejections_are_counted_per_cause_and_publish_nothing(model):
     assert set(core.counters) == set(counter_names())
 
 
+@pytest.mark.filterwarnings('ignore:overflow encountered')
 def test_a_command_that_would_not_be_finite_is_refused(model):
-    core = core_for(model, control_law='computed_torque')
+    # inputs within their bounds, a gain so large that K_p e overflows: saturation would clip the
+    # command to a finite number, the torque before it (and its feedback term) is infinite
+    core = core_for(model, control_law='pd_gravity', kp=[1e303], effort_limits=[10.0])
+    core.on_setpoint(J, [0.0, 0.0], [], [], 0, 0)
     with pytest.raises(InputRejected) as exc:
-        core.on_state(J, [0.0, 0.0], [1e200, 1e200], [], 0)
+        core.on_state(J, [1e6, 0.0], [0.0, 0.0], [], 0)
     assert exc.value.cause == 'command_not_finite'
     assert core.counters['joint_states.rejected.command_not_finite'] == 1
     assert core.counters['joint_states.accepted'] == 0

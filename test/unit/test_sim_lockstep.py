@@ -192,8 +192,8 @@ def test_commands_are_checked_reordered_and_counted():
     assert 'non-finite' in cmd.offer([1.0, math.nan, 0.0], 0.07)
     assert 'non-finite' in cmd.offer([math.inf, 0.0, 0.0], 0.07)
     assert 'not a readable Float64MultiArray (truncated)' == cmd.malformed('truncated')
-    assert cmd.counters == {'received': 5, 'accepted': 1, 'wrong_length': 1, 'non_finite': 2, 'malformed': 1,
-                            'timeouts': 0}
+    assert cmd.counters == {'received': 5, 'accepted': 1, 'wrong_length': 1, 'non_finite': 2, 'out_of_range': 0,
+                            'malformed': 1, 'timeouts': 0}
     assert cmd.torque(0.08).tolist() == [2.0, 3.0, 1.0]     # the previous good command stays
 
 
