@@ -1,0 +1,147 @@
+"""Issue 16, hostile input at the topic level, one regression test per defect found: running
+torque_controller (pd_gravity, computed_torque) and simulated_plant processes, fed the
+messages that broke them, must stay alive, count each refusal in /diagnostics under a name a
+user can read, log a short line, and never publish a non-finite number.
+
+The pure checks behind them are unit-tested in test/unit/test_input_bounds.py; the generated
+(hypothesis) messages are in test_fuzz_topics.py."""
+import math
+
+import numpy as np
+import pytest
+
+from test.integration.hostile_rig import (CONTROLLER_RECEIVED, LIMITS, PLANAR, PLANT_RECEIVED, Rig, all_finite, js,
+                                          rejected)
+
+
+@pytest.fixture(scope='module')
+def rig(tmp_path_factory):
+    r = Rig(tmp_path_factory.mktemp('hostile'))
+    try:
+        r.ready()
+        yield r
+    finally:
+        codes = r.close()
+    assert all(c == 0 for c in codes.values()), codes
+
+
+def answered(ctl, stamp_sec):
+    return any(m.header.stamp.sec == stamp_sec for m in ctl.out['controller_state'])
+
+
+def good_state(ctl, sec):
+    """A valid state with a unique stamp; waits for its answer (everything before it on
+    joint_states has been handled then)."""
+    ctl.publish('joint_states', js(PLANAR, [0.1, 0.2], [0.0, 0.0], sec=sec))
+    assert ctl.rig.probe.wait_until(lambda: answered(ctl, sec) or not ctl.alive(), 30.0)
+    assert ctl.alive(), ctl.proc.output()[-3000:]
+
+
+def assert_outputs_finite(ctl):
+    assert all_finite(ctl.out['effort_commands'], ['data'])
+    assert all(abs(x) <= lim for m in ctl.out['effort_commands'] for x, lim in zip(m.data, LIMITS))
+    assert all_finite(ctl.out['controller_state'], ['position', 'velocity', 'effort'])
+    assert all_finite(ctl.out['controller_terms'], ['effort'])
+
+
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+def test_issue16_item1_positions_1e308_do_not_kill_the_controller(rig, key):
+    """One finite joint_states with positions [1e308, ...] passed the input check, then the
+    /diagnostics timer raised ValueError and the node exited 1 within a second."""
+    ctl = rig.ctl[key]
+    base = rig.base(ctl)
+    for sec, q in ((101, [1e308, 0.0]), (102, [1e308, 1e308]), (103, [-1e308, 0.5])):
+        ctl.publish('joint_states', js(PLANAR, q, [0.0, 0.0], sec=sec))
+    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+    c = rig.settle(ctl, CONTROLLER_RECEIVED, (c, dict(ctl.sent)))   # at least one more report: still alive
+    assert c['joint_states.rejected.out_of_range'] - base[0]['joint_states.rejected.out_of_range'] == 3
+    assert not any(answered(ctl, s) for s in (101, 102, 103))
+    good_state(ctl, 104)
+    assert_outputs_finite(ctl)
+    assert "joint_states: value(s) out of range: position[joint1]=1e+308" in ctl.proc.output()
+
+
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+def test_issue16_item3_no_output_carries_inf(rig, key):
+    """controller_terms carried ±Inf for a setpoint velocity of 1e307 or a state with
+    q̇ = 1e307 / q = 1e308 (the command was clipped, the feedback and saturation terms were not)."""
+    ctl = rig.ctl[key]
+    base = rig.base(ctl)
+    ctl.publish('setpoint', js(PLANAR, [0.3, 0.3], [1e307, 0.0], sec=200))
+    good_state(ctl, 201)
+    for sec, q, qd in ((202, [0.0, 0.0], [1e307, 0.0]), (203, [1e308, 0.0], [0.0, 0.0])):
+        ctl.publish('joint_states', js(PLANAR, q, qd, sec=sec))
+    good_state(ctl, 204)
+    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+    delta = {k: c[k] - base[0][k] for k in ('setpoint.rejected.out_of_range', 'joint_states.rejected.out_of_range')}
+    assert delta == {'setpoint.rejected.out_of_range': 1, 'joint_states.rejected.out_of_range': 2}
+    assert not answered(ctl, 202) and not answered(ctl, 203)
+    assert_outputs_finite(ctl)
+
+
+def test_issue16_item4_the_documented_qd_1e200_is_dropped_by_pd_gravity(rig):
+    """q̇ = 1e200 was answered by pd_gravity with full saturation on every joint (only
+    computed_torque dropped it, as 'command_not_finite')."""
+    for key in ('pd', 'ct'):
+        ctl = rig.ctl[key]
+        base = rig.base(ctl)
+        ctl.publish('joint_states', js(PLANAR, [0.0, 0.0], [1e200, 1e200], sec=300))
+        good_state(ctl, 301)
+        c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+        assert not answered(ctl, 300), key
+        assert c['joint_states.rejected.out_of_range'] - base[0]['joint_states.rejected.out_of_range'] == 1, key
+        assert c['joint_states.rejected.command_not_finite'] == base[0]['joint_states.rejected.command_not_finite']
+
+
+def test_issue16_item10_short_log_lines_malformed_setpoint_and_wrench_counted_huge_is_not_non_finite(rig):
+    """A 100 000-name message gave a 1 MB log line; malformed bytes on setpoint and wrench were
+    dropped with no log and no counter; finite-but-huge values were reported as "non-finite"."""
+    ctl = rig.ctl['pd']
+    base = rig.base(ctl)
+    n = 100_000
+    before = len(ctl.proc.output())
+    ctl.publish('joint_states', js([f'j{k}' for k in range(n)], [0.0] * n, [0.0] * n, sec=400))
+    garbage = b'\x00\x01\x00\x00' + b'\xff' * 12
+    ctl.publish('setpoint', garbage)
+    ctl.publish('wrench', garbage)
+    ctl.publish('wrench', b'\x07')
+    from geometry_msgs.msg import WrenchStamped
+    w = WrenchStamped()
+    w.wrench.force.x = w.wrench.force.y = 1e308                         # the sum overflows: still finite
+    ctl.publish('wrench', w)
+    good_state(ctl, 402)
+    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+    d = {k: c[k] - base[0][k] for k in c if isinstance(c[k], float) and '.rejected.' in k and c[k] != base[0][k]}
+    assert d == {'joint_states.rejected.missing_joint': 1, 'setpoint.rejected.malformed': 1,
+                 'wrench.rejected.malformed': 2, 'wrench.rejected.out_of_range': 1}
+    assert rig.probe.wait_until(lambda: 'wrench: wrench value(s) out of range' in ctl.proc.output(), 10.0)
+    log = ctl.proc.output()[before:]
+    assert max(len(line) for line in log.splitlines()) < 1200
+    assert "joint_states: joint(s) ['joint1', 'joint2'] missing from ['j0', 'j1'" in log
+    assert 'setpoint: not a readable JointState' in log and 'wrench: not a readable WrenchStamped' in log
+    assert 'wrench: wrench value(s) out of range: wrench[fx]=1e+308, wrench[fy]=1e+308 (bounds: |wrench|' in log
+    assert 'non-finite' not in log
+
+
+def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
+    """effort_commands of absurd magnitude (finite, beyond 1e9 N m) were integrated (saturated
+    to the effort limits); every joint_states value the plant publishes is finite."""
+    from std_msgs.msg import Float64MultiArray
+    plant = rig.plant
+    base = rig.base(plant)
+    assert base[0]['steps'] == 0          # realtime, start_on_first_command: holding still
+    for data in ([1e300, 0.0], [1e308, 1e308], [-1e10, 1.0], [math.nan, 0.0]):
+        plant.publish('effort_commands', Float64MultiArray(data=data))
+    plant.publish('effort_commands', b'\x00\x01\x00\x00\x05')
+    c = rig.settle(plant, PLANT_RECEIVED, base)
+    d = {k: c[k] - base[0][k] for k in ('commands_out_of_range', 'commands_non_finite', 'commands_malformed',
+                                        'commands_accepted')}
+    assert d == {'commands_out_of_range': 3, 'commands_non_finite': 1, 'commands_malformed': 1,
+                 'commands_accepted': 0}
+    assert c['steps'] == 0                # nothing was integrated: the plant never started
+    states = plant.out['joint_states']
+    assert rig.probe.wait_until(lambda: len(states) > 0, 10.0)
+    assert all_finite(states, ['position', 'velocity', 'effort'])
+    np.testing.assert_array_equal(states[-1].effort, [0.0, 0.0])
+    out = plant.proc.output()      # one line a second (throttled): the first refusal
+    assert 'effort_commands rejected: value(s) out of range: data[#0]=1e+300 (bounds: |data| <= 1e+09' in out
