@@ -294,6 +294,8 @@ class ParameterTable:
         candidate = dict(self.values)
         for p in params:
             spec = self.specs.get(p.name)
+            if not p.name:     # rclpy's undeclared-parameter check lets the name '' through
+                return SetParametersResult(successful=False, reason='a parameter name must not be empty')
             if spec is None:
                 continue   # e.g. use_sim_time: not ours
             if spec.read_only:

@@ -5,7 +5,7 @@ every output and reads their /diagnostics counters.
 
 Synchronisation never sleeps a fixed time: after sending, :meth:`Rig.settle` waits until a
 node's ``*.received`` counters (in a /diagnostics report published after the messages were sent)
-have grown by the number of messages sent on each topic, so every message has been handled.
+equal the number of messages sent to it on each topic, so every message has been handled.
 """
 from __future__ import annotations
 
@@ -19,6 +19,9 @@ LIMITS = [80.0, 40.0]                  # planar_2r's effort limits, N m
 DIAG_PERIOD = 0.05
 
 CONTROLLERS = {'pd': 'pd_gravity', 'ct': 'computed_torque'}
+CONTROLLER_RECEIVED = {'joint_states': 'joint_states.received', 'setpoint': 'setpoint.received',
+                       'wrench': 'wrench.received'}
+PLANT_RECEIVED = {'effort_commands': 'commands_received'}
 PLANT_NS = '/hz_plant'
 
 
@@ -36,17 +39,20 @@ def js(names=PLANAR, position=(), velocity=(), effort=(), sec=0, nanosec=0):
 class Node:
     """One node process under test, its topics and its /diagnostics counters."""
 
-    def __init__(self, rig, ns, executable, params, topics_in, topics_out, diag_name=None):
+    def __init__(self, rig, ns, executable, params, topics_in, topics_out, diag_name=None, received=None):
         self.rig, self.ns = rig, ns
-        self.proc = NodeProcess(executable, params=dict(params, diagnostics_period=DIAG_PERIOD),
-                                remaps={'__ns': ns}, log_dir=rig.log_dir)
+        self._start = lambda: NodeProcess(executable, params=dict(params, diagnostics_period=DIAG_PERIOD),
+                                          remaps={'__ns': ns}, log_dir=rig.log_dir)
+        self.proc = self._start()
+        self.exits = []                # (exit code, the end of the output) of every process that died
         self.fq = diag_name or f'{ns}/{executable}'   # the prefix of its /diagnostics status names
         node = rig.probe.node
         self.pubs = {t: node.create_publisher(typ, f'{ns}/{t}', 10) for t, typ in topics_in.items()}
         self.out = {t: [] for t in topics_out}
         self.subs = [node.create_subscription(typ, f'{ns}/{t}', self.out[t].append, 100)
                      for t, typ in topics_out.items()]
-        self.sent = dict.fromkeys(topics_in, 0)
+        self.sent = dict.fromkeys(topics_in, 0)      # since the process started
+        self.received_keys = {t: received[t] for t in topics_in}
 
     def matched(self):
         return (all(p.get_subscription_count() >= 1 for p in self.pubs.values())
@@ -75,6 +81,16 @@ class Node:
     def alive(self):
         return self.proc.returncode is None
 
+    def restart(self):
+        """A new process after this one died (keeps the probe's endpoints; counters start at 0)."""
+        self.exits.append((self.proc.stop(), self.proc.output()[-3000:]))
+        self.proc = self._start()
+        self.sent = dict.fromkeys(self.sent, 0)
+        start = len(self.rig.diag)
+        ok = self.rig.probe.wait_until(lambda: not self.alive() or (
+            self.matched() and self.counters(newer_than=start) is not None), DEADLINE)
+        assert ok and self.alive(), f'{self.fq} did not restart:\n{self.proc.output()[-3000:]}'
+
 
 class Rig:
     def __init__(self, log_dir):
@@ -93,12 +109,12 @@ class Rig:
                                  dict(model='planar_2r', control_law=law, state_timeout=0.0, kp=[100.0], kd=[20.0]),
                                  {'joint_states': JointState, 'setpoint': JointState, 'wrench': WrenchStamped},
                                  {'effort_commands': Float64MultiArray, 'controller_state': JointState,
-                                  'controller_terms': JointState})
+                                  'controller_terms': JointState}, received=CONTROLLER_RECEIVED)
         self.plant = Node(self, PLANT_NS, 'simulated_plant',
                           dict(model='planar_2r', mode='realtime', publish_rate=100.0, command_timeout=0.05,
                                publish_clock=False),
                           {'effort_commands': Float64MultiArray}, {'joint_states': JointState},
-                          diag_name='simulated_plant')   # the plant names its status without namespace
+                          diag_name='simulated_plant', received=PLANT_RECEIVED)   # the plant names its status without namespace
         self.nodes = [*self.ctl.values(), self.plant]
 
     def ready(self):
@@ -108,31 +124,34 @@ class Rig:
         for n in self.nodes:
             assert n.alive(), f'{n.fq} exited:\n{n.proc.output()}'
         assert ok, 'the nodes did not come up: ' + ', '.join(n.fq for n in self.nodes if not n.matched())
+        # matched as the probe sees it is not yet matched as the node sees it (discovery is not
+        # symmetric): a message sent before is delivered seconds later, at the writer's next
+        # heartbeat. One malformed message (one byte) per input, waited for, ends that window.
+        for n in self.nodes:
+            for topic in n.pubs:
+                n.publish(topic, b'\x00')
+            self.settle(n)
 
-    def settle(self, node, received_keys, base, timeout=DEADLINE):
-        """Wait until ``node`` reports (in a /diagnostics message received after this call) that
-        it has received everything sent on each topic since ``base`` (counters then, and the
-        ``sent`` counts then: ``base = (counters, dict(node.sent))``). Returns the counters."""
+    def settle(self, node, timeout=DEADLINE):
+        """Wait until ``node`` reports, in a /diagnostics message received after this call, that
+        it has received every message sent to it since it started (its ``*.received``
+        counters against ``node.sent``), and return those counters. The counts are absolute, so
+        messages still in flight from a failed check are waited for too."""
+        keys = node.received_keys
         start = len(self.diag)
-        counters0, sent0 = base
 
         def done():
             c = node.counters(newer_than=start)
-            return c is not None and all(c[k] - counters0[k] >= node.sent[t] - sent0[t]
-                                         for t, k in received_keys.items())
+            return c is not None and all(c[k] >= node.sent[t] for t, k in keys.items())
         ok = self.probe.wait_until(lambda: done() or not node.alive(), timeout)
         assert node.alive(), f'{node.fq} exited with {node.proc.returncode}:\n{node.proc.output()[-5000:]}'
         c = node.counters(newer_than=start)
-        assert ok, f'{node.fq} did not receive everything: sent {node.sent} since {sent0}, counters {c}'
+        assert ok, f'{node.fq} did not receive everything within {timeout} s: sent {node.sent}, counters {c}'
         return c
 
-    def base(self, node):
-        """A fresh counters snapshot (from a report received after this call) and the sent counts."""
-        start = len(self.diag)
-        assert self.probe.wait_until(lambda: node.counters(newer_than=start) is not None or not node.alive(),
-                                     DEADLINE)
-        assert node.alive(), node.proc.output()[-5000:]
-        return node.counters(newer_than=start), dict(node.sent)
+    def base(self, node, timeout=DEADLINE):
+        """(counters, sent counts) once everything sent so far has been handled."""
+        return self.settle(node, timeout=timeout), dict(node.sent)
 
     def close(self):
         codes = {}
@@ -142,9 +161,6 @@ class Rig:
         return codes
 
 
-CONTROLLER_RECEIVED = {'joint_states': 'joint_states.received', 'setpoint': 'setpoint.received',
-                       'wrench': 'wrench.received'}
-PLANT_RECEIVED = {'effort_commands': 'commands_received'}
 
 
 def rejected(counters, topic):

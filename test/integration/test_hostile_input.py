@@ -10,8 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from test.integration.hostile_rig import (CONTROLLER_RECEIVED, LIMITS, PLANAR, PLANT_RECEIVED, Rig, all_finite, js,
-                                          rejected)
+from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js
 
 
 @pytest.fixture(scope='module')
@@ -52,8 +51,8 @@ def test_issue16_item1_positions_1e308_do_not_kill_the_controller(rig, key):
     base = rig.base(ctl)
     for sec, q in ((101, [1e308, 0.0]), (102, [1e308, 1e308]), (103, [-1e308, 0.5])):
         ctl.publish('joint_states', js(PLANAR, q, [0.0, 0.0], sec=sec))
-    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
-    c = rig.settle(ctl, CONTROLLER_RECEIVED, (c, dict(ctl.sent)))   # at least one more report: still alive
+    c = rig.settle(ctl)
+    c = rig.settle(ctl)   # at least one more report: still alive
     assert c['joint_states.rejected.out_of_range'] - base[0]['joint_states.rejected.out_of_range'] == 3
     assert not any(answered(ctl, s) for s in (101, 102, 103))
     good_state(ctl, 104)
@@ -72,7 +71,7 @@ def test_issue16_item3_no_output_carries_inf(rig, key):
     for sec, q, qd in ((202, [0.0, 0.0], [1e307, 0.0]), (203, [1e308, 0.0], [0.0, 0.0])):
         ctl.publish('joint_states', js(PLANAR, q, qd, sec=sec))
     good_state(ctl, 204)
-    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+    c = rig.settle(ctl)
     delta = {k: c[k] - base[0][k] for k in ('setpoint.rejected.out_of_range', 'joint_states.rejected.out_of_range')}
     assert delta == {'setpoint.rejected.out_of_range': 1, 'joint_states.rejected.out_of_range': 2}
     assert not answered(ctl, 202) and not answered(ctl, 203)
@@ -87,7 +86,7 @@ def test_issue16_item4_the_documented_qd_1e200_is_dropped_by_pd_gravity(rig):
         base = rig.base(ctl)
         ctl.publish('joint_states', js(PLANAR, [0.0, 0.0], [1e200, 1e200], sec=300))
         good_state(ctl, 301)
-        c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+        c = rig.settle(ctl)
         assert not answered(ctl, 300), key
         assert c['joint_states.rejected.out_of_range'] - base[0]['joint_states.rejected.out_of_range'] == 1, key
         assert c['joint_states.rejected.command_not_finite'] == base[0]['joint_states.rejected.command_not_finite']
@@ -110,7 +109,7 @@ def test_issue16_item10_short_log_lines_malformed_setpoint_and_wrench_counted_hu
     w.wrench.force.x = w.wrench.force.y = 1e308                         # the sum overflows: still finite
     ctl.publish('wrench', w)
     good_state(ctl, 402)
-    c = rig.settle(ctl, CONTROLLER_RECEIVED, base)
+    c = rig.settle(ctl)
     d = {k: c[k] - base[0][k] for k in c if isinstance(c[k], float) and '.rejected.' in k and c[k] != base[0][k]}
     assert d == {'joint_states.rejected.missing_joint': 1, 'setpoint.rejected.malformed': 1,
                  'wrench.rejected.malformed': 2, 'wrench.rejected.out_of_range': 1}
@@ -133,7 +132,7 @@ def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
     for data in ([1e300, 0.0], [1e308, 1e308], [-1e10, 1.0], [math.nan, 0.0]):
         plant.publish('effort_commands', Float64MultiArray(data=data))
     plant.publish('effort_commands', b'\x00\x01\x00\x00\x05')
-    c = rig.settle(plant, PLANT_RECEIVED, base)
+    c = rig.settle(plant)
     d = {k: c[k] - base[0][k] for k in ('commands_out_of_range', 'commands_non_finite', 'commands_malformed',
                                         'commands_accepted')}
     assert d == {'commands_out_of_range': 3, 'commands_non_finite': 1, 'commands_malformed': 1,
@@ -145,3 +144,23 @@ def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
     np.testing.assert_array_equal(states[-1].effort, [0.0, 0.0])
     out = plant.proc.output()      # one line a second (throttled): the first refusal
     assert 'effort_commands rejected: value(s) out of range: data[#0]=1e+300 (bounds: |data| <= 1e+09' in out
+
+
+def test_issue16_fuzz_an_empty_parameter_name_is_refused(rig):
+    """Found by test_fuzz_topics::test_fuzz_set_parameters: set_parameters with the name ''
+    succeeded (rclpy's undeclared-parameter check lets '' through) and left a parameter '' on
+    the node."""
+    from rcl_interfaces.msg import Parameter, ParameterValue
+    from rcl_interfaces.srv import ListParameters, SetParameters
+    node, ctl = rig.probe.node, rig.ctl['pd']
+    setter = node.create_client(SetParameters, f'{ctl.fq}/set_parameters')
+    lister = node.create_client(ListParameters, f'{ctl.fq}/list_parameters')
+    assert rig.probe.wait_until(lambda: setter.service_is_ready() and lister.service_is_ready(), 30.0)
+    future = setter.call_async(SetParameters.Request(parameters=[Parameter(name='', value=ParameterValue(
+        type=1, bool_value=True))]))
+    assert rig.probe.wait_until(future.done, 30.0)
+    result, = future.result().results
+    assert not result.successful and 'name must not be empty' in result.reason
+    future = lister.call_async(ListParameters.Request())
+    assert rig.probe.wait_until(future.done, 30.0)
+    assert '' not in future.result().result.names and 'kp' in future.result().result.names

@@ -1,0 +1,421 @@
+"""Topic-level fuzzing (issue 16): hypothesis generates messages and publishes them to running
+torque_controller (pd_gravity, computed_torque) and simulated_plant processes.
+
+Generated: JointState on ``joint_states`` and ``setpoint`` (names drawn from the joints plus
+unknown and duplicate ones, arrays of length 0 … n+3, values among NaN, ±Inf, ±1e308, −0.0, the
+bounds and just beyond them, any float; stamps zero, negative, far future, nanoseconds beyond a
+second), WrenchStamped on ``wrench`` (any frame_id), Float64MultiArray on ``effort_commands`` (any
+length, a nonsense ``layout.dim``), and raw bytes on every topic (garbage, a CDR header and
+garbage, a valid message truncated or with a byte changed), published serialized through rclpy's
+publisher.
+
+Each example is a batch of 1–4 messages; after it (every message handled, as the node's
+``*.received`` counters in /diagnostics say), the invariants:
+* the processes are alive;
+* the node's rejection counters grew by exactly the number of invalid messages of the batch, its
+  accepted counter by the others (the oracle below states what is valid, independently of the
+  node's code: for bytes, whether rclpy can deserialize them at all, then the rules);
+* every ``effort_commands`` value is finite and within the effort limits, every
+  ``controller_state`` and ``controller_terms`` value finite, one command per accepted state;
+* every ``joint_states`` value of the plant finite, its effort within the limits.
+
+A process that dies is restarted before the next example, so a failure shrinks to a minimal
+batch (hypothesis prints it): put that into a named test in test_hostile_input.py.
+
+Budget: FUZZ_EXAMPLES examples per test (default 40, ~0.1–0.2 s each: the whole module takes
+~60 s in ``make test``), derandomized so that ``make test`` is repeatable. A longer, random fuzz:
+``ROBOT_DYNAMICS_FUZZ_EXAMPLES=2000 pytest test/integration/test_fuzz_topics.py`` (a random seed
+each run; hypothesis prints the seed of a failure).
+"""
+import math
+import os
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robot_dynamics.bounds import EFFORT_BOUND, POSITION_BOUND, VELOCITY_BOUND
+from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, rejected
+
+_ENV_EXAMPLES = os.environ.get('ROBOT_DYNAMICS_FUZZ_EXAMPLES')
+FUZZ_EXAMPLES = int(_ENV_EXAMPLES or 40)
+FUZZ = settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=_ENV_EXAMPLES is None, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.function_scoped_fixture], print_blob=True)
+SETTLE = 30.0        # s for a batch to be handled (a few ms normally; a loaded machine, a DDS resend)
+BASE_FRAMES = ('', 'universe', 'base')     # planar_2r's frames fixed to the base (parentJoint 0)
+
+# --- what is valid (the oracle) ----------------------------------------------------------------
+
+
+def _ok(values, bound):
+    return all(math.isfinite(x) and abs(x) <= bound for x in values)
+
+
+def valid_joint_state(msg, *, setpoint):
+    names, p, v, e = list(msg.name), list(msg.position), list(msg.velocity), list(msg.effort)
+    n = len(names)
+    if any(len(a) not in (0, n) for a in (p, v, e)):
+        return False
+    if not (_ok(p, POSITION_BOUND) and _ok(v, VELOCITY_BOUND) and _ok(e, EFFORT_BOUND)):
+        return False
+    if not p or (not v and not setpoint) or len(set(names)) != n:
+        return False
+    if setpoint and any(nm not in PLANAR for nm in names):
+        return False
+    return all(j in names for j in PLANAR)
+
+
+def valid_wrench(msg):
+    f, t = msg.wrench.force, msg.wrench.torque
+    return _ok([f.x, f.y, f.z, t.x, t.y, t.z], EFFORT_BOUND) and msg.header.frame_id in BASE_FRAMES
+
+
+def valid_command(msg):
+    return len(msg.data) == 2 and _ok(msg.data, EFFORT_BOUND)
+
+
+def decoded(item, msg_type):
+    """The message a published item is (None: bytes that are no message of the type)."""
+    if not isinstance(item, bytes):
+        return item
+    from rclpy.serialization import deserialize_message
+    try:
+        return deserialize_message(item, msg_type)
+    except Exception:
+        return None
+
+
+# --- what is generated ---------------------------------------------------------------------------
+
+SPECIAL = [math.nan, math.inf, -math.inf, 1e308, -1e308, -0.0, 0.0, 5e-324, POSITION_BOUND, -VELOCITY_BOUND,
+           POSITION_BOUND * (1 + 1e-15), EFFORT_BOUND, -EFFORT_BOUND * (1 + 1e-15), 1e200, 1e307]
+VALUES = st.one_of(st.sampled_from(SPECIAL), st.floats(-3.0, 3.0), st.floats(width=64))
+NAMES = st.sampled_from(PLANAR + ['gripper', '', 'joint1 ', 'JOINT1', 'j' * 300, 'ümlaut/ß'])
+SEC = st.one_of(st.just(0), st.sampled_from([-1, -2**31, 2**31 - 1, 1]), st.integers(-2**31, 2**31 - 1))
+NSEC = st.one_of(st.just(0), st.integers(0, 2**32 - 1))
+
+
+PLAIN = st.floats(-3.0, 3.0)       # what a sane message carries
+
+
+@st.composite
+def joint_state(draw, values=VALUES):
+    names = draw(st.one_of(st.permutations(PLANAR), st.permutations(PLANAR + ['gripper']),
+                           st.lists(NAMES, max_size=5)))
+    n = len(names)
+
+    def array():
+        k = draw(st.one_of(st.just(n), st.just(0), st.integers(0, len(PLANAR) + 3)))
+        return draw(st.lists(values, min_size=k, max_size=k))
+    return js(names, array(), array(), array(), sec=draw(SEC), nanosec=draw(NSEC))
+
+
+@st.composite
+def sane_joint_state(draw):
+    """Mostly valid: the joints (maybe a gripper too) in any order, plain numbers."""
+    names = draw(st.one_of(st.permutations(PLANAR), st.permutations(PLANAR + ['gripper'])))
+    n = len(names)
+    arrays = [draw(st.lists(PLAIN, min_size=n, max_size=n)) for _ in range(2)]
+    effort = draw(st.one_of(st.just([]), st.lists(PLAIN, min_size=n, max_size=n)))
+    return js(names, *arrays, effort, sec=draw(SEC), nanosec=draw(NSEC))
+
+
+@st.composite
+def wrench(draw, values=st.one_of(VALUES, PLAIN)):
+    from geometry_msgs.msg import WrenchStamped
+    m = WrenchStamped()
+    m.header.frame_id = draw(st.one_of(st.sampled_from(BASE_FRAMES + ('tool', 'link1', 'map')),
+                                       st.text(max_size=20)))
+    m.header.stamp.sec, m.header.stamp.nanosec = draw(SEC), draw(NSEC)
+    for vec in (m.wrench.force, m.wrench.torque):
+        vec.x, vec.y, vec.z = (draw(values) for _ in range(3))
+    return m
+
+
+@st.composite
+def command(draw, values=VALUES):
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    m = Float64MultiArray()
+    m.data = draw(st.one_of(st.lists(values, max_size=len(PLANAR) + 3),
+                            st.lists(PLAIN, min_size=len(PLANAR), max_size=len(PLANAR))))
+    m.layout.dim = [MultiArrayDimension(label=draw(st.text(max_size=8)), size=draw(st.integers(0, 2**32 - 1)),
+                                        stride=draw(st.integers(0, 2**32 - 1)))
+                    for _ in range(draw(st.integers(0, 3)))]
+    m.layout.data_offset = draw(st.integers(0, 2**32 - 1))
+    return m
+
+
+def raw_bytes(valid):
+    """Garbage, a CDR header and garbage, or a message's bytes truncated or with a byte changed."""
+    from rclpy.serialization import serialize_message
+
+    @st.composite
+    def mangled(draw):
+        buf = bytearray(serialize_message(draw(valid)))
+        if draw(st.booleans()):
+            return bytes(buf[:draw(st.integers(1, len(buf) - 1))])
+        k = draw(st.integers(0, len(buf) - 1))
+        buf[k] = draw(st.integers(0, 255))
+        return bytes(buf)
+    # not b'': a zero-length sample never reaches a subscription in another process (Fast DDS
+    # drops it), so the node cannot count it
+    return st.one_of(st.binary(min_size=1, max_size=64), st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b),
+                     mangled())
+
+
+def batch(typed, sane=None):
+    """1–4 messages: generated, sane (mostly valid: the checks must let those through), raw bytes."""
+    return st.lists(st.one_of(typed, *([sane] if sane is not None else []), raw_bytes(typed)), min_size=1,
+                    max_size=4)
+
+
+# --- the rig and the checks ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope='module')
+def rig(tmp_path_factory):
+    r = Rig(tmp_path_factory.mktemp('fuzz'))
+    r.last = {}
+    try:
+        r.ready()
+        yield r
+    finally:
+        codes = r.close()
+    deaths = {n.fq: n.exits for n in r.nodes if n.exits}
+    assert not deaths, f'processes died during the fuzz: {deaths}'
+    assert all(c == 0 for c in codes.values()), codes
+
+
+def _base(rig, node):
+    if not node.alive():
+        node.restart()
+        rig.last.pop(node.fq, None)
+    if node.fq not in rig.last:
+        rig.last[node.fq] = rig.base(node)
+    return rig.last[node.fq]
+
+
+def _describe(items):
+    return '\n'.join(f'  {"bytes " + item.hex() if isinstance(item, bytes) else item}' for item in items)
+
+
+def run_controller_batch(rig, key, topic, items, msg_type, valid):
+    ctl = rig.ctl[key]
+    base = _base(rig, ctl)
+    seen = {t: len(v) for t, v in ctl.out.items()}
+    bad = 0
+    for item in items:
+        msg = decoded(item, msg_type)
+        bad += msg is None or not valid(msg)
+        ctl.publish(topic, item)
+    rig.last.pop(ctl.fq)           # back only when this example passes: a failure starts afresh
+    c = rig.settle(ctl, timeout=SETTLE)
+    b = base[0]
+    what = f'{ctl.fq} {topic}, batch:\n{_describe(items)}'
+    assert rejected(c, topic) - rejected(b, topic) == bad, what
+    assert c[f'{topic}.accepted'] - b[f'{topic}.accepted'] == len(items) - bad, what
+    if topic == 'joint_states':
+        assert c['commands'] - b['commands'] == len(items) - bad, what
+    new = {t: v[seen[t]:] for t, v in ctl.out.items()}
+    assert all_finite(new['effort_commands'], ['data']), what
+    assert all(abs(x) <= lim for m in new['effort_commands'] for x, lim in zip(m.data, LIMITS)), what
+    assert all_finite(new['controller_state'], ['position', 'velocity', 'effort']), what
+    assert all_finite(new['controller_terms'], ['effort']), what
+    rig.last[ctl.fq] = (c, dict(ctl.sent))
+
+
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+@FUZZ
+@given(items=batch(joint_state(), sane_joint_state()))
+def test_fuzz_joint_states(rig, key, items):
+    from sensor_msgs.msg import JointState
+    run_controller_batch(rig, key, 'joint_states', items, JointState,
+                         lambda m: valid_joint_state(m, setpoint=False))
+
+
+@FUZZ
+@given(items=batch(joint_state(), sane_joint_state()))
+def test_fuzz_setpoint(rig, items):
+    from sensor_msgs.msg import JointState
+    run_controller_batch(rig, 'ct', 'setpoint', items, JointState, lambda m: valid_joint_state(m, setpoint=True))
+
+
+@FUZZ
+@given(items=batch(wrench(), wrench(values=PLAIN)))
+def test_fuzz_wrench(rig, items):
+    from geometry_msgs.msg import WrenchStamped
+    run_controller_batch(rig, 'pd', 'wrench', items, WrenchStamped, valid_wrench)
+
+
+@FUZZ
+@given(items=batch(command()))
+def test_fuzz_effort_commands(rig, items):
+    from std_msgs.msg import Float64MultiArray
+    plant = rig.plant
+    base = _base(rig, plant)
+    seen = len(plant.out['joint_states'])
+    bad = 0
+    for item in items:
+        msg = decoded(item, Float64MultiArray)
+        bad += msg is None or not valid_command(msg)
+        plant.publish('effort_commands', item)
+    rig.last.pop(plant.fq)
+    c = rig.settle(plant, timeout=SETTLE)
+    b = base[0]
+    what = f'plant effort_commands, batch:\n{_describe(items)}'
+    refused = sum(c[f'commands_{k}'] - b[f'commands_{k}']
+                  for k in ('wrong_length', 'non_finite', 'out_of_range', 'malformed'))
+    assert refused == bad, what
+    assert c['commands_accepted'] - b['commands_accepted'] == len(items) - bad, what
+    assert c['fault'] in ('', None), what
+    new = plant.out['joint_states'][seen:]
+    assert all_finite(new, ['position', 'velocity', 'effort']), what
+    assert all(abs(x) <= lim for m in new for x, lim in zip(m.effort, LIMITS)), what
+    rig.last[plant.fq] = (c, dict(plant.sent))
+
+
+def test_everything_published_during_the_fuzz_was_finite(rig):
+    """Also the messages that arrived after their example's check."""
+    for ctl in rig.ctl.values():
+        assert ctl.alive()
+        assert all_finite(ctl.out['effort_commands'], ['data'])
+        assert all_finite(ctl.out['controller_terms'], ['effort'])
+        assert all_finite(ctl.out['controller_state'], ['position', 'velocity', 'effort'])
+    assert rig.plant.alive() and all_finite(rig.plant.out['joint_states'], ['position', 'velocity', 'effort'])
+    # the fuzz exercised the accepting side too, on every input
+    for node, key in ((rig.ctl['pd'], 'joint_states.accepted'), (rig.ctl['ct'], 'joint_states.accepted'),
+                      (rig.ctl['ct'], 'setpoint.accepted'), (rig.ctl['pd'], 'wrench.accepted'),
+                      (rig.plant, 'commands_accepted')):
+        assert rig.base(node)[0][key] > 0, (node.fq, key)
+    assert all(len(c.out['effort_commands']) > 0 for c in rig.ctl.values())
+
+
+# --- parameters ----------------------------------------------------------------------------------
+
+DECLARED = ['kp', 'kd', 'effort_limits', 'gravity', 'control_law', 'reference_acceleration', 'state_timeout',
+            'setpoint_timeout', 'setpoint_hold_ahead', 'wrench_timeout', 'publish_terms', 'singularity_threshold',
+            'model', 'joints', 'rate_hz', 'state_qos_depth']
+PARAM_NAMES = st.sampled_from(DECLARED + ['no_such_parameter', 'kp ', ''])
+DOUBLES = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, -1.0, -0.0, 0.0, 1e308, 5e-324]),
+                    st.floats(0.0, 500.0), st.floats())
+
+
+@st.composite
+def parameter_value(draw):
+    from rcl_interfaces.msg import ParameterType as T, ParameterValue
+    kind = draw(st.sampled_from(['double', 'integer', 'string', 'bool', 'double_array', 'integer_array',
+                                 'string_array', 'bool_array', 'not_set']))
+    v = ParameterValue()
+    if kind == 'double':
+        v.type, v.double_value = T.PARAMETER_DOUBLE, draw(DOUBLES)
+    elif kind == 'integer':
+        v.type, v.integer_value = T.PARAMETER_INTEGER, draw(st.integers(-2**63, 2**63 - 1))
+    elif kind == 'string':
+        v.type, v.string_value = T.PARAMETER_STRING, draw(st.one_of(
+            st.sampled_from(['pd', 'pd_gravity', 'computed_torque', 'gravity', 'zero', 'differentiate', 'planar_2r']),
+            st.text(max_size=10)))
+    elif kind == 'bool':
+        v.type, v.bool_value = T.PARAMETER_BOOL, draw(st.booleans())
+    elif kind == 'double_array':
+        v.type, v.double_array_value = T.PARAMETER_DOUBLE_ARRAY, draw(st.lists(DOUBLES, max_size=5))
+    elif kind == 'integer_array':
+        v.type, v.integer_array_value = T.PARAMETER_INTEGER_ARRAY, draw(st.lists(st.integers(-5, 500), max_size=4))
+    elif kind == 'string_array':
+        v.type, v.string_array_value = T.PARAMETER_STRING_ARRAY, draw(st.lists(st.text(max_size=5), max_size=3))
+    elif kind == 'bool_array':
+        v.type, v.bool_array_value = T.PARAMETER_BOOL_ARRAY, draw(st.lists(st.booleans(), max_size=3))
+    return v
+
+
+def _pv_key(v):
+    """A ParameterValue as a comparable tuple (doubles by their bits: NaN equals itself)."""
+    import struct
+    bits = lambda x: struct.pack('<d', x)
+    return (v.type, v.bool_value, v.integer_value, bits(v.double_value), v.string_value,
+            tuple(v.bool_array_value), tuple(v.integer_array_value), tuple(bits(x) for x in v.double_array_value),
+            tuple(v.string_array_value))
+
+
+class ParameterClient:
+    def __init__(self, rig, fq):
+        from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+        node = rig.probe.node
+        self.rig = rig
+        self.get = node.create_client(GetParameters, f'{fq}/get_parameters')
+        self.set = node.create_client(SetParameters, f'{fq}/set_parameters')
+        self.atomic = node.create_client(SetParametersAtomically, f'{fq}/set_parameters_atomically')
+        for c in (self.get, self.set, self.atomic):
+            assert rig.probe.wait_until(c.service_is_ready, 30.0)
+
+    def call(self, client, request):
+        future = client.call_async(request)
+        assert self.rig.probe.wait_until(future.done, 30.0), 'no answer from the parameter service'
+        return future.result()
+
+    def values(self):
+        """{name: value key} of DECLARED; None for a parameter declared without a value (rclpy
+        then answers a get_parameters that names it with no values at all: asked one by one)."""
+        from rcl_interfaces.srv import GetParameters
+        got = self.call(self.get, GetParameters.Request(names=DECLARED)).values
+        if len(got) == len(DECLARED):
+            return {name: _pv_key(v) for name, v in zip(DECLARED, got)}
+        out = {}
+        for name in DECLARED:
+            one = self.call(self.get, GetParameters.Request(names=[name])).values
+            out[name] = _pv_key(one[0]) if one else None
+        return out
+
+
+@pytest.fixture(scope='module')
+def params(rig):
+    return ParameterClient(rig, rig.ctl['pd'].fq)
+
+
+@FUZZ
+@given(batch_=st.lists(st.tuples(PARAM_NAMES, parameter_value()), min_size=1, max_size=3),
+       atomic=st.booleans())
+def test_fuzz_set_parameters(rig, params, batch_, atomic):
+    """A refused batch (set_parameters_atomically) or parameter (set_parameters) changes nothing;
+    an accepted one is what get_parameters returns; no gain or limit that is not a number is
+    ever accepted."""
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+    ctl = rig.ctl['pd']
+    before = params.values()
+    msgs = [Parameter(name=name, value=value) for name, value in batch_]
+    what = f'{"atomic" if atomic else "one by one"}: ' + ', '.join(f'{n}={_pv_key(v)}' for n, v in batch_)
+    if atomic:
+        ok = params.call(params.atomic, SetParametersAtomically.Request(parameters=msgs)).result.successful
+        results = [ok] * len(msgs)
+    else:
+        results = [r.successful for r in params.call(params.set, SetParameters.Request(parameters=msgs)).results]
+        assert len(results) == len(msgs), what
+    after = params.values()
+    assert ctl.alive(), ctl.proc.output()[-3000:]
+    expected = dict(before)
+    for (name, value), ok in zip(batch_, results):
+        if ok and value.type == 0:
+            assert name not in DECLARED, what     # NOT_SET undeclares: rclpy allows it for unknown names only
+        elif ok:
+            assert name in DECLARED, what
+            expected[name] = _pv_key(value)
+    assert after == expected, what
+    arrays = {name: _unbits(after[name][7]) if after[name] else [] for name in ('kp', 'kd', 'effort_limits', 'gravity')}
+    for name, values in arrays.items():
+        assert all(math.isfinite(x) or (name == 'effort_limits' and x == math.inf) for x in values), (name, what)
+    assert all(x >= 0 for x in arrays['kp'] + arrays['kd']) and all(x > 0 for x in arrays['effort_limits']), what
+
+
+def _unbits(doubles):
+    import struct
+    return [struct.unpack('<d', b)[0] for b in doubles]
+
+
+def test_the_controller_answers_after_the_parameter_fuzz(rig):
+    from test.integration.test_hostile_input import good_state
+    ctl = rig.ctl['pd']
+    n = len(ctl.out['effort_commands'])
+    good_state(ctl, 7777)
+    assert rig.probe.wait_until(lambda: len(ctl.out['effort_commands']) > n, 30.0)
+    assert all_finite(ctl.out['effort_commands'][n:], ['data'])
