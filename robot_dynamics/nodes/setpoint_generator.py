@@ -126,6 +126,7 @@ PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Reli
 
 _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
+_MAX_STAMP_NS = 2**31 * 1_000_000_000      # builtin_interfaces/Time.sec is an int32
 
 
 def _stamp(msg_time, nanoseconds: int):
@@ -182,6 +183,7 @@ class SetpointGenerator(Node):
         self._msg = JointState()
         self._msg.name = self._names
         self.relayed = 0
+        self.relay_dropped = 0
         if v['relay_states_from']:
             self._step_ns = int(round(v['relay_step'] * 1e9))
             qos = topics.qos_profile(v['qos_reliability'], v['qos_depth'])
@@ -230,13 +232,19 @@ class SetpointGenerator(Node):
             self.get_logger().info(f'trajectory finished at t = {t:.3f} s; holding its last position')
 
     def _on_state(self, data: bytes):
-        """Relay mode: republish state k, then send the setpoint for state k + 1."""
-        if len(data) < 12:
+        """Relay mode: republish state k, then send the setpoint for state k + 1. Bytes that
+        are no CDR message, and stamps before 0 or so late that the next setpoint's stamp
+        would not fit a ROS time, are dropped (counted in ``relay_dropped``, logged)."""
+        # CDR: 4-byte encapsulation header (00 01 little endian, 00 00 big endian), then
+        # header.stamp (int32 sec, uint32 nanosec)
+        if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+            self._relay_drop(f'{len(data)} bytes that are no CDR JointState')
             return
-        # CDR: 4-byte encapsulation header (byte 1: 1 = little endian), then header.stamp
-        # (int32 sec, uint32 nanosec)
         sec, nsec = (_STAMP if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
         stamp = sec * 1_000_000_000 + nsec
+        if not 0 <= stamp < _MAX_STAMP_NS - self._step_ns:
+            self._relay_drop(f'stamp {sec} s {nsec} ns outside [0, 2^31 s - relay_step)')
+            return
         if self._t0_ns is None:
             self._t0_ns = stamp
             self._publish_plan()
@@ -244,6 +252,11 @@ class SetpointGenerator(Node):
         self.relay_pub.publish(data)
         self.relayed += 1
         self._publish_setpoint(stamp + self._step_ns)
+
+    def _relay_drop(self, why):
+        self.relay_dropped += 1
+        self.get_logger().warn(f'{self.values["relay_states_from"]}: {why}: not relayed '
+                               f'({self.relay_dropped} dropped so far)', throttle_duration_sec=1.0)
 
     def _publish_plan(self):
         traj = self.trajectory

@@ -164,3 +164,35 @@ def test_issue16_fuzz_an_empty_parameter_name_is_refused(rig):
     future = lister.call_async(ListParameters.Request())
     assert rig.probe.wait_until(future.done, 30.0)
     assert '' not in future.result().result.names and 'kp' in future.result().result.names
+
+
+def test_issue16_the_setpoint_relay_survives_garbage_and_stamps_at_the_end_of_time(launch, probe):
+    """The setpoint generator's relay input (``relay_states_from``): a state stamped at the last
+    second an int32 can hold was relayed, and the setpoint for t + relay_step went out with its
+    seconds wrapped around to -2^31 (1901); bytes that are no JointState were relayed to the
+    controller, silently. Both are now dropped with a log line; good states around them are
+    relayed."""
+    from sensor_msgs.msg import JointState
+    params = {'joints': ['a', 'b'], 'trajectory_type': 'hold', 'start': [0.1, 0.2], 'relay_states_from': 'plant_states',
+              'relay_step': 0.002}
+    node = launch('setpoint_generator', params=params)
+    relayed = probe.collect(JointState, 'joint_states')
+    setpoints = probe.collect(JointState, 'setpoint')
+    pub = probe.publisher(JointState, 'plant_states')
+    assert probe.wait_for_subscribers(pub, 1, 30), node.output()
+    assert probe.wait_for_publishers('joint_states', 1, 30) and probe.wait_for_publishers('setpoint', 1, 30)
+
+    def state(sec, nanosec=0):
+        return js(['a', 'b'], [0.1, 0.2], [0.0, 0.0], sec=sec, nanosec=nanosec)
+    pub.publish(state(5))
+    assert probe.wait_until(lambda: len(relayed) == 1 or node.returncode is not None, 30), node.output()
+    for bad in (state(2**31 - 1, 999_999_999), state(-5), b'\x07\x07', b'\x00\x01\x00\x00\xff\xff'):
+        pub.publish(bad)
+    pub.publish(state(6))
+    assert probe.wait_until(lambda: len(relayed) == 2 or node.returncode is not None, 30), node.output()
+    assert node.returncode is None, node.output()
+    assert [m.header.stamp.sec for m in relayed] == [5, 6]
+    assert probe.wait_until(lambda: len(setpoints) >= 3, 10)
+    assert all(0 <= m.header.stamp.sec < 2**31 - 1 for m in setpoints)
+    out = node.output()
+    assert 'plant_states: stamp' in out and 'not relayed' in out
