@@ -113,7 +113,8 @@ def counter_names() -> list:
     keys += [f'joint_states.rejected.{c}' for c in CAUSES if c != 'unknown_joint']
     keys += ['joint_states.rejected.command_not_finite', 'joint_states.rejected.malformed']
     keys += ['setpoint.received', 'setpoint.accepted', 'setpoint.clamped', 'setpoint.held_ahead']
-    keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity'] + ['setpoint.rejected.malformed']
+    keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
+    keys += ['setpoint.rejected.malformed']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
              'events.resumed']

@@ -25,7 +25,8 @@ counters in the controller's diagnostics):
 =================== ==========================================================================
 
 A refusal quotes at most a few names and values (:func:`robot_dynamics.bounds.quote_names`),
-whatever the size of the message. The name → index resolution is cached for the last ``name`` list seen, so a stream of messages
+whatever the size of the message. The name → index resolution is cached for the last ``name``
+list seen, so a stream of messages
 with the same names (the normal case) costs one list comparison per message.
 No rclpy here.
 """
@@ -120,7 +121,8 @@ class JointMap:
                                                  f'expected the joints {quote_names(self.joints)}')
         missing = [j for j in self.joints if j not in where]
         if missing:
-            raise InputRejected('missing_joint', f'joint(s) {quote_names(missing)} missing from {quote_names(names)}')
+            raise InputRejected('missing_joint',
+                                f'joint(s) {quote_names(missing)} missing from {quote_names(names)}')
         index = np.array([where[j] for j in self.joints], dtype=np.intp)
         self._last_names = names
         self._last_index = index
@@ -153,7 +155,8 @@ class JointMap:
             raise InputRejected('length_mismatch',
                                 f'{m} names but {np_} positions, {nv} velocities, {ne} efforts '
                                 f'(each must be empty or {m})')
-        bad = (verdict(position, POSITION_BOUND), verdict(velocity, VELOCITY_BOUND), verdict(effort, EFFORT_BOUND))
+        bad = (verdict(position, POSITION_BOUND), verdict(velocity, VELOCITY_BOUND),
+               verdict(effort, EFFORT_BOUND))
         if bad != _GOOD:
             cause = NON_FINITE if NON_FINITE in bad else 'out_of_range'
             what = 'non-finite value(s): ' if cause == NON_FINITE else 'value(s) out of range: '

@@ -468,7 +468,8 @@ def make_node(**node_kwargs):
 
         def _on_wrench(self, msg):           # without the layout decoder (definition not installed)
             w = msg.wrench
-            self._wrench_in(msg.header.frame_id, (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
+            self._wrench_in(msg.header.frame_id,
+                            (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
 
         def _wrench_in(self, frame_id, values):
             try:
@@ -493,7 +494,8 @@ def make_node(**node_kwargs):
                 self._state_tpl.publish(self._pub_state)
 
         def _reject(self, topic, exc):
-            self._throttle((topic, exc.cause), self._log.warning, clip(f'{topic}: {exc}') + ': message dropped')
+            self._throttle((topic, exc.cause), self._log.warning,
+                           clip(f'{topic}: {exc}') + ': message dropped')
 
         # --- diagnostics (off the hot path) ----------------------------------------------------
 

@@ -106,15 +106,17 @@ class Rig:
         self.ctl = {}
         for key, law in CONTROLLERS.items():
             self.ctl[key] = Node(self, f'/hz_{key}', 'torque_controller',
-                                 dict(model='planar_2r', control_law=law, state_timeout=0.0, kp=[100.0], kd=[20.0]),
+                                 dict(model='planar_2r', control_law=law, state_timeout=0.0, kp=[100.0],
+                                      kd=[20.0]),
                                  {'joint_states': JointState, 'setpoint': JointState, 'wrench': WrenchStamped},
                                  {'effort_commands': Float64MultiArray, 'controller_state': JointState,
                                   'controller_terms': JointState}, received=CONTROLLER_RECEIVED)
+        # the plant names its /diagnostics status without its namespace
         self.plant = Node(self, PLANT_NS, 'simulated_plant',
                           dict(model='planar_2r', mode='realtime', publish_rate=100.0, command_timeout=0.05,
                                publish_clock=False),
                           {'effort_commands': Float64MultiArray}, {'joint_states': JointState},
-                          diag_name='simulated_plant', received=PLANT_RECEIVED)   # the plant names its status without namespace
+                          diag_name='simulated_plant', received=PLANT_RECEIVED)
         self.nodes = [*self.ctl.values(), self.plant]
 
     def ready(self):

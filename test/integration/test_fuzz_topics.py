@@ -160,8 +160,8 @@ def raw_bytes(valid):
         return bytes(buf)
     # not b'': a zero-length sample never reaches a subscription in another process (Fast DDS
     # drops it), so the node cannot count it
-    return st.one_of(st.binary(min_size=1, max_size=64), st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b),
-                     mangled())
+    return st.one_of(st.binary(min_size=1, max_size=64),
+                     st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b), mangled())
 
 
 def batch(typed, sane=None):
@@ -313,7 +313,8 @@ def parameter_value(draw):
         v.type, v.integer_value = T.PARAMETER_INTEGER, draw(st.integers(-2**63, 2**63 - 1))
     elif kind == 'string':
         v.type, v.string_value = T.PARAMETER_STRING, draw(st.one_of(
-            st.sampled_from(['pd', 'pd_gravity', 'computed_torque', 'gravity', 'zero', 'differentiate', 'planar_2r']),
+            st.sampled_from(['pd', 'pd_gravity', 'computed_torque', 'gravity', 'zero', 'differentiate',
+                             'planar_2r']),
             st.text(max_size=10)))
     elif kind == 'bool':
         v.type, v.bool_value = T.PARAMETER_BOOL, draw(st.booleans())
@@ -401,7 +402,8 @@ def test_fuzz_set_parameters(rig, params, batch_, atomic):
             assert name in DECLARED, what
             expected[name] = _pv_key(value)
     assert after == expected, what
-    arrays = {name: _unbits(after[name][7]) if after[name] else [] for name in ('kp', 'kd', 'effort_limits', 'gravity')}
+    arrays = {name: _unbits(after[name][7]) if after[name] else []
+              for name in ('kp', 'kd', 'effort_limits', 'gravity')}
     for name, values in arrays.items():
         assert all(math.isfinite(x) or (name == 'effort_limits' and x == math.inf) for x in values), (name, what)
     assert all(x >= 0 for x in arrays['kp'] + arrays['kd']) and all(x > 0 for x in arrays['effort_limits']), what

@@ -72,7 +72,8 @@ def test_issue16_item3_no_output_carries_inf(rig, key):
         ctl.publish('joint_states', js(PLANAR, q, qd, sec=sec))
     good_state(ctl, 204)
     c = rig.settle(ctl)
-    delta = {k: c[k] - base[0][k] for k in ('setpoint.rejected.out_of_range', 'joint_states.rejected.out_of_range')}
+    delta = {k: c[k] - base[0][k]
+             for k in ('setpoint.rejected.out_of_range', 'joint_states.rejected.out_of_range')}
     assert delta == {'setpoint.rejected.out_of_range': 1, 'joint_states.rejected.out_of_range': 2}
     assert not answered(ctl, 202) and not answered(ctl, 203)
     assert_outputs_finite(ctl)
@@ -173,8 +174,8 @@ def test_issue16_the_setpoint_relay_survives_garbage_and_stamps_at_the_end_of_ti
     controller, silently. Both are now dropped with a log line; good states around them are
     relayed."""
     from sensor_msgs.msg import JointState
-    params = {'joints': ['a', 'b'], 'trajectory_type': 'hold', 'start': [0.1, 0.2], 'relay_states_from': 'plant_states',
-              'relay_step': 0.002}
+    params = {'joints': ['a', 'b'], 'trajectory_type': 'hold', 'start': [0.1, 0.2],
+              'relay_states_from': 'plant_states', 'relay_step': 0.002}
     node = launch('setpoint_generator', params=params)
     relayed = probe.collect(JointState, 'joint_states')
     setpoints = probe.collect(JointState, 'setpoint')
