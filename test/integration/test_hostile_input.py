@@ -102,8 +102,16 @@ def test_issue16_item10_short_log_lines_malformed_setpoint_and_wrench_counted_hu
     before = len(ctl.proc.output())
     ctl.publish('joint_states', js([f'j{k}' for k in range(n)], [0.0] * n, [0.0] * n, sec=400))
     garbage = b'\x00\x01\x00\x00' + b'\xff' * 12
-    ctl.publish('setpoint', garbage)
-    ctl.publish('wrench', garbage)
+    # the rig's start-up message on each input was malformed too, and a cause is logged once a
+    # second: send until the line appears (bounded), and count what was sent
+    sent = {'setpoint': 0, 'wrench': 0}
+    for topic, text in (('setpoint', 'setpoint: not a readable JointState'),
+                        ('wrench', 'wrench: not a readable WrenchStamped')):
+        for _ in range(30):
+            ctl.publish(topic, garbage)
+            sent[topic] += 1
+            if rig.probe.wait_until(lambda: text in ctl.proc.output()[before:], 0.2):
+                break
     ctl.publish('wrench', b'\x07')
     from geometry_msgs.msg import WrenchStamped
     w = WrenchStamped()
@@ -112,8 +120,8 @@ def test_issue16_item10_short_log_lines_malformed_setpoint_and_wrench_counted_hu
     good_state(ctl, 402)
     c = rig.settle(ctl)
     d = {k: c[k] - base[0][k] for k in c if isinstance(c[k], float) and '.rejected.' in k and c[k] != base[0][k]}
-    assert d == {'joint_states.rejected.missing_joint': 1, 'setpoint.rejected.malformed': 1,
-                 'wrench.rejected.malformed': 2, 'wrench.rejected.out_of_range': 1}
+    assert d == {'joint_states.rejected.missing_joint': 1, 'setpoint.rejected.malformed': sent['setpoint'],
+                 'wrench.rejected.malformed': sent['wrench'] + 1, 'wrench.rejected.out_of_range': 1}
     assert rig.probe.wait_until(lambda: 'wrench: wrench value(s) out of range' in ctl.proc.output(), 10.0)
     log = ctl.proc.output()[before:]
     assert max(len(line) for line in log.splitlines()) < 1200
@@ -130,21 +138,27 @@ def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
     plant = rig.plant
     base = rig.base(plant)
     assert base[0]['steps'] == 0          # realtime, start_on_first_command: holding still
-    for data in ([1e300, 0.0], [1e308, 1e308], [-1e10, 1.0], [math.nan, 0.0]):
+    text = 'effort_commands rejected: value(s) out of range: data[#0]=1e+300 (bounds: |data| <= 1e+09'
+    huge = 0       # one line a second (throttled, the rig's start-up message too): send until it appears
+    for _ in range(30):
+        plant.publish('effort_commands', Float64MultiArray(data=[1e300, 0.0]))
+        huge += 1
+        if rig.probe.wait_until(lambda: text in plant.proc.output(), 0.2):
+            break
+    for data in ([1e308, 1e308], [-1e10, 1.0], [math.nan, 0.0]):
         plant.publish('effort_commands', Float64MultiArray(data=data))
     plant.publish('effort_commands', b'\x00\x01\x00\x00\x05')
     c = rig.settle(plant)
     d = {k: c[k] - base[0][k] for k in ('commands_out_of_range', 'commands_non_finite', 'commands_malformed',
                                         'commands_accepted')}
-    assert d == {'commands_out_of_range': 3, 'commands_non_finite': 1, 'commands_malformed': 1,
+    assert d == {'commands_out_of_range': huge + 2, 'commands_non_finite': 1, 'commands_malformed': 1,
                  'commands_accepted': 0}
     assert c['steps'] == 0                # nothing was integrated: the plant never started
     states = plant.out['joint_states']
     assert rig.probe.wait_until(lambda: len(states) > 0, 10.0)
     assert all_finite(states, ['position', 'velocity', 'effort'])
     np.testing.assert_array_equal(states[-1].effort, [0.0, 0.0])
-    out = plant.proc.output()      # one line a second (throttled): the first refusal
-    assert 'effort_commands rejected: value(s) out of range: data[#0]=1e+300 (bounds: |data| <= 1e+09' in out
+    assert text in plant.proc.output()
 
 
 def test_issue16_fuzz_an_empty_parameter_name_is_refused(rig):
