@@ -43,7 +43,7 @@ from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
                                        finite_list, help_text, one_of, seconds)
-from robot_dynamics.trajectory import (SEGMENT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
+from robot_dynamics.trajectory import (FLAT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
                                        spec_from_parameters)
 
 NAME = 'setpoint_generator'
@@ -59,11 +59,11 @@ SPECS = [
               "joint names of the setpoint, in order; empty: the trajectory file's `joints`, else the "
               "model's joints", read_only=True),
     ParamSpec('trajectory_file', Type.STRING, '',
-              'YAML trajectory (segments: hold, step, sine, trapezoid, quintic); empty: use the flat '
+              'YAML trajectory (segments: hold, step, sine, trapezoid, quintic, fourier); empty: use the flat '
               'parameters trajectory_type, start, waypoints, times, ...', read_only=True),
     ParamSpec('trajectory_type', Type.STRING, 'hold',
-              f'flat form: one of {", ".join(SEGMENT_TYPES)}', read_only=True,
-              validate=one_of(*SEGMENT_TYPES, 'trapezoidal')),
+              f'flat form: one of {", ".join(FLAT_TYPES)}', read_only=True,
+              validate=one_of(*FLAT_TYPES, 'trapezoidal')),
     ParamSpec('start', Type.DOUBLE_ARRAY, [],
               'flat form: waypoint 0, rad (m), one per joint; empty: all zero', read_only=True,
               validate=finite_list()),

@@ -21,6 +21,12 @@ The spec (SI units: rad, rad/s, rad/s², s; m for prismatic joints)::
       - {type: trapezoid, to: [0.0, 0.0], duration: 1.2, max_velocity: [2.0, 2.0]}
       - {type: sine, amplitude: [0.1, 0.0], frequency: [0.5, 0.0], phase: 0.0, duration: 4.0}
       - {type: step, to: [0.2, 0.1], duration: 2.0}
+      - {type: fourier, base_frequency: 0.1, periods: 1, a: [[...K], [...K]], b: [[...], [...]]}
+
+A ``fourier`` segment (:mod:`robot_dynamics.trajectory.fourier`: a finite Fourier series per
+joint, the excitation trajectory of identification) lasts ``periods`` whole periods of
+1/``base_frequency`` and must start at rest (Σ_k a_ik = 0, Σ_k k b_ik = 0); its positions,
+speeds and accelerations over a period are checked against the limits.
 
 Each segment starts where the previous one ended; ``to`` given as a mapping changes only the
 joints it names. A segment's length is ``duration`` (s), or ``time`` (s since the trajectory's
@@ -42,7 +48,9 @@ from robot_dynamics.trajectory.profiles import DEFAULT_BLEND_FRACTION, LSPB, Pro
 from robot_dynamics.trajectory.segments import Hold, Move, Segment, Sine, Step
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
-SEGMENT_TYPES = ('hold', 'step', 'sine', 'trapezoid', 'quintic')
+SEGMENT_TYPES = ('hold', 'step', 'sine', 'trapezoid', 'quintic', 'fourier')
+# the kinds the setpoint generator's flat parameters describe (a fourier series needs a file)
+FLAT_TYPES = ('hold', 'step', 'sine', 'trapezoid', 'quintic')
 _ALIASES = {'trapezoidal': 'trapezoid', 'lspb': 'trapezoid', 'minimum_jerk': 'quintic',
             'min_jerk': 'quintic'}
 _KEYS = {
@@ -52,6 +60,7 @@ _KEYS = {
     'trapezoid': {'type', 'name', 'to', 'duration', 'time', 'max_velocity', 'max_acceleration',
                   'blend_fraction'},
     'quintic': {'type', 'name', 'to', 'duration', 'time', 'max_velocity', 'max_acceleration'},
+    'fourier': {'type', 'name', 'base_frequency', 'periods', 'a', 'b'},
 }
 _TOP_KEYS = {'joints', 'start', 'max_velocity', 'max_acceleration', 'blend_fraction', 'limits',
              'segments', 'name', 'description'}
@@ -232,6 +241,8 @@ class Trajectory:
             if isinstance(seg, Move) and isinstance(seg.profile, LSPB) and seg.duration > 0:
                 # the same blends again on reload
                 d['blend_fraction'] = float(seg.profile.blend_time / seg.duration)
+            if seg.kind == 'fourier':
+                d = {**seg.to_spec(), **({'name': seg.name} if seg.name else {})}
             if isinstance(seg, Sine):
                 d['amplitude'] = seg.amplitude.tolist()
                 d['frequency'] = seg.frequency.tolist()
@@ -461,6 +472,15 @@ def build_trajectory(spec, *, joint_names=None, model=None, bounds=None, source=
             _check_position(lo, bounds, names, where, 'the sine\'s lowest point:')
             _check_position(hi, bounds, names, where, 'the sine\'s highest point:')
             _check_rates(seg, bounds, names, where)
+        elif kind == 'fourier':
+            if duration is not None:
+                raise TrajectoryError(f'{where}: a fourier segment lasts `periods` whole periods; '
+                                      f'give periods, not duration/time')
+            seg = _fourier_segment(raw, q, n, names, where)
+            lo, hi = seg.position_range()
+            _check_position(lo, bounds, names, where, 'the series\' lowest point:')
+            _check_position(hi, bounds, names, where, 'the series\' highest point:')
+            _check_rates(seg, bounds, names, where)
         else:   # trapezoid / quintic
             if 'to' not in raw:
                 raise TrajectoryError(f'{where}: a {kind} move needs `to` (the waypoint)')
@@ -511,6 +531,47 @@ def build_trajectory(spec, *, joint_names=None, model=None, bounds=None, source=
                       name=spec.get('name'))
 
 
+def _fourier_segment(raw, q, n, names, where):
+    from robot_dynamics.trajectory.fourier import Fourier, rest_violation
+    for key in ('base_frequency', 'a', 'b'):
+        if key not in raw:
+            raise TrajectoryError(f'{where}: a fourier segment needs `{key}` (base_frequency in Hz; a, b: '
+                                  f'one list of K coefficients per joint, rad/s)')
+    f = _number(raw['base_frequency'], 'base_frequency', where)
+    if not f > 0:
+        raise TrajectoryError(f'{where}: base_frequency must be > 0 Hz, got {f}')
+    periods = raw.get('periods', 1)
+    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+        raise TrajectoryError(f'{where}: periods must be a whole number >= 1, got {periods!r}')
+    coeffs = []
+    for key in ('a', 'b'):
+        v = raw[key]
+        ok = isinstance(v, list) and len(v) == n and all(isinstance(r, list) and r for r in v)
+        if ok:
+            try:
+                arr = np.array(v, dtype=float)
+            except (TypeError, ValueError):
+                ok = False
+        if not ok or arr.ndim != 2 or not np.isfinite(arr).all():
+            raise TrajectoryError(f'{where}: `{key}` must be {n} lists (one per joint: {", ".join(names)}) '
+                                  f'of the same number K of finite coefficients, got {v!r}')
+        coeffs.append(arr)
+    a, b = coeffs
+    if a.shape != b.shape:
+        raise TrajectoryError(f'{where}: a and b must have the same number of harmonics, got {a.shape[1]} '
+                              f'and {b.shape[1]}')
+    v0, a0 = rest_violation(a, b, f)
+    K = a.shape[1]
+    tol_v = 1e-9 * K * max(float(np.abs(a).max()), float(np.abs(b).max()), 1e-12)
+    bad = np.flatnonzero((v0 > tol_v) | (a0 > tol_v * 2 * math.pi * f * K))
+    if bad.size:
+        j = int(bad[0])
+        raise TrajectoryError(f'{where}: joint {names[j]!r} does not start at rest (q_dot(0) = sum_k a_k = '
+                              f'{_fmt(a[j].sum())}, sum_k k b_k = {_fmt((b[j] * np.arange(1, b.shape[1] + 1)).sum())}); '
+                              f'choose the coefficients so that both sums are 0 (robot-dynamics excite does)')
+    return Fourier(q, a, b, f, periods, name=raw.get('name'))
+
+
 def load_trajectory(path, *, joint_names=None, model=None, bounds=None) -> Trajectory:
     """Read a trajectory YAML file (format: module docstring) and build it."""
     p = Path(path)
@@ -537,8 +598,11 @@ def spec_from_parameters(values: dict, joint_names) -> dict:
     n = len(names)
     kind = _ALIASES.get(values.get('trajectory_type', 'hold'), values.get('trajectory_type', 'hold'))
     where = 'parameters'
-    if kind not in SEGMENT_TYPES:
-        raise TrajectoryError(f'{where}: trajectory_type must be one of {", ".join(SEGMENT_TYPES)}, got {kind!r}')
+    if kind == 'fourier':
+        raise TrajectoryError(f'{where}: a fourier trajectory needs its coefficients from a file: set '
+                              f'trajectory_file (robot-dynamics excite MODEL writes one)')
+    if kind not in FLAT_TYPES:
+        raise TrajectoryError(f'{where}: trajectory_type must be one of {", ".join(FLAT_TYPES)}, got {kind!r}')
     spec = {'joints': names}
     start = list(values.get('start') or [])
     if start:

@@ -1,0 +1,143 @@
+"""Identification of the dynamic parameters on simulated data from a known model (no ROS).
+
+The data: a Fourier-series excitation (the package's own trajectory type) through the true
+model's inverse dynamics (exact), or the same positions/velocities with q̈ from the filter.
+"""
+import numpy as np
+import pytest
+
+import robot_dynamics as rd
+from robot_dynamics.identification.feasible import is_physical
+from robot_dynamics.identification.identify import Options, identify_run, identify_samples
+from robot_dynamics.identification.model_io import write_identified
+from robot_dynamics.identification.parameters import IdentificationError, layout_of, model_parameters
+from robot_dynamics.trajectory.fourier import FourierSeries, at_rest_coefficients
+
+THREE_JOINT = {
+    'name': 'spatial_3r', 'convention': 'standard', 'gravity': [0.0, 0.0, -9.81],
+    'links': [
+        {'name': 'link1', 'joint': 'revolute', 'theta': 0.0, 'd': 0.3, 'a': 0.0, 'alpha': 1.5707963267948966,
+         'mass': 3.0, 'com': [0.0, -0.05, 0.01], 'inertia': {'ixx': 0.02, 'iyy': 0.018, 'izz': 0.015,
+                                                               'ixy': 0.0, 'ixz': 0.0, 'iyz': 0.001}},
+        {'name': 'link2', 'joint': 'revolute', 'theta': 0.0, 'd': 0.0, 'a': 0.4, 'alpha': 0.0,
+         'mass': 2.0, 'com': [-0.2, 0.0, 0.02], 'inertia': {'ixx': 0.004, 'iyy': 0.03, 'izz': 0.03,
+                                                              'ixy': 0.0005, 'ixz': 0.0, 'iyz': 0.0}},
+        {'name': 'link3', 'joint': 'revolute', 'theta': 0.0, 'd': 0.0, 'a': 0.3, 'alpha': 0.0,
+         'mass': 1.0, 'com': [-0.15, 0.01, 0.0], 'inertia': {'ixx': 0.002, 'iyy': 0.01, 'izz': 0.01,
+                                                               'ixy': 0.0, 'ixz': 0.0, 'iyz': 0.0}},
+    ]}
+
+
+def true_model(nominal, seed=3):
+    """The nominal model with a payload on the last link, viscous and Coulomb friction, armature."""
+    true = nominal.scaled(1.0, 1.5, (0.03, -0.02, 0.05))
+    rng = np.random.default_rng(seed)
+    pm = true.model
+    n = true.dof
+    pm.damping = rng.uniform(0.5, 2.0, n)
+    pm.friction = rng.uniform(0.1, 0.5, n)
+    pm.armature = rng.uniform(0.01, 0.05, n)
+    return rd.load_model(rd.RobotModel(pm, name=true.name, link_names=true.link_names, tool_frame=true.tool_frame,
+                                       limits=true.limits, source=true.source, dh=true.dh))
+
+
+def excitation(model, seed, f=0.2, K=5, amp=0.5, rate=1000.0, periods=1):
+    rng = np.random.default_rng(seed)
+    a, b = at_rest_coefficients(rng.normal(0, amp, (model.dof, K)), rng.normal(0, amp, (model.dof, K)))
+    q0 = np.zeros(model.dof) if model.name != 'ur5e' else np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+    series = FourierSeries(q0, a, b, f)
+    t = np.arange(0.0, periods / f, 1.0 / rate)
+    q, qd, qdd = series.sample(t)
+    return t, q, qd, qdd
+
+
+def torques(model, q, qd, qdd):
+    return np.array([model.inverse_dynamics(a, b, c) for a, b, c in zip(q, qd, qdd)])
+
+
+@pytest.fixture(scope='module', params=['ur5e', 'spatial_3r'])
+def case(request):
+    nominal = rd.load_model('ur5e' if request.param == 'ur5e' else THREE_JOINT)
+    true = true_model(nominal)
+    t, q, qd, qdd = excitation(nominal, seed=1)
+    tau = torques(true, q, qd, qdd)
+    exact = identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0))
+    return nominal, true, (t, q, qd, qdd, tau), exact
+
+
+def _relative(est, ref):
+    return np.max(np.abs(est - ref)) / np.max(np.abs(ref))
+
+
+def test_exact_data_recovers_the_base_parameters(case):
+    nominal, true, _data, ident = case
+    layout = ident.layout
+    theta_b_true = ident.base.of(model_parameters(true, layout))
+    rel = np.abs(ident.estimate.theta_b - theta_b_true) / np.maximum(np.abs(theta_b_true), 1e-3 * np.abs(theta_b_true).max())
+    assert rel.max() < 1e-6
+    # and the nominal model is measurably wrong
+    assert np.max(ident.estimate.rms_before) > 100 * np.max(ident.estimate.rms_after)
+
+
+def test_qdd_from_positions_recovers_the_base_parameters_to_one_percent(case):
+    nominal, true, (t, q, _qd, _qdd, tau), _exact = case
+    ident = identify_run(nominal, t, q, None, tau, Options(qdd_from='position', effort_lag=0))
+    theta_b_true = ident.base.of(model_parameters(true, ident.layout))
+    # relative to the parameter's size, and for the small ones to the largest of the same kind
+    rel = np.abs(ident.estimate.theta_b - theta_b_true) / np.maximum(np.abs(theta_b_true),
+                                                                      1e-2 * np.abs(theta_b_true).max())
+    assert rel.max() < 0.01
+    assert 'from q by a Savitzky-Golay derivative' in ident.derivative
+
+
+def test_written_model_predicts_an_unseen_trajectory_and_loads(case, tmp_path):
+    nominal, true, _data, ident = case
+    path = write_identified(ident.model, tmp_path)
+    assert path.name == 'identified.yaml'
+    loaded = rd.load_model(str(path))          # the loader's inertia checks pass
+    layout = layout_of(loaded)
+    theta = model_parameters(loaded, layout)
+    assert all(is_physical(theta[10 * k:10 * k + 10]) for k in range(loaded.dof))
+    _t, q, qd, qdd = excitation(nominal, seed=7, f=0.25, K=4, amp=0.4, rate=100.0)
+    tau_true = torques(true, q, qd, qdd)
+    err = torques(loaded, q, qd, qdd) - tau_true
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    assert np.all(rms <= 0.01 * np.sqrt(np.mean(tau_true ** 2, axis=0)))
+    nominal_err = np.sqrt(np.mean((torques(nominal, q, qd, qdd) - tau_true) ** 2, axis=0))
+    assert nominal_err.max() > 10 * rms.max()
+
+
+def test_feasible_set_reproduces_the_base_parameters(case):
+    _nominal, _true, _data, ident = case
+    assert ident.feasible.base_mismatch < 1e-6
+    assert np.all(ident.theta[10 * ident.layout.n:] >= 0.0)
+
+
+def test_too_little_excitation_says_how_many_are_identifiable():
+    nominal = rd.load_model(THREE_JOINT)
+    t = np.arange(0.0, 2.0, 1e-3)
+    q = np.zeros((t.size, 3))
+    q[:, 0] = 0.5 * np.sin(2 * np.pi * 0.5 * t)          # only the first joint moves
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    tau = torques(nominal, q, qd, qdd)
+    with pytest.raises(IdentificationError, match=r'too little excitation: the data identify only \d+ of the \d+ '
+                                                  r'base parameters'):
+        identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0))
+
+
+def test_no_efforts_is_refused():
+    nominal = rd.load_model(THREE_JOINT)
+    t, q, qd, qdd = excitation(nominal, seed=2, rate=100.0)
+    with pytest.raises(IdentificationError, match='no applied torques'):
+        identify_samples(nominal, q, qd, qdd, np.full_like(q, np.nan))
+
+
+def test_effort_lag_is_found():
+    nominal = rd.load_model(THREE_JOINT)
+    true = true_model(nominal)
+    t, q, qd, qdd = excitation(nominal, seed=4, rate=200.0)
+    tau = torques(true, q, qd, qdd)
+    late = np.vstack([np.full((1, 3), np.nan), tau[:-1]])     # effort reported one state later
+    ident = identify_run(nominal, t, q, qd, late, Options())
+    assert ident.estimate.lag == 1
