@@ -27,6 +27,10 @@ SUBCOMMANDS = {
     'dds-profile': ('robot_dynamics.dds_profile:main',
                     'write a Fast DDS profile confining DDS to one interface address (several hosts)'),
     'demo': ('robot_dynamics.demo:main', 'closed-loop demo: plant + controller + recorder + report'),
+    'excite': ('robot_dynamics.identification.cli:excite_main',
+               'design a Fourier excitation trajectory (minimum condition number) for identification'),
+    'identify': ('robot_dynamics.identification.cli:identify_main',
+                 'identify the dynamic parameters from a bag; write the model (YAML/URDF) and a report'),
 }
 
 
