@@ -644,6 +644,9 @@ def build_parser():
                         'private ROS_DOMAIN_ID; the lock-step loops are paced by message latency, so '
                         'two share the CPU well)')
     p.add_argument('--quiet', action='store_true', help='print only the headline table')
+    p.add_argument('--identify', action='store_true',
+                   help='the identification loop instead: excite, record, identify, control better '
+                        '(robot-dynamics demo --identify --help)')
     p.add_argument('--lesson', choices=sorted(LESSONS),
                    help='run a lesson instead (gravity: plain PD vs PD + gravity on a single link); '
                         'the remaining arguments go to the lesson')
@@ -658,6 +661,9 @@ def _run_lesson(name, rest) -> int:
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if '--identify' in argv:          # excite, record, identify, control better (no ROS processes)
+        from robot_dynamics.identification.demo_loop import main as identify_demo
+        return identify_demo(argv)
     if '--lesson' in argv or any(a.startswith('--lesson=') for a in argv):
         # everything but --lesson NAME goes to the lesson
         i = next(i for i, a in enumerate(argv) if a == '--lesson' or a.startswith('--lesson='))

@@ -1,25 +1,24 @@
 r"""A physically consistent full parameter set that reproduces the identified base parameters.
 
-Each link's 10 inertial parameters are written through the log-Cholesky factor of its
-pseudo-inertia (Rucker & Wensing, "Smooth parameterization of rigid-body inertia", RA-L 2022)::
+Physical consistency of link k is a linear matrix inequality on its 10 parameters (Wensing,
+Kim & Slotine, "Linear matrix inequalities for physically consistent inertial parameter
+identification", RA-L 2017): the pseudo-inertia
 
-    J = [[Σ, h], [hᵀ, m]] = U Uᵀ,   Σ = ½ tr(Ī) 1 − Ī,  h = m c,
-    U = e^α [[e^d₁, s₁₂, s₁₃, t₁], [0, e^d₂, s₂₃, t₂], [0, 0, e^d₃, t₃], [0, 0, 0, 1]]
+    J_k = [[Σ, h], [hᵀ, m]] ≻ 0,   Σ = ½ tr(Ī) 1 − Ī,  h = m c
 
-J ≻ 0 is exactly "positive mass, inertia about the COM positive definite, triangle inequalities
-strict", and every real x = (α, d, s, t) gives such a J, so an unconstrained search never leaves
-the physical set. The friction terms are bounded below by 0.
+(Ī the rotational inertia about the joint-frame origin) is exactly "m > 0, inertia about the COM
+positive definite, triangle inequalities strict". Friction terms must be ≥ 0. The full set is
 
-Solved with ``scipy.optimize.least_squares`` (trust region) from the nominal model:
+    min_θ  ½ ‖(K θ − θ̂_b) / σ_b‖² + ½ λ ‖(θ − θ_nom) / c_θ‖²   s.t.  J_k(θ) ≻ 0,  f(θ) ≥ 0
 
-    min_x ‖(K θ(x) − θ̂_b) / c_b‖² + λ ‖(θ(x) − θ_nom) / c_θ‖²
-
-K θ = θ_b fixes only the identifiable combinations; the small regulariser λ (default 1e-6)
-chooses, among the physical sets that reproduce them, the one nearest the nominal model (the
-data say nothing about the other directions, so the nominal model is the best information left).
-c_b, c_θ are per-parameter scales (the estimate's magnitude, the link's mass and inertia). This
-is chosen over a semidefinite program (LMI) because it needs only scipy, and over projection of
-a least-squares solution because that would not reproduce the base parameters. No rclpy here.
+with σ_b the base parameters' standard deviations (floored at 1e-6 of their scale): the
+statistically nearest physical set, which reproduces θ̂_b whenever a physical set can. K θ = θ_b
+fixes only the identifiable combinations; the small regulariser λ (default 1e-6) picks among the
+others the set nearest the nominal model (the data say nothing about them). The problem is
+convex; it is solved by a log-det barrier interior point (damped Newton, ``t`` raised ×10 per
+stage) started from the nominal model, which is physical. This needs only numpy (no SDP solver
+is installed here), and unlike a projection of the least-squares solution it keeps the base
+parameters. No rclpy here.
 """
 from __future__ import annotations
 
@@ -27,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DEFAULT_REGULARISATION = 1e-6
+DEFAULT_REGULARISATION = 1e-8
+BASIS = None          # the 10 constant matrices P_i with J = Σ θ_i P_i (filled on first use)
 
 
 def pseudo_inertia(pi10) -> np.ndarray:
@@ -48,51 +48,6 @@ def from_pseudo_inertia(J) -> np.ndarray:
     return np.array([J[3, 3], J[0, 3], J[1, 3], J[2, 3], Ib[0, 0], Ib[0, 1], Ib[1, 1], Ib[0, 2], Ib[1, 2], Ib[2, 2]])
 
 
-def log_cholesky_to_params(x) -> np.ndarray:
-    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = x
-    U = np.exp(a) * np.array([[np.exp(d1), s12, s13, t1], [0.0, np.exp(d2), s23, t2],
-                              [0.0, 0.0, np.exp(d3), t3], [0.0, 0.0, 0.0, 1.0]])
-    return from_pseudo_inertia(U @ U.T)
-
-
-def log_cholesky_jacobian(x) -> np.ndarray:
-    """d params / d x (10, 10) of :func:`log_cholesky_to_params` (θ is linear in J = U Uᵀ)."""
-    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = x
-    V = np.array([[np.exp(d1), s12, s13, t1], [0.0, np.exp(d2), s23, t2],
-                  [0.0, 0.0, np.exp(d3), t3], [0.0, 0.0, 0.0, 1.0]])
-    e2a = np.exp(2.0 * a)
-    out = np.empty((10, 10))
-    out[:, 0] = from_pseudo_inertia(2.0 * e2a * V @ V.T)
-    entries = ((0, 0, np.exp(d1)), (1, 1, np.exp(d2)), (2, 2, np.exp(d3)), (0, 1, 1.0), (1, 2, 1.0),
-               (0, 2, 1.0), (0, 3, 1.0), (1, 3, 1.0), (2, 3, 1.0))
-    for col, (i, j, dv) in enumerate(entries, start=1):
-        E = np.zeros((4, 4))
-        E[i, j] = dv
-        dJ = e2a * (E @ V.T + V @ E.T)
-        out[:, col] = from_pseudo_inertia(dJ)
-    return out
-
-
-def params_to_log_cholesky(pi10, floor=1e-9) -> np.ndarray:
-    """The inverse map (an upper Cholesky factor); a J on the boundary is moved inside by ``floor``."""
-    J = pseudo_inertia(pi10)
-    scale = max(float(np.abs(J).max()), 1e-12)
-    E = np.eye(4)[::-1]
-    for k in range(8):
-        try:
-            L = np.linalg.cholesky(E @ (J + floor * scale * 10 ** k * np.eye(4)) @ E)
-            break
-        except np.linalg.LinAlgError:
-            continue
-    else:
-        raise ValueError('pseudo-inertia is far from positive definite')
-    U = E @ L @ E
-    a = np.log(U[3, 3])
-    U = U / U[3, 3]
-    return np.array([a, np.log(U[0, 0]), np.log(U[1, 1]), np.log(U[2, 2]), U[0, 1], U[1, 2], U[0, 2],
-                     U[0, 3], U[1, 3], U[2, 3]])
-
-
 def is_physical(pi10, rtol=1e-9) -> bool:
     """m > 0 and the inertia about the COM symmetric positive definite with the triangle inequalities."""
     m = pi10[0]
@@ -105,6 +60,13 @@ def is_physical(pi10, rtol=1e-9) -> bool:
     lam = np.linalg.eigvalsh(Ic)
     tol = rtol * max(abs(lam).max(), 1e-300)
     return bool(lam[0] > -tol and lam[0] + lam[1] >= lam[2] - tol)
+
+
+def all_physical(layout, theta) -> bool:
+    """Every link physical and every friction term >= 0."""
+    n = layout.n
+    return (all(is_physical(theta[10 * k:10 * k + 10]) for k in range(n))
+            and bool(np.all(np.asarray(theta[10 * n:]) >= 0.0)))
 
 
 def all_physical(layout, theta) -> bool:
@@ -230,6 +192,7 @@ def _null_space_barrier(layout, K, theta_b, theta_nom, c, tol=1e-10):
 class FeasibleResult:
     theta: np.ndarray             # full parameters, physical
     base_mismatch: float          # max |K θ − θ̂_b| / c_b
+    base_mismatch_std: float      # max |K θ − θ̂_b| / σ_b
     regularisation: float
     iterations: int
     status: str
@@ -251,59 +214,119 @@ def _scales(layout, theta_nom):
     return c
 
 
-def feasible_parameters(layout, base, theta_b, theta_nom, *, regularisation=DEFAULT_REGULARISATION,
-                        base_scale=None) -> FeasibleResult:
-    from scipy.optimize import least_squares
+def _basis():
+    global BASIS
+    if BASIS is None:
+        BASIS = np.array([pseudo_inertia(e) for e in np.eye(10)])      # (10, 4, 4)
+    return BASIS
+
+
+def _barrier(theta, n, nf):
+    """−Σ log det J_k − Σ log f: (value, gradient, Hessian) or None outside the physical set."""
+    P = _basis()
+    p = theta.size
+    val, g, H = 0.0, np.zeros(p), np.zeros((p, p))
+    for k in range(n):
+        sl = slice(10 * k, 10 * k + 10)
+        J = np.tensordot(theta[sl], P, 1)
+        try:
+            L = np.linalg.cholesky(J)
+        except np.linalg.LinAlgError:
+            return None
+        val -= 2.0 * np.log(np.diag(L)).sum()
+        B = np.einsum('ab,ibc->iac', np.linalg.inv(J), P)
+        g[sl] = -np.einsum('iaa->i', B)
+        H[sl, sl] = np.einsum('iab,jba->ij', B, B)
+    if nf:
+        f = theta[10 * n:]
+        if np.any(f <= 0.0):
+            return None
+        val -= np.log(f).sum()
+        g[10 * n:] = -1.0 / f
+        H[10 * n:, 10 * n:] = np.diag(1.0 / f ** 2)
+    return val, g, H
+
+
+def feasible_parameters(layout, base, theta_b, theta_nom, *, std=None, regularisation=DEFAULT_REGULARISATION,
+                        t_final=None) -> FeasibleResult:
     n, nf = layout.n, len(layout.friction) * layout.n
     theta_nom = np.asarray(theta_nom, float)
     theta_b = np.asarray(theta_b, float)
     c_th = _scales(layout, theta_nom)
-    c_b = np.abs(base.K) @ c_th if base_scale is None else np.asarray(base_scale, float)
-    c_b = np.maximum(c_b, 1e-12)
-    x0 = np.concatenate([params_to_log_cholesky(theta_nom[10 * k:10 * k + 10]) for k in range(n)]
-                        + [np.maximum(theta_nom[10 * n:], 0.0)])
-
-    def theta_of(x):
-        inertial = [log_cholesky_to_params(x[10 * k:10 * k + 10]) for k in range(n)]
-        return np.concatenate(inertial + [x[10 * n:]])
-
-    def residual(x):
-        th = theta_of(x)
-        return np.concatenate([(base.K @ th - theta_b) / c_b, A[len(c_b):].diagonal() * (th - theta_nom)])
-
-    A = None
-
-    def jacobian(x):
-        D = np.zeros((layout.size, layout.size))
-        for k in range(n):
-            D[10 * k:10 * k + 10, 10 * k:10 * k + 10] = log_cholesky_jacobian(x[10 * k:10 * k + 10])
-        D[10 * n:, 10 * n:] = np.eye(nf)
-        return A @ D
-
-    # exact reproduction: θ = θ_lin + diag(c) N z, N an orthonormal basis of the null space of K diag(c)
-    # (θ_lin the smallest scaled change of θ_nom that reproduces θ̂_b); among these the physical θ
-    # nearest θ_nom, by a log-det barrier (interior point, Newton) in z
+    c_b = np.maximum(np.abs(base.K) @ c_th, 1e-12)
+    sigma = c_b * 1e-6 if std is None else np.maximum(np.asarray(std, float), 1e-6 * c_b)
+    # a base parameter that is one friction term alone (f_v, f_c, I_a of most joints) and came out
+    # negative (a true 0 plus noise) is set to 0: the nearest physical value
+    theta_b_est, theta_b = theta_b, theta_b.copy()
+    for i, row in enumerate(base.K):
+        nz = np.flatnonzero(row)
+        if nz.size == 1 and nz[0] >= 10 * n and theta_b[i] < 0.0:
+            theta_b[i] = 0.0
+    # first: exact reproduction, θ = θ_lin + diag(c) N z over the null space of K (θ_lin the smallest
+    # scaled change of θ_nom that reproduces θ̂_b), the physical θ nearest θ_nom by a log-det barrier
     found = _null_space_barrier(layout, base.K, theta_b, theta_nom, c_th)
     if found is not None:
         th, steps, note = found
-        mismatch = float(np.max(np.abs(base.K @ th - theta_b) / c_b))
-        return FeasibleResult(theta=th, base_mismatch=mismatch, regularisation=0.0, iterations=steps,
-                              status=note)
-    lower = np.concatenate([np.full(10 * n, -np.inf), np.zeros(nf)])
-    upper = np.full(10 * n + nf, np.inf)
-    x = np.clip(x0, lower, upper)
+        err = base.K @ th - theta_b_est
+        return FeasibleResult(theta=th, base_mismatch=float(np.max(np.abs(err) / c_b)),
+                              base_mismatch_std=float(np.max(np.abs(err) / sigma)), regularisation=0.0,
+                              iterations=steps, status=note)
+    # no physical set reproduces θ̂_b exactly: the statistically nearest one (convex, barrier)
+    theta_b = theta_b_est
+    A = base.K / sigma[:, None]
+    y = theta_b / sigma
+    Ac = A * c_th
+    weight = float(np.mean(np.sum(Ac * Ac, axis=0)))     # data curvature in scaled coordinates
+    R = regularisation * weight / c_th ** 2
+    Q = A.T @ A + np.diag(R)                       # the quadratic objective ½ θᵀQθ − qᵀθ
+    q = A.T @ y + R * theta_nom
+    # scale the objective to O(1) at the start, so the barrier stages mean the same for any data
+    theta = theta_nom.copy()
     if nf:
-        x[10 * n:] = np.maximum(x[10 * n:], 1e-9)
-    nfev = 0
-    # continuation in λ: each stage starts from the last one's solution (well conditioned at first)
-    stages = [lam for lam in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5) if lam > regularisation] + [regularisation]
-    for lam in stages:
-        w_reg = np.sqrt(lam)
-        A = np.vstack([base.K / c_b[:, None], np.diag(w_reg / c_th)])
-        sol = least_squares(residual, x, bounds=(lower, upper), method='trf', jac=jacobian,
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
-        x, nfev = sol.x, nfev + sol.nfev
-    th = theta_of(x)
-    mismatch = float(np.max(np.abs(base.K @ th - theta_b) / c_b))
-    return FeasibleResult(theta=th, base_mismatch=mismatch, regularisation=regularisation,
-                          iterations=int(nfev), status=str(sol.message))
+        theta[10 * n:] = np.maximum(theta[10 * n:], 1e-3 * c_th[10 * n:])
+    for k in range(n):                             # a nominal link on the boundary: move it inside
+        sl = slice(10 * k, 10 * k + 10)
+        if not is_physical(theta[sl]) or np.linalg.eigvalsh(pseudo_inertia(theta[sl]))[0] <= 0:
+            theta[10 * k + 4] += 1e-6 * c_th[10 * k + 4]
+            theta[10 * k + 6] += 1e-6 * c_th[10 * k + 6]
+            theta[10 * k + 9] += 1e-6 * c_th[10 * k + 9]
+    scale = 1.0 / weight
+    t = 1.0
+    steps = 0
+    status = 'converged'
+    while True:
+        for _ in range(80):
+            bt = _barrier(theta, n, nf)
+            v = t * scale * (0.5 * theta @ Q @ theta - q @ theta) + bt[0]
+            g = t * scale * (Q @ theta - q) + bt[1]
+            H = t * scale * Q + bt[2]
+            try:
+                dx = -np.linalg.solve(H, g)
+            except np.linalg.LinAlgError:
+                dx = -np.linalg.lstsq(H, g, rcond=None)[0]
+            dec = float(-g @ dx)
+            if dec < 1e-9:
+                break
+            step = 1.0
+            while step > 1e-14:
+                nxt = theta + step * dx
+                bn = _barrier(nxt, n, nf)
+                if bn is not None:
+                    vn = t * scale * (0.5 * nxt @ Q @ nxt - q @ nxt) + bn[0]
+                    if vn <= v - 0.25 * step * dec:
+                        break
+                step *= 0.5
+            else:
+                status = 'line search stalled'
+                break
+            theta = nxt
+            steps += 1
+        if t >= (t_final or 1e8 / regularisation):
+            break
+        t *= 10.0
+    err = base.K @ theta - theta_b
+    return FeasibleResult(theta=theta, base_mismatch=float(np.max(np.abs(err) / c_b)),
+                          base_mismatch_std=float(np.max(np.abs(err) / sigma)), regularisation=regularisation,
+                          iterations=steps,
+                          status=f'convex LMI problem by a log-det barrier from the nominal model, {steps} Newton '
+                                 f'steps ({status})')

@@ -123,7 +123,7 @@ def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=No
     normal = est.accumulate(reg, base, q, qd, qdd, taus)
     e = est.solve(normal, base.of(theta_nom), weighted=options.weighted, max_condition=options.max_condition,
                   lag=options.effort_lag, names=base.names)
-    feas = feasible_parameters(layout, base, e.theta_b, theta_nom, regularisation=options.regularisation)
+    feas = feasible_parameters(layout, base, e.theta_b, theta_nom, std=e.std, regularisation=options.regularisation)
     identified = with_parameters(model, layout, feas.theta)
     return Identification(nominal=model, model=identified, layout=layout, base=base, estimate=e,
                           theta_nominal=theta_nom, theta=feas.theta, feasible=feas, samples_used=e.samples)

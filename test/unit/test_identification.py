@@ -141,3 +141,64 @@ def test_effort_lag_is_found():
     late = np.vstack([np.full((1, 3), np.nan), tau[:-1]])     # effort reported one state later
     ident = identify_run(nominal, t, q, qd, late, Options())
     assert ident.estimate.lag == 1
+
+
+# --- the command on bags (written with the package's bag writer) ---------------------------------
+
+def _bag(path, model, q, qd, tau, joints=None):
+    from robot_dynamics.analysis.synthetic import write_run_bag
+    stamps = (np.arange(q.shape[0]) * 5_000_000).astype(np.int64)       # 200 Hz
+    write_run_bag(path, joints=list(joints or model.joint_names), stamp_ns=stamps, q=q, qd=qd, tau=tau)
+    return path
+
+
+def test_identify_command_writes_a_loadable_model_and_the_report(tmp_path, capsys):
+    from robot_dynamics.cli.main import main
+    nominal = rd.load_model(THREE_JOINT)
+    model_file = tmp_path / 'spatial_3r.yaml'
+    import yaml
+    model_file.write_text(yaml.safe_dump(THREE_JOINT))
+    true = true_model(nominal)
+    _t, q, qd, qdd = excitation(nominal, seed=1, rate=200.0)
+    bag = _bag(tmp_path / 'run', nominal, q, qd, torques(true, q, qd, qdd))
+    _t, q2, qd2, qdd2 = excitation(nominal, seed=9, rate=200.0, K=4)
+    val = _bag(tmp_path / 'val', nominal, q2, qd2, torques(true, q2, qd2, qdd2))
+    out = tmp_path / 'out'
+    assert main(['identify', str(bag), '--model', str(model_file), '-o', str(out), '--validate', str(val)]) == 0
+    text = capsys.readouterr().out
+    assert 'base parameters' in text and 'identified.yaml' in text
+    loaded = rd.load_model(str(out / 'identified.yaml'))
+    assert loaded.joint_names == nominal.joint_names
+    import json
+    s = json.loads((out / 'summary.json').read_text())
+    for j in nominal.joint_names:      # the identified model explains the unseen bag far better
+        assert s['validation']['rms_after'][j] < 0.05 * s['validation']['rms_before'][j]
+    assert (out / 'report.md').is_file() and (out / 'torques_validation.png').is_file()
+
+
+def test_identify_command_bad_bags_get_clear_messages(tmp_path, capsys):
+    from robot_dynamics.cli.main import main
+    nominal = rd.load_model('ur5e')
+    _t, q, qd, qdd = excitation(nominal, seed=1, rate=50.0, f=1.0)
+    no_effort = _bag(tmp_path / 'noeff', nominal, q, qd, None)
+    assert main(['identify', str(no_effort), '--model', 'ur5e', '-o', str(tmp_path / 'o1'), '--no-plots']) == 2
+    assert 'carries no efforts' in capsys.readouterr().err
+    other = _bag(tmp_path / 'other', nominal, q, qd, q, joints=[f'j{i}' for i in range(6)])
+    assert main(['identify', str(other), '--model', 'ur5e', '-o', str(tmp_path / 'o2'), '--no-plots']) == 2
+    err = capsys.readouterr().err
+    assert 'joint_states has no joint(s) shoulder_pan_joint' in err and 'j0' in err
+
+
+def test_fourier_segment_is_played_and_checked():
+    from robot_dynamics.trajectory import TrajectoryError, build_trajectory
+    a, b = at_rest_coefficients(np.array([[0.3, -0.2, 0.1]]), np.array([[0.2, 0.1, -0.1]]))
+    spec = {'joints': ['j1'], 'start': [0.0],
+            'segments': [{'type': 'fourier', 'base_frequency': 0.5, 'periods': 2, 'a': a.tolist(), 'b': b.tolist()}]}
+    traj = build_trajectory(spec)
+    assert traj.duration == pytest.approx(4.0)
+    q, qd, _ = traj.sample_many(np.array([0.0, 2.0, 4.0]))
+    assert np.allclose(q, 0.0) and np.allclose(qd, 0.0)          # periodic, from rest to rest
+    with pytest.raises(TrajectoryError, match='velocity limit'):
+        build_trajectory({**spec, 'limits': {'velocity': [0.1]}})
+    with pytest.raises(TrajectoryError, match='does not start at rest'):
+        build_trajectory({**spec, 'segments': [{**spec['segments'][0], 'a': [[0.3, 0.1, 0.1]]}]})
