@@ -32,6 +32,10 @@ def identify_parser():
     p.add_argument('--ols', action='store_true', help='ordinary least squares (default: weighted per joint)')
     p.add_argument('--effort-lag', type=int, help='samples by which effort trails its state (default: the '
                                                   'one of 0..3 that fits best)')
+    p.add_argument('--qdd-shift', type=float, choices=(0.0, 0.5), default=None,
+                   help='samples by which the q_ddot estimate is moved later: 0 (at the sample) or 0.5 (the mean '
+                        'over [k, k+1], as a semi-implicit Euler plant integrates it); default: the one that '
+                        'fits better')
     p.add_argument('--qr-tolerance', type=float, default=None, help='relative tolerance of the base-parameter QR')
     p.add_argument('--max-condition', type=float, default=None,
                    help='refuse data whose column-scaled condition number is above this (default 1e7)')
@@ -43,7 +47,7 @@ def options_from(args):
     from robot_dynamics.identification.identify import Options
     kw = {'friction': tuple(k for k in FRICTION_KINDS if not getattr(args, f'no_{k}')),
           'qdd_from': args.qdd_from, 'window': args.window, 'every': args.every, 'weighted': not args.ols,
-          'effort_lag': args.effort_lag}
+          'effort_lag': args.effort_lag, 'qdd_shift': args.qdd_shift}
     if args.qr_tolerance is not None:
         kw['qr_tolerance'] = args.qr_tolerance
     if args.max_condition is not None:

@@ -174,20 +174,24 @@ def main(argv=None) -> int:
     return 0
 
 
-def comparison_table(nominal, plant, ident) -> str:
-    """Identified vs true: the payload link's mass and COM, the joint damping (what the plant added)."""
-    k = nominal.dof - 1
-    def body(m):
-        inertia = m.model.inertias[k + 1]
-        return inertia.mass, np.asarray(inertia.lever)
-    rows = [f'{"parameter":<34} {"nominal":>22} {"identified":>22} {"true (plant)":>22}']
-    for label, f in (('mass of the last link [kg]', lambda m: f'{body(m)[0]:.4f}'),
-                     ('its COM, joint frame [m]', lambda m: '(' + ', '.join(f'{x:.3f}' for x in body(m)[1]) + ')')):
-        rows.append(f'{label:<34} {f(nominal):>22} {f(ident.model):>22} {f(plant):>22}')
+def comparison_table(nominal, plant, ident, rows=6) -> str:
+    """Identified vs true: the base parameters the payload changed most (only base combinations are
+    identifiable: the last link's mass alone, for instance, is not), and the joint damping."""
+    from robot_dynamics.identification.parameters import model_parameters
+    L, base = ident.layout, ident.base
+    nom_b, true_b = base.of(ident.theta_nominal), base.of(model_parameters(plant, L))
+    got_b = base.of(ident.theta)
+    inertial = [i for i, k in enumerate(base.K) if not np.any(k[10 * L.n:])]
+    change = np.abs(true_b - nom_b) / np.maximum(np.abs(nom_b), 1e-3 * np.abs(nom_b).max())
+    top = [i for i in np.argsort(-change) if i in inertial][:rows]
+    out = [f'{"parameter":<52} {"nominal":>10} {"identified":>11} {"true":>10}']
+    for i in top:
+        name = base.names[i] if len(base.names[i]) <= 50 else base.names[i][:47] + '...'
+        out.append(f'{name:<52} {nom_b[i]:>10.4g} {got_b[i]:>11.4g} {true_b[i]:>10.4g}')
     for j, name in enumerate(nominal.joint_names):
-        rows.append(f'{"damping " + name + " [N m s]":<34} {nominal.damping[j]:>22.4f} '
-                    f'{ident.model.damping[j]:>22.4f} {plant.damping[j]:>22.4f}')
-    return '\n'.join(rows)
+        out.append(f'{"damping " + name + " [N m s/rad]":<52} {nominal.damping[j]:>10.4g} '
+                   f'{ident.model.damping[j]:>11.4g} {plant.damping[j]:>10.4g}')
+    return '\n'.join(out)
 
 
 def write_demo_report(out, o, rms, ratio, vs_true, table, summary, excite_src):

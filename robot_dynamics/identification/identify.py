@@ -39,6 +39,7 @@ class Options:
     qr_tolerance: float = DEFAULT_QR_TOLERANCE
     max_condition: float = est.DEFAULT_MAX_CONDITION
     effort_lag: int = None                # None: chosen among LAGS
+    qdd_shift: float = None               # samples the q̈ estimate is moved later: 0 or 0.5; None: the better
     regularisation: float = DEFAULT_REGULARISATION
 
     def filter_settings(self):
@@ -94,6 +95,7 @@ class Identification:
     feasible: object
     derivative: str = ''
     samples_used: int = 0
+    qdd_shift: float = 0.0
     notes: list = field(default_factory=list)
 
     def predict(self, q, qd, qdd, which='identified') -> np.ndarray:
@@ -102,7 +104,7 @@ class Identification:
         return Regressor(self.nominal, self.layout)(q, qd, qdd) @ th
 
 
-def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=None) -> Identification:
+def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=None, prepared=None) -> Identification:
     """Identify from aligned (N, n) arrays in ``model.joint_names`` order. ``tau[k]`` is the torque
     reported with state k; the effort lag L pairs state k with tau[k + L]. ``taus`` ({lag: (N, n)})
     gives the lag candidates directly (used after down-sampling)."""
@@ -113,20 +115,36 @@ def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=No
                                   f'got {q.shape}, {qd.shape}, {qdd.shape}, {tau.shape}')
     if not np.isfinite(tau).any():
         raise IdentificationError('the data hold no applied torques (effort): identification needs them')
-    layout = layout_of(model, options.friction)
-    base = base_parameters(model, layout, options.qr_tolerance)
+    layout, base, normal = prepared or prepare(model, q, qd, qdd, tau, options, taus)
     theta_nom = model_parameters(model, layout)
-    reg = Regressor(model, layout)
-    if taus is None:
-        lags = LAGS if options.effort_lag is None else (int(options.effort_lag),)
-        taus = {L: est.shifted(tau, L) for L in lags}
-    normal = est.accumulate(reg, base, q, qd, qdd, taus)
     e = est.solve(normal, base.of(theta_nom), weighted=options.weighted, max_condition=options.max_condition,
                   lag=options.effort_lag, names=base.names)
     feas = feasible_parameters(layout, base, e.theta_b, theta_nom, std=e.std, regularisation=options.regularisation)
     identified = with_parameters(model, layout, feas.theta)
     return Identification(nominal=model, model=identified, layout=layout, base=base, estimate=e,
                           theta_nominal=theta_nom, theta=feas.theta, feasible=feas, samples_used=e.samples)
+
+
+def prepare(model, q, qd, qdd, tau, options, taus=None):
+    """(layout, base parameters, accumulated normal equations)."""
+    layout = layout_of(model, options.friction)
+    base = base_parameters(model, layout, options.qr_tolerance)
+    reg = Regressor(model, layout)
+    if taus is None:
+        lags = LAGS if options.effort_lag is None else (int(options.effort_lag),)
+        taus = {L: est.shifted(tau, L) for L in lags}
+    return layout, base, est.accumulate(reg, base, q, qd, qdd, taus)
+
+
+def _ols_rms(normal):
+    """The smallest overall OLS residual RMS over the lags of ``normal``."""
+    G = normal.G.sum(0)
+    best = np.inf
+    for li in range(len(normal.lags)):
+        th = est._solve(G, normal.b[li].sum(0))[0]
+        res = est._residual(normal.G, normal.b[li], normal.t[li], th)
+        best = min(best, float(np.sqrt(res.sum() / max(normal.count[li].sum(), 1))))
+    return best
 
 
 def identify_run(model, t, q, qd, tau, options: Options = None) -> Identification:
@@ -145,6 +163,24 @@ def identify_run(model, t, q, qd, tau, options: Options = None) -> Identificatio
         idx = np.arange(0, q.shape[0], k)
         q, qd, qdd, tau = q[idx], qd[idx], qdd[idx], tau[idx]
         taus = {L: T[idx] for L, T in taus.items()}
-    res = identify_samples(model, q, qd, qdd, tau, options, taus=taus)
+    shifts = (0.0, 0.5) if options.qdd_shift is None else (float(options.qdd_shift),)
+    if any(sh not in (0.0, 0.5) for sh in shifts):
+        raise IdentificationError(f'qdd_shift must be 0 or 0.5 samples, got {options.qdd_shift}')
+    candidates = []
+    for sh in shifts:
+        a = qdd
+        if sh:       # the derivative half a sample later: the mean acceleration over [k, k+1]
+            a = np.full_like(qdd, np.nan)
+            a[:-1] = 0.5 * (qdd[:-1] + qdd[1:])
+        prepared = prepare(model, q, qd, a, tau, options, taus)
+        candidates.append((_ols_rms(prepared[2]) if len(shifts) > 1 else 0.0, sh, a, prepared))
+    _rms, sh, a, prepared = min(candidates, key=lambda c: c[0])
+    res = identify_samples(model, q, qd, a, tau, options, taus=taus, prepared=prepared)
+    if len(shifts) > 1:
+        what += (f'; q_ddot taken half a sample later (the mean over [k, k+1]: residual '
+                 f'{candidates[1][0]:.3g} vs {candidates[0][0]:.3g} N m at the sample)' if sh else
+                 f'; q_ddot at the sample (residual {candidates[0][0]:.3g} vs {candidates[1][0]:.3g} N m half a '
+                 f'sample later)')
     res.derivative = what + (f'; every {k}th sample used' if k > 1 else '')
+    res.qdd_shift = sh
     return res

@@ -59,7 +59,7 @@ def torques(model, q, qd, qdd):
 def case(request):
     nominal = rd.load_model('ur5e' if request.param == 'ur5e' else THREE_JOINT)
     true = true_model(nominal)
-    t, q, qd, qdd = excitation(nominal, seed=1)
+    t, q, qd, qdd = excitation(nominal, seed=1, rate=500.0)
     tau = torques(true, q, qd, qdd)
     exact = identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0))
     return nominal, true, (t, q, qd, qdd, tau), exact
@@ -81,7 +81,7 @@ def test_exact_data_recovers_the_base_parameters(case):
 
 def test_qdd_from_positions_recovers_the_base_parameters_to_one_percent(case):
     nominal, true, (t, q, _qd, _qdd, tau), _exact = case
-    ident = identify_run(nominal, t, q, None, tau, Options(qdd_from='position', effort_lag=0))
+    ident = identify_run(nominal, t, q, None, tau, Options(qdd_from='position', effort_lag=0, qdd_shift=0.0))
     theta_b_true = ident.base.of(model_parameters(true, ident.layout))
     # relative to the parameter's size, and for the small ones to the largest of the same kind
     rel = np.abs(ident.estimate.theta_b - theta_b_true) / np.maximum(np.abs(theta_b_true),
@@ -141,6 +141,7 @@ def test_effort_lag_is_found():
     late = np.vstack([np.full((1, 3), np.nan), tau[:-1]])     # effort reported one state later
     ident = identify_run(nominal, t, q, qd, late, Options())
     assert ident.estimate.lag == 1
+    assert ident.qdd_shift == 0.0          # exact accelerations at the samples: no half-sample shift
 
 
 # --- the command on bags (written with the package's bag writer) ---------------------------------
@@ -164,7 +165,8 @@ def test_identify_command_writes_a_loadable_model_and_the_report(tmp_path, capsy
     _t, q2, qd2, qdd2 = excitation(nominal, seed=9, rate=200.0, K=4)
     val = _bag(tmp_path / 'val', nominal, q2, qd2, torques(true, q2, qd2, qdd2))
     out = tmp_path / 'out'
-    assert main(['identify', str(bag), '--model', str(model_file), '-o', str(out), '--validate', str(val)]) == 0
+    assert main(['identify', str(bag), '--model', str(model_file), '-o', str(out), '--validate', str(val),
+                 '--qdd-shift', '0']) == 0
     text = capsys.readouterr().out
     assert 'base parameters' in text and 'identified.yaml' in text
     loaded = rd.load_model(str(out / 'identified.yaml'))
@@ -202,3 +204,48 @@ def test_fourier_segment_is_played_and_checked():
         build_trajectory({**spec, 'limits': {'velocity': [0.1]}})
     with pytest.raises(TrajectoryError, match='does not start at rest'):
         build_trajectory({**spec, 'segments': [{**spec['segments'][0], 'a': [[0.3, 0.1, 0.1]]}]})
+
+
+def test_demo_loop_parts_identify_the_plant_and_track_better(tmp_path):
+    """demo --identify's parts on the 3-joint arm: a plant with a payload and friction, computed
+    torque with the nominal model on an excitation, the bag identified, the tour tracked better."""
+    from robot_dynamics.identification.cli import run_identify
+    from robot_dynamics.identification.demo_loop import plant_model, run_loop, tracking_rms, write_bag
+    from robot_dynamics.trajectory import build_trajectory
+    nominal = rd.load_model(THREE_JOINT)
+    plant = plant_model(nominal, 1.0, (0.0, 0.0, 0.05), (2.0, 1.5, 0.5))
+    a, b = at_rest_coefficients(*np.random.default_rng(5).normal(0, 0.6, (2, 3, 5)))
+    excite = build_trajectory({'joints': list(nominal.joint_names), 'start': [0.0, 0.0, 0.0], 'segments': [
+        {'type': 'fourier', 'base_frequency': 0.4, 'periods': 1, 'a': a.tolist(), 'b': b.tolist()}]})
+    run = run_loop(plant, nominal, excite, excite.duration)
+    write_bag(tmp_path / 'excite', nominal, run)
+    ident, summary = run_identify(tmp_path / 'excite', nominal, tmp_path / 'out', Options(), plots=False, stream=None)
+    assert ident.estimate.lag == 1 and ident.qdd_shift == 0.5        # the plant's own timing, found
+    identified = rd.load_model(summary['written'])
+    tour = build_trajectory({'joints': list(nominal.joint_names), 'start': [0.0, 0.0, 0.0], 'segments': [
+        {'type': 'quintic', 'to': [0.8, -0.6, 0.9], 'duration': 1.0},
+        {'type': 'trapezoid', 'to': [-0.5, 0.4, -0.7], 'duration': 1.0}]})
+    rms = {m: tracking_rms(run_loop(plant, model, tour, tour.duration))
+           for m, model in (('nominal', nominal), ('identified', identified), ('true', plant))}
+    assert rms['identified'] * 5 < rms['nominal']
+    assert rms['identified'] < 2 * rms['true']
+
+
+def test_urdf_input_gives_an_identified_urdf(tmp_path):
+    from robot_dynamics.paths import example_robot_urdf
+    try:
+        path = example_robot_urdf('ur_description/urdf/ur5_robot.urdf')
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
+    nominal = rd.load_model(str(path))
+    true = nominal.scaled(1.0, 1.0, (0.0, 0.0, 0.05))
+    _t, q, qd, qdd = excitation(nominal, seed=1, rate=100.0, f=0.5, amp=0.6)
+    ident = identify_samples(nominal, q, qd, qdd, torques(true, q, qd, qdd), Options(effort_lag=0))
+    written = write_identified(ident.model, tmp_path)
+    assert written.name == 'identified.urdf'
+    loaded = rd.load_model(str(written))
+    assert loaded.joint_names == nominal.joint_names
+    _t, q2, qd2, qdd2 = excitation(nominal, seed=8, rate=50.0, f=0.5, K=4, amp=0.5)
+    tau = torques(true, q2, qd2, qdd2)
+    err = np.sqrt(np.mean((torques(loaded, q2, qd2, qdd2) - tau) ** 2, axis=0))
+    assert np.all(err <= 0.01 * np.sqrt(np.mean(tau ** 2, axis=0)) + 1e-9)
