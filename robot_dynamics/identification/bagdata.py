@@ -39,14 +39,16 @@ def read_joint_states(path, model) -> JointData:
                                       f'{", ".join(t.name for t in bag.topics.values()) or "none"}); '
                                       f'record sensor_msgs/JointState on joint_states')
         if info.type != 'sensor_msgs/msg/JointState':
-            raise IdentificationError(f'{path}: {info.name} has type {info.type}, expected sensor_msgs/msg/JointState')
+            raise IdentificationError(f'{path}: {info.name} has type {info.type}, expected '
+                                      'sensor_msgs/msg/JointState')
         cols = bag.read_columns([JOINT_STATES])[info.name]
     table = joint_table(cols, model.joint_names)
     have = sorted({n for names, _ in table.name_sets for n in names})
     missing = [j for j in model.joint_names if j not in have]
     if missing:
         raise IdentificationError(f'{path}: joint_states has no joint(s) {", ".join(missing)} of the model '
-                                  f'{model.name} (the bag has {", ".join(have) or "no names"}); give the model '
+                                  f'{model.name} (the bag has {", ".join(have) or "no names"}); give the '
+                                  'model '
                                   f'of this robot (--model)')
     if table.stamp_ns.size == 0:
         raise IdentificationError(f'{path}: joint_states has no messages')
@@ -62,6 +64,7 @@ def read_joint_states(path, model) -> JointData:
                                   f'or plant that fills JointState.effort')
     if not np.isfinite(q).all():
         bad = [model.joint_names[j] for j in np.flatnonzero(~np.isfinite(q).all(0))]
-        raise IdentificationError(f'{path}: joint_states lacks positions of {", ".join(bad)} in some messages')
+        raise IdentificationError(f'{path}: joint_states lacks positions of {", ".join(bad)} in some '
+                                  'messages')
     t = (table.stamp_ns[rows] - table.stamp_ns[rows][0]) * 1e-9
     return JointData(str(path), tuple(model.joint_names), t, q, qd, tau)

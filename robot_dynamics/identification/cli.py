@@ -29,14 +29,17 @@ def identify_parser():
     p.add_argument('--every', type=int, default=1, help='use every k-th sample (after the filter)')
     for kind in FRICTION_KINDS:
         p.add_argument(f'--no-{kind}', action='store_true', help=f'leave out the {kind} term of every joint')
-    p.add_argument('--ols', action='store_true', help='ordinary least squares (default: weighted per joint)')
+    p.add_argument('--ols', action='store_true', help='ordinary least squares (default: weighted per '
+                                                      'joint)')
     p.add_argument('--effort-lag', type=int, help='samples by which effort trails its state (default: the '
                                                   'one of 0..3 that fits best)')
     p.add_argument('--qdd-shift', type=float, choices=(0.0, 0.5), default=None,
-                   help='samples by which the q_ddot estimate is moved later: 0 (at the sample) or 0.5 (the mean '
+                   help='samples by which the q_ddot estimate is moved later: 0 (at the sample) or 0.5 '
+                        '(the mean '
                         'over [k, k+1], as a semi-implicit Euler plant integrates it); default: the one that '
                         'fits better')
-    p.add_argument('--qr-tolerance', type=float, default=None, help='relative tolerance of the base-parameter QR')
+    p.add_argument('--qr-tolerance', type=float, default=None, help='relative tolerance of the '
+                                                                    'base-parameter QR')
     p.add_argument('--max-condition', type=float, default=None,
                    help='refuse data whose column-scaled condition number is above this (default 1e7)')
     p.add_argument('--no-plots', action='store_true')
@@ -61,7 +64,8 @@ def run_identify(bag, model_source, out_dir, options, validate=None, plots=True,
     from robot_dynamics.identification.bagdata import read_joint_states
     from robot_dynamics.identification.identify import identify_run
     from robot_dynamics.identification.model_io import write_identified
-    from robot_dynamics.identification.report import plot_torques, summary_dict, validation_figures, write_report
+    from robot_dynamics.identification.report import (plot_torques, summary_dict, validation_figures,
+                                                      write_report)
     seconds = {}
     t0 = time.perf_counter()
     model = load_model(model_source) if isinstance(model_source, (str, Path)) else model_source
@@ -82,7 +86,8 @@ def run_identify(bag, model_source, out_dir, options, validate=None, plots=True,
     if plots:
         from robot_dynamics.identification.report import prediction_arrays
         pngs.append(plot_torques(out_dir / 'torques_identification.png', model.joint_names,
-                                 prediction_arrays(ident, data, options), f'{Path(bag).name}: identification data'))
+                                 prediction_arrays(ident, data, options),
+                                 f'{Path(bag).name}: identification data'))
         if val is not None:
             pngs.append(plot_torques(out_dir / 'torques_validation.png', model.joint_names, val['arrays'],
                                      f'{Path(validate).name}: validation data'))
@@ -97,7 +102,8 @@ def run_identify(bag, model_source, out_dir, options, validate=None, plots=True,
 def format_summary(ident, summary, val=None) -> str:
     e = ident.estimate
     lines = [f'{summary["samples"]} states, {ident.derivative}',
-             f'effort lag {e.lag}; {summary["parameters"]} parameters, {summary["base_parameters"]} base parameters; '
+             f'effort lag {e.lag}; {summary["parameters"]} parameters, {summary["base_parameters"]} base '
+             'parameters; '
              f'condition number {e.condition:.4g} (column-scaled {e.scaled_condition:.4g})',
              f'physical set: {ident.feasible.status} (base mismatch {ident.feasible.base_mismatch:.2g})',
              '', f'{"joint":<22} {"tau RMS":>9} {"nominal":>9} {"identified":>10}'
@@ -133,11 +139,13 @@ def excite_parser():
                     'position, velocity and acceleration limits. Writes a trajectory file the setpoint '
                     'generator plays, and prints the condition number next to that of the demo\'s tour.')
     p.add_argument('model', help='bundled name, DH .yaml or URDF')
-    p.add_argument('-o', '--output', default=None, help='trajectory file to write (default <model>_excitation.yaml)')
+    p.add_argument('-o', '--output', default=None, help='trajectory file to write (default '
+                                                        '<model>_excitation.yaml)')
     p.add_argument('--harmonics', type=int, default=5, help='harmonics per joint (default 5)')
     p.add_argument('--base-frequency', type=float, default=0.1, help='Hz (period 1/f; default 0.1)')
     p.add_argument('--periods', type=int, default=1, help='periods the trajectory plays (default 1)')
-    p.add_argument('--center', help='q_0 of the series, comma-separated rad (default: the tour start or mid-range)')
+    p.add_argument('--center', help='q_0 of the series, comma-separated rad (default: the tour start or '
+                                    'mid-range)')
     p.add_argument('--max-velocity', type=float, default=None, help='rad/s cap below the model limits')
     p.add_argument('--max-acceleration', type=float, default=3.0, help='rad/s^2 per joint (default 3)')
     p.add_argument('--range', type=float, default=None,
@@ -168,7 +176,8 @@ def excite_main(argv=None) -> int:
     except (ExcitationError, IdentificationError, RobotDynamicsError, ValueError) as exc:
         print(f'robot-dynamics excite: {exc}', file=sys.stderr)
         return 2
-    print(f'{model.name}: {res.harmonics} harmonics at {res.base_frequency:g} Hz (period {1 / res.base_frequency:g} s), '
+    print(f'{model.name}: {res.harmonics} harmonics at {res.base_frequency:g} Hz (period '
+          f'{1 / res.base_frequency:g} s), '
           f'{res.base_count} base parameters, {res.seconds:.1f} s of optimisation')
     print(f'condition number of the base regressor over one period: {res.condition:.4g} '
           f'(start {res.initial_condition:.4g})')
@@ -177,5 +186,6 @@ def excite_main(argv=None) -> int:
     v, a, lo, hi = res.peaks
     print('peak |q_dot| [rad/s]:  ' + ' '.join(f'{x:.3g}' for x in v))
     print('peak |q_ddot| [rad/s^2]: ' + ' '.join(f'{x:.3g}' for x in a))
-    print(f'wrote {out} (play it: setpoint_generator --ros-args -p model:={args.model} -p trajectory_file:={out})')
+    print(f'wrote {out} (play it: setpoint_generator --ros-args -p model:={args.model} -p '
+          f'trajectory_file:={out})')
     return 0

@@ -103,8 +103,10 @@ def build_parser():
     p = argparse.ArgumentParser(
         prog='robot-dynamics demo --identify',
         description='Excite, record, identify, control better: a plant with a payload and joint friction the '
-                    'controller does not know; an excitation run recorded; the model identified from the bag; '
-                    'then the tour under computed torque with the nominal, the identified and the true model.')
+                    'controller does not know; an excitation run recorded; the model identified from the '
+                    'bag; '
+                    'then the tour under computed torque with the nominal, the identified and the true '
+                    'model.')
     p.add_argument('--identify', action='store_true', help=argparse.SUPPRESS)
     p.add_argument('--model', default='ur5e', help='bundled model name or model file (default ur5e)')
     p.add_argument('--output', default='demo_output', help='output folder (default demo_output; results in '
@@ -138,7 +140,8 @@ def main(argv=None) -> int:
         say = (lambda *a: None) if o.quiet else (lambda *a: print(*a, file=stream, flush=True))
         say(f'plant: {nominal.name} + {o.payload_mass:g} kg at {com} m (tool frame) + viscous friction '
             f'{list(PLANT_DAMPING[:nominal.dof])} N m s/rad; the controller knows neither')
-        say(f'1/4 excitation run ({excite.duration:.1f} s, {excite_src}), computed torque with the nominal model')
+        say(f'1/4 excitation run ({excite.duration:.1f} s, {excite_src}), computed torque with the nominal '
+            'model')
         run = run_loop(plant, nominal, excite, excite.duration, bandwidth=o.bandwidth)
         bag = out / 'excitation_bag'
         write_bag(bag, nominal, run)
@@ -196,7 +199,8 @@ def comparison_table(nominal, plant, ident, rows=6) -> str:
 
 def write_demo_report(out, o, rms, ratio, vs_true, table, summary, excite_src):
     lines = ['# demo --identify', '',
-             f'Plant: {o.model} + {o.payload_mass:g} kg payload at ({o.payload_com}) m in the tool frame + viscous '
+             f'Plant: {o.model} + {o.payload_mass:g} kg payload at ({o.payload_com}) m in the tool frame + '
+             'viscous '
              f'friction; the controller\'s nominal model has neither. Excitation: `{excite_src}`.', '',
              '| computed torque with | tracking RMS [rad] |', '|---|---|']
     lines += [f'| {k} | {v:.4g} |' for k, v in rms.items()]

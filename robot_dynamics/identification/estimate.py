@@ -120,7 +120,8 @@ def solve(normal: Normal, theta_b_nominal, *, weighted=True, max_condition=DEFAU
     r = G.shape[0]
     rows = normal.count[0].sum()
     if rows < r:
-        raise IdentificationError(f'{int(rows)} torque equations for {r} base parameters: record a longer run')
+        raise IdentificationError(f'{int(rows)} torque equations for {r} base parameters: '
+                                  'record a longer run')
     d = np.sqrt(np.maximum(np.diag(G), 1e-300))
     Gs = G / d[:, None] / d[None, :]
     ev = np.linalg.eigvalsh(Gs)
@@ -137,7 +138,8 @@ def solve(normal: Normal, theta_b_nominal, *, weighted=True, max_condition=DEFAU
             weak = '; least excited: ' + ', '.join(names[i] for i in worst)
         raise IdentificationError(
             f'too little excitation: the data identify only {identifiable} of the {r} base parameters '
-            f'(column-scaled condition number of the base regressor {scaled_cond:.3g} > {max_condition:.3g}'
+            f'(column-scaled condition number of the base regressor {scaled_cond:.3g} > '
+            f'{max_condition:.3g}'
             f'{weak}). Record a richer motion, e.g. one designed by `robot-dynamics excite MODEL`, or '
             f'switch off friction terms the motion cannot show (--no-coulomb, --no-armature)')
     lag_rms = {}

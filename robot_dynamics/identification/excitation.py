@@ -64,9 +64,12 @@ class Excitation:
 
     def write(self, path, periods=1) -> Path:
         path = Path(path)
-        head = (f'# Excitation trajectory for identification, designed by `robot-dynamics excite {self.model_name}`:\n'
-                f'# {self.harmonics} harmonics at {self.base_frequency:g} Hz, condition number of the base regressor '
-                f'{self.condition:.4g}.\n# Play it: setpoint_generator --ros-args -p model:={self.model_name} '
+        head = ('# Excitation trajectory for identification, designed by `robot-dynamics excite '
+                f'{self.model_name}`:\n'
+                f'# {self.harmonics} harmonics at {self.base_frequency:g} Hz, condition number of the base '
+                'regressor '
+                f'{self.condition:.4g}.\n# Play it: setpoint_generator --ros-args -p '
+                f'model:={self.model_name} '
                 f'-p trajectory_file:={path.name}\n')
         path.write_text(head + yaml.safe_dump(self.spec(periods), sort_keys=False, default_flow_style=None,
                                               width=110))
@@ -169,7 +172,8 @@ def design_excitation(model, *, harmonics=5, base_frequency=0.1, center=None, ma
     # linear constraints G x <= h, stacked per joint
     rows, rhs = [], []
     for j in range(n):
-        for B, upper, lower in ((Cq, hi[j] - q0[j], q0[j] - lo[j]), (Cv, vmax[j], vmax[j]), (Ca, amax[j], amax[j])):
+        bounds = ((Cq, hi[j] - q0[j], q0[j] - lo[j]), (Cv, vmax[j], vmax[j]), (Ca, amax[j], amax[j]))
+        for B, upper, lower in bounds:
             blk = np.zeros((B.shape[0], n * m))
             blk[:, j * m:(j + 1) * m] = B
             rows += [blk, -blk]

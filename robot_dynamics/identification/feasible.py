@@ -45,7 +45,8 @@ def pseudo_inertia(pi10) -> np.ndarray:
 def from_pseudo_inertia(J) -> np.ndarray:
     S = J[:3, :3]
     Ib = np.trace(S) * np.eye(3) - S
-    return np.array([J[3, 3], J[0, 3], J[1, 3], J[2, 3], Ib[0, 0], Ib[0, 1], Ib[1, 1], Ib[0, 2], Ib[1, 2], Ib[2, 2]])
+    return np.array([J[3, 3], J[0, 3], J[1, 3], J[2, 3],
+                     Ib[0, 0], Ib[0, 1], Ib[1, 1], Ib[0, 2], Ib[1, 2], Ib[2, 2]])
 
 
 def is_physical(pi10, rtol=1e-9) -> bool:
@@ -328,5 +329,6 @@ def feasible_parameters(layout, base, theta_b, theta_nom, *, std=None, regularis
     return FeasibleResult(theta=theta, base_mismatch=float(np.max(np.abs(err) / c_b)),
                           base_mismatch_std=float(np.max(np.abs(err) / sigma)), regularisation=regularisation,
                           iterations=steps,
-                          status=f'convex LMI problem by a log-det barrier from the nominal model, {steps} Newton '
+                          status=f'convex LMI problem by a log-det barrier from the nominal model, {steps} '
+                                 'Newton '
                                  f'steps ({status})')

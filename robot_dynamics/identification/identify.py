@@ -21,7 +21,8 @@ import numpy as np
 
 from robot_dynamics.identification import estimate as est
 from robot_dynamics.identification.feasible import DEFAULT_REGULARISATION, feasible_parameters
-from robot_dynamics.identification.parameters import (DEFAULT_QR_TOLERANCE, FRICTION_KINDS, IdentificationError,
+from robot_dynamics.identification.parameters import (DEFAULT_QR_TOLERANCE, FRICTION_KINDS,
+                                                      IdentificationError,
                                                       Regressor, base_parameters, layout_of, model_parameters,
                                                       with_parameters)
 
@@ -67,7 +68,8 @@ def derivatives(t, q, qd, options: Options):
     if not h > 0:
         raise IdentificationError('the time stamps do not increase')
     if np.max(np.abs(dt - h)) > 0.01 * h:
-        raise IdentificationError(f'the samples are not evenly spaced (steps from {dt.min():.3g} to {dt.max():.3g} s); '
+        raise IdentificationError(f'the samples are not evenly spaced (steps from {dt.min():.3g} to '
+                                  f'{dt.max():.3g} s); '
                                   'the derivative filter needs a constant rate (resample the data first)')
     no_velocity = qd is None or not np.isfinite(qd).all()
     if options.qdd_from == 'position' or no_velocity:
@@ -79,7 +81,8 @@ def derivatives(t, q, qd, options: Options):
             what += ' (the data have no velocities)'
         return qd_out, qdd, what
     qdd = savgol_derivative(qd, w, p, h, deriv=1)
-    return np.asarray(qd, float), qdd, (f'q_ddot from q_dot by a Savitzky-Golay derivative (order {p}, window {w} '
+    return np.asarray(qd, float), qdd, (f'q_ddot from q_dot by a Savitzky-Golay derivative (order {p}, '
+                                        f'window {w} '
                                         f'samples = {w * h * 1e3:.3g} ms, zero-phase)')
 
 
@@ -104,14 +107,16 @@ class Identification:
         return Regressor(self.nominal, self.layout)(q, qd, qdd) @ th
 
 
-def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=None, prepared=None) -> Identification:
+def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=None,
+                     prepared=None) -> Identification:
     """Identify from aligned (N, n) arrays in ``model.joint_names`` order. ``tau[k]`` is the torque
     reported with state k; the effort lag L pairs state k with tau[k + L]. ``taus`` ({lag: (N, n)})
     gives the lag candidates directly (used after down-sampling)."""
     options = options or Options()
     q, qd, qdd, tau = (np.asarray(x, float) for x in (q, qd, qdd, tau))
     if not (q.shape == qd.shape == qdd.shape == tau.shape) or q.ndim != 2 or q.shape[1] != model.dof:
-        raise IdentificationError(f'expected (N, {model.dof}) arrays in the joint order {list(model.joint_names)}, '
+        raise IdentificationError(f'expected (N, {model.dof}) arrays in the joint order '
+                                  f'{list(model.joint_names)}, '
                                   f'got {q.shape}, {qd.shape}, {qdd.shape}, {tau.shape}')
     if not np.isfinite(tau).any():
         raise IdentificationError('the data hold no applied torques (effort): identification needs them')
@@ -119,7 +124,8 @@ def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=No
     theta_nom = model_parameters(model, layout)
     e = est.solve(normal, base.of(theta_nom), weighted=options.weighted, max_condition=options.max_condition,
                   lag=options.effort_lag, names=base.names)
-    feas = feasible_parameters(layout, base, e.theta_b, theta_nom, std=e.std, regularisation=options.regularisation)
+    feas = feasible_parameters(layout, base, e.theta_b, theta_nom, std=e.std,
+                               regularisation=options.regularisation)
     identified = with_parameters(model, layout, feas.theta)
     return Identification(nominal=model, model=identified, layout=layout, base=base, estimate=e,
                           theta_nominal=theta_nom, theta=feas.theta, feasible=feas, samples_used=e.samples)
@@ -179,7 +185,8 @@ def identify_run(model, t, q, qd, tau, options: Options = None) -> Identificatio
     if len(shifts) > 1:
         what += (f'; q_ddot taken half a sample later (the mean over [k, k+1]: residual '
                  f'{candidates[1][0]:.3g} vs {candidates[0][0]:.3g} N m at the sample)' if sh else
-                 f'; q_ddot at the sample (residual {candidates[0][0]:.3g} vs {candidates[1][0]:.3g} N m half a '
+                 f'; q_ddot at the sample (residual {candidates[0][0]:.3g} vs {candidates[1][0]:.3g} N m '
+                 'half a '
                  f'sample later)')
     res.derivative = what + (f'; every {k}th sample used' if k > 1 else '')
     res.qdd_shift = sh

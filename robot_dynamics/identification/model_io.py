@@ -67,7 +67,8 @@ def dh_mapping(model) -> dict:
     if dh.description:
         out['description'] = dh.description
     out.update({'convention': dh.convention, 'gravity': [float(x) for x in model.gravity],
-                'tool': {'position': [_f(x) for x in T[:3, 3]], 'rpy': [_f(x) for x in rotation_to_rpy(T[:3, :3])]},
+                'tool': {'position': [_f(x) for x in T[:3, 3]],
+                         'rpy': [_f(x) for x in rotation_to_rpy(T[:3, :3])]},
                 'links': links})
     return out
 

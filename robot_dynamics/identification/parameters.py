@@ -58,7 +58,8 @@ class ParameterLayout:
 def layout_of(model, friction=FRICTION_KINDS) -> ParameterLayout:
     unknown = [f for f in friction if f not in FRICTION_KINDS]
     if unknown:
-        raise IdentificationError(f'unknown friction term(s) {unknown}; choose among {", ".join(FRICTION_KINDS)}')
+        raise IdentificationError(f'unknown friction term(s) {unknown}; choose among '
+                                  f'{", ".join(FRICTION_KINDS)}')
     if model.model.nq != model.dof:
         raise IdentificationError(f'{model.name}: joints with more than one coordinate are not supported')
     return ParameterLayout(model.dof, tuple(model.link_names), tuple(model.joint_names),
@@ -151,11 +152,12 @@ def _combination_name(row, names, top=4) -> str:
     parts = []
     for i in lead[:top]:
         c = row[i]
-        if abs(c - 1.0) < 1e-12:
-            parts.append(f'+ {names[i]}')
+        if abs(abs(c) - 1.0) < 1e-12:
+            parts.append(f'{"+" if c > 0 else "-"} {names[i]}')
         else:
             parts.append(f'{"+" if c >= 0 else "-"} {abs(c):.4g} {names[i]}')
-    text = ' '.join(parts).lstrip('+ ')
+    text = ' '.join(parts)
+    text = text[2:] if text.startswith('+ ') else '-' + text[2:] if text.startswith('- ') else text
     if len(lead) > top:
         text += ' + ...'
     return text

@@ -30,7 +30,8 @@ def validation_figures(ident, data, options):
     pred = ident.predict(q, qd, qdd)
     nom = ident.predict(q, qd, qdd, 'nominal')
     rms = lambda e: np.sqrt(np.mean(e ** 2, axis=0))   # noqa: E731
-    return {'source': data.source, 'samples': int(rows.size), 'rms_before': rms(tau - nom), 'rms_after': rms(tau - pred),
+    return {'source': data.source, 'samples': int(rows.size), 'rms_before': rms(tau - nom),
+            'rms_after': rms(tau - pred),
             'tau_rms': rms(tau), 'arrays': (data.t[rows], tau, nom, pred)}
 
 
@@ -82,7 +83,8 @@ def summary_dict(ident, info, validation=None) -> dict:
     }
     if validation is not None:
         out['validation'] = {'bag': validation['source'], 'samples': validation['samples'],
-                             'rms_before': per(validation['rms_before']), 'rms_after': per(validation['rms_after']),
+                             'rms_before': per(validation['rms_before']),
+                             'rms_after': per(validation['rms_after']),
                              'torque_rms': per(validation['tau_rms'])}
     return out
 
@@ -97,9 +99,11 @@ def write_report(out_dir, ident, info, validation=None, plots=()) -> Path:
              f'* data: `{info.get("bag")}`, {e.samples} states; {ident.derivative}',
              f'* effort lag: {e.lag} sample(s) (residual RMS by lag: '
              + ', '.join(f'{k}: {_g(v, 3)} N m' for k, v in e.lag_rms.items()) + ')',
-             f'* parameters: {L.size} (10 inertial per link; friction terms: {", ".join(L.friction) or "none"}); '
+             f'* parameters: {L.size} (10 inertial per link; friction terms: '
+             f'{", ".join(L.friction) or "none"}); '
              f'base parameters: {ident.base.count} (QR tolerance {ident.base.tolerance:g})',
-             f'* {"weighted" if e.weighted else "ordinary"} least squares; condition number of the base regressor '
+             f'* {"weighted" if e.weighted else "ordinary"} least squares; condition number of the base '
+             'regressor '
              f'{_g(e.condition)} (column-scaled {_g(e.scaled_condition)})',
              f'* physical parameter set: {ident.feasible.status}; largest base-parameter mismatch '
              f'{ident.feasible.base_mismatch:.2g} (relative)',

@@ -59,8 +59,8 @@ SPECS = [
               "joint names of the setpoint, in order; empty: the trajectory file's `joints`, else the "
               "model's joints", read_only=True),
     ParamSpec('trajectory_file', Type.STRING, '',
-              'YAML trajectory (segments: hold, step, sine, trapezoid, quintic, fourier); empty: use the flat '
-              'parameters trajectory_type, start, waypoints, times, ...', read_only=True),
+              'YAML trajectory (segments: hold, step, sine, trapezoid, quintic, fourier); empty: use the '
+              'flat parameters trajectory_type, start, waypoints, times, ...', read_only=True),
     ParamSpec('trajectory_type', Type.STRING, 'hold',
               f'flat form: one of {", ".join(FLAT_TYPES)}', read_only=True,
               validate=one_of(*FLAT_TYPES, 'trapezoidal')),

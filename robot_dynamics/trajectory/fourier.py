@@ -33,7 +33,8 @@ class FourierSeries:
         self.a = np.atleast_2d(np.asarray(a, float))
         self.b = np.atleast_2d(np.asarray(b, float))
         if self.a.shape != self.b.shape:
-            raise ValueError(f'a and b must have the same shape (joints x harmonics), got {self.a.shape} and {self.b.shape}')
+            raise ValueError(f'a and b must have the same shape (joints x harmonics), got {self.a.shape} and '
+                             f'{self.b.shape}')
         self.q0 = np.broadcast_to(np.asarray(q0, float), (self.a.shape[0],)).copy()
         self.f = float(base_frequency)
         if not (self.f > 0 and math.isfinite(self.f)):

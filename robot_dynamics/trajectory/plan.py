@@ -567,7 +567,8 @@ def _fourier_segment(raw, q, n, names, where):
     if bad.size:
         j = int(bad[0])
         raise TrajectoryError(f'{where}: joint {names[j]!r} does not start at rest (q_dot(0) = sum_k a_k = '
-                              f'{_fmt(a[j].sum())}, sum_k k b_k = {_fmt((b[j] * np.arange(1, b.shape[1] + 1)).sum())}); '
+                              f'{_fmt(a[j].sum())}, sum_k k b_k = '
+                              f'{_fmt((b[j] * np.arange(1, b.shape[1] + 1)).sum())}); '
                               f'choose the coefficients so that both sums are 0 (robot-dynamics excite does)')
     return Fourier(q, a, b, f, periods, name=raw.get('name'))
 

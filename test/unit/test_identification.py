@@ -37,7 +37,8 @@ def true_model(nominal, seed=3):
     pm.damping = rng.uniform(0.5, 2.0, n)
     pm.friction = rng.uniform(0.1, 0.5, n)
     pm.armature = rng.uniform(0.01, 0.05, n)
-    return rd.load_model(rd.RobotModel(pm, name=true.name, link_names=true.link_names, tool_frame=true.tool_frame,
+    return rd.load_model(rd.RobotModel(pm, name=true.name, link_names=true.link_names,
+                                       tool_frame=true.tool_frame,
                                        limits=true.limits, source=true.source, dh=true.dh))
 
 
@@ -73,7 +74,8 @@ def test_exact_data_recovers_the_base_parameters(case):
     nominal, true, _data, ident = case
     layout = ident.layout
     theta_b_true = ident.base.of(model_parameters(true, layout))
-    rel = np.abs(ident.estimate.theta_b - theta_b_true) / np.maximum(np.abs(theta_b_true), 1e-3 * np.abs(theta_b_true).max())
+    floor = 1e-3 * np.abs(theta_b_true).max()
+    rel = np.abs(ident.estimate.theta_b - theta_b_true) / np.maximum(np.abs(theta_b_true), floor)
     assert rel.max() < 1e-6
     # and the nominal model is measurably wrong
     assert np.max(ident.estimate.rms_before) > 100 * np.max(ident.estimate.rms_after)
@@ -121,7 +123,8 @@ def test_too_little_excitation_says_how_many_are_identifiable():
     qd = np.gradient(q, t, axis=0)
     qdd = np.gradient(qd, t, axis=0)
     tau = torques(nominal, q, qd, qdd)
-    with pytest.raises(IdentificationError, match=r'too little excitation: the data identify only \d+ of the \d+ '
+    with pytest.raises(IdentificationError,
+                       match=r'too little excitation: the data identify only \d+ of the \d+ '
                                                   r'base parameters'):
         identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0))
 
@@ -183,7 +186,8 @@ def test_identify_command_bad_bags_get_clear_messages(tmp_path, capsys):
     nominal = rd.load_model('ur5e')
     _t, q, qd, qdd = excitation(nominal, seed=1, rate=50.0, f=1.0)
     no_effort = _bag(tmp_path / 'noeff', nominal, q, qd, None)
-    assert main(['identify', str(no_effort), '--model', 'ur5e', '-o', str(tmp_path / 'o1'), '--no-plots']) == 2
+    assert main(['identify', str(no_effort), '--model', 'ur5e', '-o', str(tmp_path / 'o1'),
+                 '--no-plots']) == 2
     assert 'carries no efforts' in capsys.readouterr().err
     other = _bag(tmp_path / 'other', nominal, q, qd, q, joints=[f'j{i}' for i in range(6)])
     assert main(['identify', str(other), '--model', 'ur5e', '-o', str(tmp_path / 'o2'), '--no-plots']) == 2
@@ -195,7 +199,8 @@ def test_fourier_segment_is_played_and_checked():
     from robot_dynamics.trajectory import TrajectoryError, build_trajectory
     a, b = at_rest_coefficients(np.array([[0.3, -0.2, 0.1]]), np.array([[0.2, 0.1, -0.1]]))
     spec = {'joints': ['j1'], 'start': [0.0],
-            'segments': [{'type': 'fourier', 'base_frequency': 0.5, 'periods': 2, 'a': a.tolist(), 'b': b.tolist()}]}
+            'segments': [{'type': 'fourier', 'base_frequency': 0.5, 'periods': 2, 'a': a.tolist(),
+                          'b': b.tolist()}]}
     traj = build_trajectory(spec)
     assert traj.duration == pytest.approx(4.0)
     q, qd, _ = traj.sample_many(np.array([0.0, 2.0, 4.0]))
@@ -219,7 +224,8 @@ def test_demo_loop_parts_identify_the_plant_and_track_better(tmp_path):
         {'type': 'fourier', 'base_frequency': 0.4, 'periods': 1, 'a': a.tolist(), 'b': b.tolist()}]})
     run = run_loop(plant, nominal, excite, excite.duration)
     write_bag(tmp_path / 'excite', nominal, run)
-    ident, summary = run_identify(tmp_path / 'excite', nominal, tmp_path / 'out', Options(), plots=False, stream=None)
+    ident, summary = run_identify(tmp_path / 'excite', nominal, tmp_path / 'out', Options(), plots=False,
+                                  stream=None)
     assert ident.estimate.lag == 1 and ident.qdd_shift == 0.5        # the plant's own timing, found
     identified = rd.load_model(summary['written'])
     tour = build_trajectory({'joints': list(nominal.joint_names), 'start': [0.0, 0.0, 0.0], 'segments': [
@@ -249,3 +255,16 @@ def test_urdf_input_gives_an_identified_urdf(tmp_path):
     tau = torques(true, q2, qd2, qdd2)
     err = np.sqrt(np.mean((torques(loaded, q2, qd2, qdd2) - tau) ** 2, axis=0))
     assert np.all(err <= 0.01 * np.sqrt(np.mean(tau ** 2, axis=0)) + 1e-9)
+
+
+def test_regressor_times_parameters_is_the_models_inverse_dynamics():
+    """The convention of θ (doc/conventions.md, Identification): Y(q, q̇, q̈) θ = τ of the model,
+    inertias, viscous and Coulomb friction and armature included."""
+    from robot_dynamics.identification.parameters import Regressor
+    true = true_model(rd.load_model('ur5e'))
+    layout = layout_of(true)
+    _t, q, qd, qdd = excitation(true, seed=11, rate=20.0)
+    Y = Regressor(true, layout)(q, qd, qdd)
+    assert np.allclose(Y @ model_parameters(true, layout), torques(true, q, qd, qdd), rtol=0, atol=1e-10)
+    assert layout.names[:10] == ['m_1', 'mx_1', 'my_1', 'mz_1', 'Ixx_1', 'Ixy_1', 'Iyy_1', 'Ixz_1', 'Iyz_1',
+                                 'Izz_1']

@@ -30,7 +30,7 @@ ROS_SIDE = ('robot_dynamics.ros', 'robot_dynamics.nodes', 'robot_dynamics.testin
 # serialises (e.g. robot_dynamics.bag.writer), so importing the module stays ROS-free.
 EXEMPT: dict[str, str] = {}
 # the pure subpackages named by the architecture; each must exist and be covered
-PURE_SUBPACKAGES = ('model', 'control', 'sim', 'bag', 'analysis', 'symbolic', 'trajectory')
+PURE_SUBPACKAGES = ('model', 'control', 'sim', 'bag', 'analysis', 'symbolic', 'trajectory', 'identification')
 
 
 def is_ros_side(name: str) -> bool:
