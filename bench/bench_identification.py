@@ -83,7 +83,7 @@ def bench_excite():
     import robot_dynamics as rd
     from robot_dynamics.identification.excitation import design_excitation
     t0 = time.perf_counter()
-    res = design_excitation(rd.load_model('ur5e'), harmonics=5, max_seconds=55.0)
+    res = design_excitation(rd.load_model("ur5e"), harmonics=5, max_seconds=45.0)
     took = time.perf_counter() - t0
     return {'joints': 6, 'harmonics': 5, 'seconds': took, 'condition': res.condition,
             'initial_condition': res.initial_condition, 'bar_seconds': 60.0, 'ok': took <= 60.0,

@@ -62,14 +62,13 @@ def accumulate(regressor: Regressor, base, q, qd, qdd, taus: dict, block=BLOCK) 
     ok = np.isfinite(q).all(1) & np.isfinite(qd).all(1) & np.isfinite(qdd).all(1)
     for T in taus.values():          # a row counts when the torque of every lag tried is there
         ok &= np.isfinite(T).all(1)
-    buf = np.zeros((min(block, N), n, regressor.layout.size))
+    buf = np.zeros(min(block, N) * n * regressor.layout.size)
     for start in range(0, N, block):
         stop = min(N, start + block)
         rows = np.flatnonzero(ok[start:stop]) + start
         if rows.size == 0:
             continue
-        Y = regressor(q[rows], qd[rows], qdd[rows], out=buf)[:, :, idx]       # (B, n, r)
-        Yj = np.ascontiguousarray(Y.transpose(1, 0, 2))                        # (n, B, r)
+        Yj = regressor(q[rows], qd[rows], qdd[rows], out=buf, joint_major=True)[:, :, idx]   # (n, B, r)
         G += np.matmul(Yj.transpose(0, 2, 1), Yj)
         for li, lag in enumerate(lags):
             T = taus[lag][rows]

@@ -27,6 +27,7 @@ from robot_dynamics.identification.parameters import (DEFAULT_QR_TOLERANCE, FRIC
                                                       with_parameters)
 
 LAGS = (0, 1, 2, 3)
+SHIFT_ROWS = 50_000           # rows that decide the q̈ timing (the whole run decides the parameters)
 
 
 @dataclass
@@ -131,10 +132,10 @@ def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=No
                           theta_nominal=theta_nom, theta=feas.theta, feasible=feas, samples_used=e.samples)
 
 
-def prepare(model, q, qd, qdd, tau, options, taus=None):
+def prepare(model, q, qd, qdd, tau, options, taus=None, base=None):
     """(layout, base parameters, accumulated normal equations)."""
     layout = layout_of(model, options.friction)
-    base = base_parameters(model, layout, options.qr_tolerance)
+    base = base or base_parameters(model, layout, options.qr_tolerance)
     reg = Regressor(model, layout)
     if taus is None:
         lags = LAGS if options.effort_lag is None else (int(options.effort_lag),)
@@ -172,15 +173,28 @@ def identify_run(model, t, q, qd, tau, options: Options = None) -> Identificatio
     shifts = (0.0, 0.5) if options.qdd_shift is None else (float(options.qdd_shift),)
     if any(sh not in (0.0, 0.5) for sh in shifts):
         raise IdentificationError(f'qdd_shift must be 0 or 0.5 samples, got {options.qdd_shift}')
+    def shifted_qdd(sh):
+        if not sh:
+            return qdd
+        a = np.full_like(qdd, np.nan)     # the derivative half a sample later: the mean over [k, k+1]
+        a[:-1] = 0.5 * (qdd[:-1] + qdd[1:])
+        return a
+
+    base = base_parameters(model, layout_of(model, options.friction), options.qr_tolerance)
     candidates = []
-    for sh in shifts:
-        a = qdd
-        if sh:       # the derivative half a sample later: the mean acceleration over [k, k+1]
-            a = np.full_like(qdd, np.nan)
-            a[:-1] = 0.5 * (qdd[:-1] + qdd[1:])
-        prepared = prepare(model, q, qd, a, tau, options, taus)
-        candidates.append((_ols_rms(prepared[2]) if len(shifts) > 1 else 0.0, sh, a, prepared))
-    _rms, sh, a, prepared = min(candidates, key=lambda c: c[0])
+    if len(shifts) > 1:               # chosen on at most SHIFT_ROWS rows spread over the run
+        step = max(1, -(-q.shape[0] // SHIFT_ROWS))
+        sub = slice(0, None, step)
+        for sh in shifts:
+            a = shifted_qdd(sh)
+            normal = prepare(model, q[sub], qd[sub], a[sub], tau[sub], options,
+                             {L: T[sub] for L, T in taus.items()}, base=base)[2]
+            candidates.append((_ols_rms(normal), sh))
+        sh = min(candidates)[1]
+    else:
+        sh = shifts[0]
+    a = shifted_qdd(sh)
+    prepared = prepare(model, q, qd, a, tau, options, taus, base=base)
     res = identify_samples(model, q, qd, a, tau, options, taus=taus, prepared=prepared)
     if len(shifts) > 1:
         what += (f'; q_ddot taken half a sample later (the mean over [k, k+1]: residual '

@@ -110,22 +110,32 @@ class Regressor:
         self.layout = layout
         self._reg = pin.computeJointTorqueRegressor
 
-    def __call__(self, q, qd, qdd, out=None) -> np.ndarray:
+    def __call__(self, q, qd, qdd, out=None, joint_major=False) -> np.ndarray:
+        """Y (N, n, p); with ``joint_major`` (n, N, p), the layout the per-joint sums want."""
         q, qd, qdd = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, qdd))
         N, n = q.shape
         L = self.layout
-        Y = np.zeros((N, n, L.size)) if out is None else out[:N]
+        shape = (n, N, L.size) if joint_major else (N, n, L.size)
+        Y = np.zeros(shape) if out is None else out.reshape(-1)[:N * n * L.size].reshape(shape)
         if out is not None:
-            Y[:, :, 10 * n:] = 0.0
+            Y[..., 10 * n:] = 0.0
         reg, pm, data = self._reg, self.pm, self.data
-        inertial = Y[:, :, :10 * n]
-        for i in range(N):
-            inertial[i] = reg(pm, data, q[i], qd[i], qdd[i])
+        if joint_major:
+            inertial = Y[:, :, :10 * n]
+            for i in range(N):
+                inertial[:, i] = reg(pm, data, q[i], qd[i], qdd[i])
+        else:
+            inertial = Y[:, :, :10 * n]
+            for i in range(N):
+                inertial[i] = reg(pm, data, q[i], qd[i], qdd[i])
         rows = np.arange(n)
         for f in L.friction:
             cols = rows + L.friction_slice(f).start
             src = qd if f == 'viscous' else np.sign(qd) if f == 'coulomb' else qdd
-            Y[:, rows, cols] = src
+            if joint_major:
+                Y[rows, :, cols] = src.T
+            else:
+                Y[:, rows, cols] = src
         return Y
 
 
