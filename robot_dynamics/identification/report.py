@@ -21,11 +21,13 @@ def validation_figures(ident, data, options):
     from robot_dynamics.identification.estimate import shifted
     from robot_dynamics.identification.identify import derivatives
     qd, qdd, _what = derivatives(data.t, data.q, data.qd, options)
+    if getattr(ident, 'qdd_shift', 0.0):       # the q̈ timing the identification chose
+        qdd = np.concatenate([0.5 * (qdd[:-1] + qdd[1:]), np.full((1, qdd.shape[1]), np.nan)])
     w, _p = options.filter_settings()
     h = w // 2
     tau = shifted(data.tau, ident.estimate.lag)
     rows = np.arange(h, data.q.shape[0] - h)
-    rows = rows[np.isfinite(tau[rows]).all(1)]
+    rows = rows[np.isfinite(tau[rows]).all(1) & np.isfinite(qdd[rows]).all(1)]
     q, qd, qdd, tau = data.q[rows], qd[rows], qdd[rows], tau[rows]
     pred = ident.predict(q, qd, qdd)
     nom = ident.predict(q, qd, qdd, 'nominal')
