@@ -7,18 +7,26 @@ identification", RA-L 2017): the pseudo-inertia
     J_k = [[Σ, h], [hᵀ, m]] ≻ 0,   Σ = ½ tr(Ī) 1 − Ī,  h = m c
 
 (Ī the rotational inertia about the joint-frame origin) is exactly "m > 0, inertia about the COM
-positive definite, triangle inequalities strict". Friction terms must be ≥ 0. The full set is
+positive definite, triangle inequalities strict". Friction terms must be ≥ 0.
 
-    min_θ  ½ ‖(K θ − θ̂_b) / σ_b‖² + ½ λ ‖(θ − θ_nom) / c_θ‖²   s.t.  J_k(θ) ≻ 0,  f(θ) ≥ 0
+Two stages, both log-det barrier interior points (damped Newton, the barrier weight raised per
+stage); numpy only (no SDP solver is installed here):
 
-with σ_b the base parameters' standard deviations (floored at 1e-6 of their scale): the
-statistically nearest physical set, which reproduces θ̂_b whenever a physical set can. K θ = θ_b
-fixes only the identifiable combinations; the small regulariser λ (default 1e-6) picks among the
-others the set nearest the nominal model (the data say nothing about them). The problem is
-convex; it is solved by a log-det barrier interior point (damped Newton, ``t`` raised ×10 per
-stage) started from the nominal model, which is physical. This needs only numpy (no SDP solver
-is installed here), and unlike a projection of the least-squares solution it keeps the base
-parameters. No rclpy here.
+1. **Exact**: θ = θ_lin + diag(c) N z, θ_lin the smallest scaled change of θ_nom that reproduces
+   θ̂_b and N a basis of the null space of K; the physical θ nearest θ_nom (min ‖z‖, J_k(z) ≻ 0,
+   f ≥ 0; a phase I finds a start when θ_lin is not physical). K θ = θ̂_b holds to rounding; the
+   nominal model decides the directions the data do not see.
+2. **Nearest** (when no physical θ reproduces θ̂_b, e.g. a filter bias beyond σ_b):
+
+       min_θ  ½ ‖(K θ − θ̂_b) / σ_b‖² + ½ λ w ‖(θ − θ_nom) / c_θ‖²   s.t.  J_k(θ) ≻ 0,  f(θ) ≥ 0
+
+   σ_b the base parameters' standard deviations (floored at 1e-6 of their scale), λ = 1e-8
+   relative to the data's curvature w; convex, from the nominal model, which is physical.
+
+Unlike a projection of the least-squares solution this keeps the base parameters (stage 1), and
+unlike a penalty on an unconstrained parametrisation it converges in a few hundred Newton steps.
+A base parameter that is one friction term alone and came out negative (a true 0 plus noise) is
+set to 0 first. c_θ are per-parameter scales (the link's mass and inertia). No rclpy here.
 """
 from __future__ import annotations
 

@@ -268,3 +268,29 @@ def test_regressor_times_parameters_is_the_models_inverse_dynamics():
     assert np.allclose(Y @ model_parameters(true, layout), torques(true, q, qd, qdd), rtol=0, atol=1e-10)
     assert layout.names[:10] == ['m_1', 'mx_1', 'my_1', 'mz_1', 'Ixx_1', 'Ixy_1', 'Iyy_1', 'Ixz_1', 'Iyz_1',
                                  'Izz_1']
+
+
+def test_pseudo_inertia_is_the_physical_test_and_no_physical_set_gives_the_nearest():
+    from robot_dynamics.identification.feasible import (all_physical, feasible_parameters, from_pseudo_inertia,
+                                                        pseudo_inertia)
+    from robot_dynamics.identification.parameters import base_parameters
+    nominal = rd.load_model(THREE_JOINT)
+    layout = layout_of(nominal)
+    theta = model_parameters(nominal, layout)
+    link = theta[:10]
+    assert np.allclose(from_pseudo_inertia(pseudo_inertia(link)), link)
+    assert np.linalg.eigvalsh(pseudo_inertia(link))[0] > 0 and is_physical(link)
+    bad = link.copy()
+    bad[4] = bad[6] + bad[9] + 0.01            # Ixx above Iyy + Izz: no rigid body
+    assert np.linalg.eigvalsh(pseudo_inertia(bad))[0] < 0 and not is_physical(bad)
+    # base parameters no physical set can give: the last joint's Izz + armature made negative
+    base = base_parameters(nominal, layout)
+    theta_b = base.of(theta)
+    i = next(k for k, name in enumerate(base.names) if name.startswith('Izz_3'))
+    theta_b[i] = -0.05
+    res = feasible_parameters(layout, base, theta_b, theta)
+    assert all_physical(layout, res.theta) and 'convex' in res.status
+    got = base.of(res.theta)
+    assert got[i] >= 0.0                       # the impossible value is moved to the boundary...
+    others = np.delete(np.arange(base.count), i)
+    assert np.median(np.abs(got[others] - theta_b[others])) < 1e-4      # ...the rest mostly kept
