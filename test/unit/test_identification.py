@@ -145,6 +145,9 @@ def test_effort_lag_is_found():
     ident = identify_run(nominal, t, q, qd, late, Options())
     assert ident.estimate.lag == 1
     assert ident.qdd_shift == 0.0          # exact accelerations at the samples: no half-sample shift
+    every = identify_run(nominal, t, q, qd, late, Options(every=3))     # down-sampled after the filter
+    assert every.estimate.lag == 1 and abs(every.samples_used - ident.samples_used / 3) < 3
+    assert np.allclose(every.estimate.theta_b, ident.estimate.theta_b, rtol=1e-3, atol=1e-6)
 
 
 # --- the command on bags (written with the package's bag writer) ---------------------------------
@@ -271,8 +274,8 @@ def test_regressor_times_parameters_is_the_models_inverse_dynamics():
 
 
 def test_pseudo_inertia_is_the_physical_test_and_no_physical_set_gives_the_nearest():
-    from robot_dynamics.identification.feasible import (all_physical, feasible_parameters, from_pseudo_inertia,
-                                                        pseudo_inertia)
+    from robot_dynamics.identification.feasible import (all_physical, feasible_parameters,
+                                                        from_pseudo_inertia, pseudo_inertia)
     from robot_dynamics.identification.parameters import base_parameters
     nominal = rd.load_model(THREE_JOINT)
     layout = layout_of(nominal)
