@@ -208,6 +208,8 @@ def test_fourier_segment_is_played_and_checked():
     assert traj.duration == pytest.approx(4.0)
     q, qd, _ = traj.sample_many(np.array([0.0, 2.0, 4.0]))
     assert np.allclose(q, 0.0) and np.allclose(qd, 0.0)          # periodic, from rest to rest
+    again = build_trajectory(traj.to_spec())                      # the resolved spec loads back
+    assert np.allclose(again.sample_many(np.array([1.3]))[0], traj.sample_many(np.array([1.3]))[0])
     with pytest.raises(TrajectoryError, match='velocity limit'):
         build_trajectory({**spec, 'limits': {'velocity': [0.1]}})
     with pytest.raises(TrajectoryError, match='does not start at rest'):
