@@ -78,13 +78,6 @@ def all_physical(layout, theta) -> bool:
             and bool(np.all(np.asarray(theta[10 * n:]) >= 0.0)))
 
 
-def all_physical(layout, theta) -> bool:
-    """Every link physical and every friction term >= 0."""
-    n = layout.n
-    return (all(is_physical(theta[10 * k:10 * k + 10]) for k in range(n))
-            and bool(np.all(np.asarray(theta[10 * n:]) >= 0.0)))
-
-
 def _barrier_terms(z, mats, J0, f0, F, extra=0.0):
     """−Σ log det(J0_k + Σ z_i A_ki + extra I) − Σ log(f0 + F z + extra): value, gradient, Hessian
     (None if infeasible)."""
