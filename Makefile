@@ -1,12 +1,15 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11, make, git):
 #   make demo   - create/reuse .venv, install the pinned dependencies and the package, run the demo
 #   make test   - the same set-up, then the whole test suite
+# and for CI:
+#   make colcon-test - colcon build + colcon test (topic-level tests) of a fresh colcon workspace
+#                      in a temporary folder; `colcon test-result --all` decides (.ci/colcon_test)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.robot_dynamics-installed
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test colcon-test demo bench clean
 
 venv: $(STAMP)
 
@@ -18,6 +21,9 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg package.xml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider test
+
+colcon-test: $(STAMP)
+	bash .ci/colcon_test $(BIN)
 
 demo: $(STAMP)
 	$(BIN)/robot-dynamics demo

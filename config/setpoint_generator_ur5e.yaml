@@ -3,7 +3,7 @@
 #   setpoint_generator --ros-args --params-file config/setpoint_generator_ur5e.yaml -p use_sim_time:=true
 # (trajectory_file is relative to the working directory; after `colcon build` use
 # $(ros2 pkg prefix robot_dynamics)/share/robot_dynamics/config/trajectories/ur5e_tour.yaml.)
-# Not to be confused with config/launch/*.yaml, which are `robot-dynamics launch` files.
+# Not to be confused with launch/*.launch.yaml, which are ROS 2 launch files (robot-dynamics launch).
 setpoint_generator:
   ros__parameters:
     model: ur5e

@@ -44,11 +44,9 @@ DEFAULT_LAWS = ('pd_gravity', 'computed_torque')
 KNOWN_LAWS = ('gravity', 'pd', 'pd_gravity', 'computed_torque')
 DEFAULT_BANDWIDTH = 20.0        # rad/s
 LESSONS = {'gravity': 'robot_dynamics.lessons.gravity:main'}
-PLANT_STATES = 'joint_states_plant'   # the plant's joint_states, relayed by the generator
-DIAGNOSTICS_PERIOD = 0.25             # wall s: how often the plant reports its simulated time
 PUBLISHER_DEPTH = 100                 # history kept by the loop's publishers, so a recorder that falls
                                       # behind for a moment still gets every message (reliable QoS)
-STATE_TIMEOUT = 10.0                  # s on the controller's clock without a state: it stops commanding
+LOOP_LAUNCH_FILE = 'ur5e_loop.launch.yaml'   # launch/: the loop's nodes and parameters, one description
 RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_state', 'controller_terms',
                    'trajectory')
 
@@ -92,6 +90,13 @@ def demo_gains(model, q0, law, bandwidth):
     from robot_dynamics.control.gains import bandwidth_gains
     kp, kd, _w = bandwidth_gains(model, law, q0, bandwidth, 1.0)
     return kp.tolist(), kd.tolist()
+
+
+def _launch_argument(value) -> str:
+    """A launch argument (a string) that reads back as ``value`` with YAML rules."""
+    if isinstance(value, str):
+        return value
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()
 
 
 # --- the monitor: sim time and the plan, from inside this process -----------------------------
@@ -410,25 +415,28 @@ class Demo:
 
     # -- the nodes of one run --
     def node_specs(self, law):
-        from robot_dynamics.launcher import NodeSpec, _resolve_executable
+        """(plant, generator, controller, kp, kd): the three nodes of the shipped
+        ``launch/ur5e_loop.launch.yaml`` (ROS 2's YAML launch format, the same file
+        ``robot-dynamics launch`` and ``ros2 launch`` run) with this run's arguments; the recorder
+        runs in this process (``record:=false``)."""
+        from robot_dynamics.launcher import LaunchError, load_launch_file
+        from robot_dynamics.paths import launch_dir
 
         kp, kd = demo_gains(self.model, self.trajectory.start, law, self.o.bandwidth)
-        common = {'model': self.model_source}
-        plant = NodeSpec('simulated_plant', [_resolve_executable('simulated_plant', 'demo')], parameters={
-            **common, 'mode': 'lockstep', 'dt': float(self.o.dt), 'publish_clock': self.o.sim_clock,
-            'initial_positions': [float(x) for x in self.trajectory.start],
-            'diagnostics_period': DIAGNOSTICS_PERIOD},
-            remaps={'joint_states': PLANT_STATES})
-        # the generator relays the plant's states to the controller, each followed by the setpoint
-        # of the next state: every state is answered with the reference at its own stamp
-        generator = NodeSpec('setpoint_generator', [_resolve_executable('setpoint_generator', 'demo')], parameters={
-            **common, 'trajectory_file': str(self.plan_file.resolve()), 'relay_states_from': PLANT_STATES,
-            'relay_step': float(self.o.dt), 'qos_depth': PUBLISHER_DEPTH})
-        controller = NodeSpec('torque_controller', [_resolve_executable('torque_controller', 'demo')], parameters={
-            **common, 'control_law': law, 'kp': kp, 'kd': kd, 'use_sim_time': self.o.sim_clock,
-            'state_timeout': STATE_TIMEOUT, 'command_qos_depth': PUBLISHER_DEPTH,
-            'output_qos_depth': PUBLISHER_DEPTH})
-        return plant, generator, controller, kp, kd
+        arguments = {'model': self.model_source, 'law': law, 'kp': kp, 'kd': kd, 'dt': float(self.o.dt),
+                     'trajectory_file': str(self.plan_file.resolve()),
+                     'initial_positions': [float(x) for x in self.trajectory.start],
+                     'sim_clock': bool(self.o.sim_clock), 'qos_depth': PUBLISHER_DEPTH, 'record': False}
+        path = launch_dir() / LOOP_LAUNCH_FILE
+        try:
+            spec = load_launch_file(path, {k: _launch_argument(v) for k, v in arguments.items()})
+        except LaunchError as exc:
+            raise DemoError(f'the loop launch file: {exc}') from None
+        nodes = {n.name: n for n in spec.nodes}
+        missing = [n for n in ('simulated_plant', 'setpoint_generator', 'torque_controller') if n not in nodes]
+        if missing:
+            raise DemoError(f'{path}: no node named {", ".join(missing)} (the demo starts them in its own order)')
+        return nodes['simulated_plant'], nodes['setpoint_generator'], nodes['torque_controller'], kp, kd
 
     def run(self) -> int:
         t0 = time.monotonic()

@@ -1,54 +1,66 @@
-"""``robot-dynamics launch FILE.yaml``: start a set of nodes as separate processes.
+"""``robot-dynamics launch [PACKAGE] FILE.launch.yaml [NAME:=VALUE ...]``: start the nodes of a
+ROS 2 YAML launch file as separate processes, where ``ros2 launch`` is not installed.
 
-Each node runs as its own process in its own session (so it is signalled as a group, children
-included), with its parameters (written to a ROS parameters file), remaps and namespace. Every
-line it prints is echoed with a ``[name]`` prefix. Ctrl-C / SIGTERM, or the end of ``duration``,
-stops them all (SIGINT to each group, SIGKILL after ``stop_timeout``). The exit status is 1 if any
-node died (exited non-zero, or did not stop when asked), else 0. No ROS import here: this is the
-lightweight replacement for ``ros2 launch`` that the PyPI wheels lack; ``launch/*.launch.py``
-holds the same launches for a full ROS install.
+The file is ROS 2's own YAML launch format (the ``launch_yaml`` frontend with ``launch_ros``'s
+``node``), so the same file runs with ``ros2 launch robot_dynamics FILE.launch.yaml`` on a full ROS
+install. This module reads the subset the package needs, with the same rules (an unknown key or
+entity is refused, as ``ros2 launch`` refuses it)::
 
-By default every node keeps DDS on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the
-shipped Fast DDS profile) with a private, random ``ROS_DOMAIN_ID``
-(:func:`robot_dynamics.ros_env.localhost_environment`). For a real multi-machine setup turn either
-off: ``--no-localhost`` (DDS as the environment configures it) and ``--no-private-domain`` (the
-environment's ``ROS_DOMAIN_ID``, ROS's default 0 if unset) or ``--domain-id N``; or in the file,
-``localhost: false`` / ``private_domain: false``.
+    launch:
+      - arg: {name: law, default: computed_torque, description: ...}   # NAME:=VALUE overrides
+      - arg: {name: mode, default: a, choice: [{value: a}, {value: b}]}
+      - let: {name: tour, value: $(find-pkg-share robot_dynamics)/config/trajectories/ur5e_tour.yaml}
+      - set_env: {name: MY_VAR, value: x}          # for every process started after it
+      - node:
+          pkg: robot_dynamics                       # the executable: <pkg prefix>/lib/<pkg>/<exec>
+          exec: simulated_plant
+          name: plant                               # ROS node name (-r __node:=) and output prefix
+          namespace: /arm
+          param:
+            - {name: dt, value: $(var dt)}          # one parameter ...
+            - {from: $(dirname)/plant.yaml}         # ... or a ROS 2 parameters file
+          remap:
+            - {from: joint_states, to: joint_states_plant}
+          args: --flag value                        # before --ros-args (shell-like split)
+          ros_args: --log-level debug               # after --ros-args
+          env: [{name: MY_VAR, value: y}]
+          output: screen                            # accepted; output is always echoed and logged
+          on_exit: shutdown                         # when it exits (even cleanly), stop the others
+          if: $(var record)                         # (or unless:) true/false/1/0
+      - executable: {cmd: python3 my_tool.py --x, name: tool}    # any command, no ROS arguments
 
-The launch file (YAML)::
+Substitutions: ``$(var NAME)``, ``$(env NAME [DEFAULT])``, ``$(optenv NAME [DEFAULT])``,
+``$(dirname)``, ``$(filename)``, ``$(find-pkg-share PKG)``, ``$(find-pkg-prefix PKG)``. Every
+launch argument is a string (``default:`` must be quoted where YAML would read a number); a
+parameter value that is a string is substituted, then read with YAML rules as ``ros2 launch``
+does (``'0.001'`` is a double, ``'[400.0]'`` a double array, ``ur5e`` a string). Doubles need a
+decimal point: ROS refuses an integer for a double parameter.
 
-    arguments: {model: ur5e}          # defaults of $(var NAME); override with NAME:=VALUE
-    duration: 30.0                    # optional, s of wall time, then stop everything
-    stop_timeout: 10.0                # s to wait after SIGINT before SIGKILL
-    localhost: true                   # keep DDS on loopback (default)
-    private_domain: true              # a random ROS_DOMAIN_ID (default)
-    environment: {MY_VAR: value}      # added to every node's environment
-    nodes:
-      - name: plant                   # output prefix and ROS node name (-r __node:=plant)
-        executable: simulated_plant   # a console script (next to this Python, or on PATH) ...
-        # command: [python3, my_node.py, --flag]   # ... or any command line
-        parameters: {model: $(var model), mode: lockstep, dt: 0.001}
-        parameters_file: $(dirname)/plant.yaml     # optional, a ROS 2 parameters file
-        remaps: {effort_commands: /arm/effort}
-        namespace: /arm
-        args: []                      # extra arguments before --ros-args
-        required: false               # true: when it exits (even cleanly), stop the others
-        ros_args: true                # append --ros-args (default: true for executable, false for command)
+What the ROS format has no key for is a command-line option: ``--duration`` (wall s, then stop
+everything), ``--stop-timeout`` (SIGINT to SIGKILL), ``--log-dir``. Each node runs in its own
+session (signalled as a group, children included) with its parameters in a ROS parameters file
+in the log folder; every line it prints is echoed with a ``[name]`` prefix. Ctrl-C / SIGTERM,
+``--duration``, a node dying or an ``on_exit: shutdown`` node ending stops them all. The exit
+status is 1 if any node died (exited non-zero, or did not stop when asked), else 0. Logs and
+parameter files go to ``--log-dir``, by default a folder in ROS's log directory
+(``$ROS_LOG_DIR``, ``$ROS_HOME/log`` or ``~/.ros/log``), as ``ros2 launch`` does.
 
-Substitutions in any string: ``$(var NAME)``, ``$(env NAME)`` / ``$(env NAME default)``,
-``$(dirname)`` (the launch file's folder), ``$(find-pkg-share robot_dynamics)``. A string that is a
-single substitution takes the value's type (``dt:=0.002`` stays a float). Doubles need a decimal
-point (``1.0``, not ``1``): ROS refuses an integer for a double parameter.
+DDS: an exported (or ``set_env``) ``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and Fast DDS
+profile (``FASTDDS_DEFAULT_PROFILES_FILE``) are used as they are; what is not set is filled in to
+keep DDS on this machine: a private random ``ROS_DOMAIN_ID`` (1-101), discovery range
+``LOCALHOST`` and the shipped loopback profile
+(:func:`robot_dynamics.ros_env.localhost_environment`). ``--domain-id N`` sets the domain;
+``--no-localhost`` and ``--no-private-domain`` leave those variables to the environment (ROS's
+defaults where unset). The values used, and where each came from, are printed.
 """
 from __future__ import annotations
 
 import os
 import re
-import shutil
+import shlex
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -58,226 +70,404 @@ import yaml
 
 from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 from robot_dynamics.exceptions import RobotDynamicsError
-from robot_dynamics.ros_env import localhost_environment
+from robot_dynamics.paths import PACKAGE, ExecutableNotFound, ament_prefix, dds_profile, find_executable
+from robot_dynamics.ros_env import pick_domain_id
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file, load_yaml_text
 
-_NODE_KEYS = {'name', 'executable', 'command', 'parameters', 'parameters_file', 'remaps', 'namespace',
-              'args', 'required', 'ros_args', 'environment'}
-_TOP_KEYS = {'arguments', 'duration', 'stop_timeout', 'localhost', 'private_domain', 'environment',
-             'nodes', 'description'}
 _NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 _SUBST_RE = re.compile(r'\$\(([^()]*)\)')
 # exit codes that mean "stopped by the signal we sent" (negative: killed by it; 128+n: shell style)
 _CLEAN_STOP = {0, -signal.SIGINT, -signal.SIGTERM, 128 + signal.SIGINT, 128 + signal.SIGTERM}
+ENTITIES = ('arg', 'let', 'set_env', 'node', 'executable')
+_CONDITION_KEYS = {'if', 'unless'}
+_NODE_KEYS = {'pkg', 'exec', 'name', 'namespace', 'param', 'remap', 'args', 'ros_args', 'env', 'output',
+              'on_exit'} | _CONDITION_KEYS
+_EXECUTABLE_KEYS = {'cmd', 'name', 'env', 'output', 'on_exit', 'cwd'} | _CONDITION_KEYS
+_OUTPUTS = ('screen', 'log', 'both')
+DOMAIN = 'ROS_DOMAIN_ID'
+RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+PROFILE = 'FASTDDS_DEFAULT_PROFILES_FILE'
+PROFILE_OLD = 'FASTRTPS_DEFAULT_PROFILES_FILE'     # the name Fast DDS 2.x also reads
 
 
 class LaunchError(RobotDynamicsError, ValueError):
-    """A launch file that cannot be run: the message names the file, the node and the field."""
+    """A launch file that cannot be run: the message names the file, the entity and the field."""
+
+
+class LaunchArgumentError(LaunchError):
+    """The command line's launch arguments (NAME:=VALUE) do not fit the file."""
 
 
 @dataclass
 class NodeSpec:
-    """One process to start."""
+    """One process to start.
 
-    name: str
+    ``params`` holds the node's ``param`` entries in file order: a dict of values or the Path of a
+    parameters file; later entries override earlier ones, as with ``ros2 launch``.
+    """
+
+    name: str                         # output prefix (and -r __node:= when node_name is set)
     command: list                     # argv before the ROS arguments
-    parameters: dict = field(default_factory=dict)
-    parameters_files: list = field(default_factory=list)
+    params: list = field(default_factory=list)
     remaps: dict = field(default_factory=dict)
     namespace: str = ''
-    required: bool = False
-    ros_args: bool = True
+    required: bool = False            # on_exit: shutdown
+    ros_args: bool = True             # a `node` (True) or an `executable` (False)
     environment: dict = field(default_factory=dict)
+    node_name: str | None = None
+    extra_ros_args: list = field(default_factory=list)
+    cwd: str | None = None
 
-    def argv(self, params_dir) -> list:
-        """The full command line; the parameters go to a file in ``params_dir``."""
+    def __post_init__(self):
+        if self.node_name is None and self.ros_args:
+            self.node_name = self.name
+
+    @property
+    def parameters(self) -> dict:
+        """The values given in the file (parameters files not read), later entries winning."""
+        out = {}
+        for p in self.params:
+            if isinstance(p, dict):
+                out.update(p)
+        return out
+
+    def params_files(self, params_dir) -> list:
+        """[(path, YAML text or None for a given file)] in order: a file per values entry."""
+        files, k = [], 0
+        for p in self.params:
+            if isinstance(p, dict):
+                k += 1
+                path = Path(params_dir) / f'{self.name}.params{"" if k == 1 else f"-{k}"}.yaml'
+                files.append((path, yaml.safe_dump({'/**': {'ros__parameters': p}}, sort_keys=False)))
+            else:
+                files.append((Path(p), None))
+        return files
+
+    def argv(self, params_dir, write=True) -> list:
+        """The full command line; the parameter values go to files in ``params_dir`` (written
+        only when ``write``)."""
         cmd = list(self.command)
         if not self.ros_args:
             return cmd
-        cmd += ['--ros-args', '-r', f'__node:={self.name}']
+        cmd += ['--ros-args']
+        if self.node_name:
+            cmd += ['-r', f'__node:={self.node_name}']
         if self.namespace:
             cmd += ['-r', f'__ns:={self.namespace}']
-        for path in self.parameters_files:
-            cmd += ['--params-file', str(path)]
-        if self.parameters:
-            path = Path(params_dir) / f'{self.name}.params.yaml'
-            path.write_text(yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=False))
+        for path, text in self.params_files(params_dir):
+            if text is not None and write:
+                path.write_text(text)
             cmd += ['--params-file', str(path)]
         for src, dst in self.remaps.items():
             cmd += ['-r', f'{src}:={dst}']
-        return cmd
+        return cmd + list(self.extra_ros_args)
 
 
 @dataclass
 class LaunchSpec:
     nodes: list
-    duration: float | None = None
-    stop_timeout: float = 10.0
-    localhost: bool = True
-    private_domain: bool = True
-    environment: dict = field(default_factory=dict)
+    environment: dict = field(default_factory=dict)     # set_env entries, in effect for every node
+    arguments: dict = field(default_factory=dict)       # {name: (value, description)} of every `arg`
     source: str = '<launch>'
+    stop_timeout: float = 10.0
 
 
 # --- the file -------------------------------------------------------------------------------
 
-def _substitute(value, variables, dirname, where):
-    """Apply $(...) substitutions to every string inside ``value``."""
-    if isinstance(value, dict):
-        return {k: _substitute(v, variables, dirname, f'{where}.{k}') for k, v in value.items()}
-    if isinstance(value, list):
-        return [_substitute(v, variables, dirname, f'{where}[{i}]') for i, v in enumerate(value)]
-    if not isinstance(value, str) or '$(' not in value:
-        return value
+class _Context:
+    """What the entities read so far have defined: launch configurations and environment."""
 
-    def one(expr):
-        parts = expr.split()
+    def __init__(self, source, dirname, filename, given, base_env):
+        self.source = source
+        self.dirname = str(dirname)
+        self.filename = filename
+        self.given = dict(given)              # NAME:=VALUE from the command line
+        self.configs = {}                     # launch configurations ($(var NAME)), all strings
+        self.env = dict(os.environ if base_env is None else base_env)
+        self.set_env = {}
+        self.declared = {}
+
+    def expand(self, text, where) -> str:
+        """``text`` with every ``$(...)`` replaced (the result is a string)."""
+        if not isinstance(text, str):
+            raise LaunchError(f'{where}: must be a string, got {text!r} (quote it in the YAML)')
+        return _SUBST_RE.sub(lambda m: self._one(m.group(1), where), text)
+
+    def _one(self, expr, where) -> str:
+        try:
+            parts = shlex.split(expr)
+        except ValueError as exc:
+            raise LaunchError(f'{where}: cannot read the substitution $({expr}) ({exc})') from None
         if not parts:
             raise LaunchError(f'{where}: empty substitution $()')
         kind, args = parts[0], parts[1:]
         if kind == 'var' and len(args) == 1:
-            if args[0] not in variables:
-                raise LaunchError(f'{where}: $(var {args[0]}) is not defined; add it under `arguments:` '
-                                  f'or pass {args[0]}:=VALUE (defined: {", ".join(sorted(variables)) or "none"})')
-            return variables[args[0]]
-        if kind == 'env' and len(args) in (1, 2):
-            if args[0] in os.environ:
-                return os.environ[args[0]]
+            if args[0] not in self.configs:
+                known = ', '.join(sorted(self.configs)) or 'none'
+                raise LaunchError(f'{where}: $(var {args[0]}) is not defined; declare it with an `arg` (or `let`) '
+                                  f'before this entity, or pass {args[0]}:=VALUE (defined: {known})')
+            return self.configs[args[0]]
+        if kind in ('env', 'optenv') and len(args) in (1, 2):
+            if args[0] in self.env:
+                return self.env[args[0]]
             if len(args) == 2:
                 return args[1]
-            raise LaunchError(f'{where}: environment variable {args[0]} is not set (use $(env {args[0]} DEFAULT))')
+            if kind == 'optenv':
+                return ''
+            raise LaunchError(f'{where}: environment variable {args[0]} is not set '
+                              f'(use $(env {args[0]} DEFAULT) or $(optenv {args[0]}))')
         if kind == 'dirname' and not args:
-            return str(dirname)
-        if kind == 'find-pkg-share' and args == ['robot_dynamics']:
-            from robot_dynamics.paths import share_dir
-            return str(share_dir())
+            return self.dirname
+        if kind == 'filename' and not args:
+            return self.filename
+        if kind in ('find-pkg-share', 'find-pkg-prefix') and len(args) == 1:
+            return str(_package_dir(args[0], share=kind == 'find-pkg-share', where=where))
         raise LaunchError(f'{where}: unknown substitution $({expr}) (known: $(var NAME), $(env NAME [DEFAULT]), '
-                          f'$(dirname), $(find-pkg-share robot_dynamics))')
-
-    whole = _SUBST_RE.fullmatch(value)
-    if whole:
-        return one(whole.group(1))        # keeps the value's type
-    return _SUBST_RE.sub(lambda m: str(one(m.group(1))), value)
+                          f'$(optenv NAME [DEFAULT]), $(dirname), $(filename), $(find-pkg-share PKG), '
+                          f'$(find-pkg-prefix PKG))')
 
 
-def _resolve_executable(name, where):
-    here = Path(sys.executable).parent / name
-    if here.exists():
-        return str(here)
-    found = shutil.which(name)
-    if found:
-        return found
-    raise LaunchError(f'{where}: executable {name!r} not found next to {sys.executable} nor on PATH '
-                      f'(robot_dynamics executables: torque_controller, simulated_plant, setpoint_generator, '
-                      f'mcap_recorder, bag_player; or give `command: [...]`)')
+def _package_dir(package, share, where) -> Path:
+    """``$(find-pkg-share PKG)`` / ``$(find-pkg-prefix PKG)``: from the ament index; for this
+    package also without one (a source checkout or a pip install)."""
+    prefix = ament_prefix(package)
+    if prefix is not None:
+        return prefix / 'share' / package if share else prefix
+    if package == PACKAGE:
+        from robot_dynamics.paths import share_dir
+        shared = share_dir()
+        return shared if share else (shared.parents[1] if shared.parent.name == 'share' else Path(sys.prefix))
+    raise LaunchError(f'{where}: package {package!r} is not in the ament index '
+                      f'(AMENT_PREFIX_PATH={os.environ.get("AMENT_PREFIX_PATH", "") or "unset"}); '
+                      f'source its install/setup.bash')
 
 
-def _bool(value, where):
-    if not isinstance(value, bool):
-        raise LaunchError(f'{where}: must be true or false, got {value!r}')
-    return value
+def _typed(text):
+    """A parameter value given as a string, read with YAML rules (as ``ros2 launch`` does)."""
+    try:
+        value = load_yaml_text(text, 'a parameter value')
+    except YAMLInputError:
+        return text
+    if isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, list) and all(isinstance(v, (bool, int, float, str)) for v in value):
+        return value
+    return text
 
 
-def _mapping(value, where):
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise LaunchError(f'{where}: must be a mapping, got {value!r}')
-    return value
+def _param_value(raw, ctx, where):
+    if isinstance(raw, str):
+        return _typed(ctx.expand(raw, where))
+    if isinstance(raw, (bool, int, float)):
+        return raw
+    if isinstance(raw, list):
+        out = [_typed(ctx.expand(v, f'{where}[{i}]')) if isinstance(v, str) else v for i, v in enumerate(raw)]
+        kinds = {type(v) for v in out}
+        if any(k not in (bool, int, float, str) for k in kinds) or len(kinds) > 1:
+            raise LaunchError(f'{where}: a list parameter must hold values of one type (all doubles, '
+                              f'all integers, all strings or all booleans), got {out!r}')
+        return out
+    raise LaunchError(f'{where}: value must be a scalar or a list, got {raw!r}')
 
 
-def parse_launch(data, *, source='<launch>', dirname='.', arguments=None) -> LaunchSpec:
-    """A :class:`LaunchSpec` from the launch file's mapping (format: module docstring).
+def _keys(body, allowed, where, entity):
+    if not isinstance(body, dict):
+        raise LaunchError(f'{where}: `{entity}` must be a mapping of attributes, got {body!r}')
+    extra = set(body) - allowed
+    if extra:
+        raise LaunchError(f'{where}: unknown attribute(s) {sorted(extra)} of `{entity}` '
+                          f'(allowed: {", ".join(sorted(allowed))})')
 
-    ``arguments`` ({name: value}) override the file's ``arguments:`` defaults.
-    """
-    if not isinstance(data, dict):
-        raise LaunchError(f'{source}: a launch file must be a mapping with a `nodes:` list')
-    unknown = set(data) - _TOP_KEYS
-    if unknown:
-        raise LaunchError(f'{source}: unknown keys {sorted(unknown)} (allowed: {", ".join(sorted(_TOP_KEYS))})')
-    variables = dict(_mapping(data.get('arguments'), f'{source}: arguments'))
-    for k, v in (arguments or {}).items():
-        if k not in variables:
-            raise LaunchError(f'{source}: argument {k!r} given on the command line is not declared under '
-                              f'`arguments:` (declared: {", ".join(sorted(variables)) or "none"})')
-        variables[k] = v
-    data = _substitute({k: v for k, v in data.items() if k != 'arguments'}, variables, dirname, source)
-    nodes_raw = data.get('nodes')
-    if not isinstance(nodes_raw, list) or not nodes_raw:
-        raise LaunchError(f'{source}: `nodes:` must be a non-empty list')
-    nodes, names = [], set()
-    for i, raw in enumerate(nodes_raw, start=1):
-        where = f'{source}: node {i}'
-        if not isinstance(raw, dict):
-            raise LaunchError(f'{where}: must be a mapping with name and executable (or command)')
-        if raw.get('name'):
-            where = f'{source}: node {raw["name"]!r}'
-        extra = set(raw) - _NODE_KEYS
-        if extra:
-            raise LaunchError(f'{where}: unknown keys {sorted(extra)} (allowed: {", ".join(sorted(_NODE_KEYS))})')
-        name = raw.get('name')
-        if not isinstance(name, str) or not _NAME_RE.match(name):
-            raise LaunchError(f'{where}: `name` must be a ROS node name (letters, digits, _; starting '
-                              f'with a letter), got {name!r}')
-        if name in names:
-            raise LaunchError(f'{where}: the name {name!r} is used twice')
-        names.add(name)
-        has_exe, has_cmd = 'executable' in raw, 'command' in raw
-        if has_exe == has_cmd:
-            raise LaunchError(f'{where}: give exactly one of `executable` (a console script) or `command` (a list)')
-        if has_exe:
-            if not isinstance(raw['executable'], str):
-                raise LaunchError(f'{where}: executable must be a string, got {raw["executable"]!r}')
-            command = [_resolve_executable(raw['executable'], where)]
-        else:
-            cmd = raw['command']
-            if isinstance(cmd, str):
-                cmd = cmd.split()
-            if not isinstance(cmd, list) or not cmd:
-                raise LaunchError(f'{where}: command must be a non-empty list, got {raw["command"]!r}')
-            command = [str(c) for c in cmd]
-            if command[0] in ('python', 'python3'):
-                command[0] = sys.executable      # this venv's Python
-        args = raw.get('args', [])
-        if not isinstance(args, list):
-            raise LaunchError(f'{where}: args must be a list, got {args!r}')
-        command += [str(a) for a in args]
-        ros_args = _bool(raw.get('ros_args', has_exe), f'{where}: ros_args')
-        parameters = _mapping(raw.get('parameters'), f'{where}: parameters')
-        remaps = {str(k): str(v) for k, v in _mapping(raw.get('remaps'), f'{where}: remaps').items()}
-        pfiles = raw.get('parameters_file', [])
-        pfiles = [pfiles] if isinstance(pfiles, str) else list(pfiles)
-        resolved = []
-        for p in pfiles:
-            path = Path(p) if Path(p).is_absolute() else Path(dirname) / p
+
+def _str_attr(body, key, ctx, where, required=False):
+    if key not in body:
+        if required:
+            raise LaunchError(f'{where}: `{key}` is required')
+        return None
+    return ctx.expand(body[key], f'{where}: {key}')
+
+
+def _entries(body, key, where, attrs):
+    """A list-of-mappings attribute (param, remap, env, choice)."""
+    items = body.get(key, [])
+    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+        raise LaunchError(f'{where}: `{key}` must be a list of mappings ({", ".join(attrs)}), got {items!r}')
+    return items
+
+
+def _condition(body, ctx, where) -> bool:
+    """The entity's ``if`` / ``unless``: True when it is to be run."""
+    for key, want in (('if', True), ('unless', False)):
+        if key in body:
+            text = ctx.expand(body[key], f'{where}: {key}').strip().lower()
+            if text not in ('true', 'false', '1', '0'):
+                raise LaunchError(f'{where}: `{key}` must come out as true, false, 1 or 0, got {text!r}')
+            if (text in ('true', '1')) != want:
+                return False
+    return True
+
+
+def _env_entries(body, ctx, where) -> dict:
+    out = {}
+    for i, e in enumerate(_entries(body, 'env', where, ('name', 'value')), start=1):
+        w = f'{where}: env {i}'
+        _keys(e, {'name', 'value'}, w, 'env')
+        out[_str_attr(e, 'name', ctx, w, True)] = _str_attr(e, 'value', ctx, w, True)
+    return out
+
+
+def _on_exit(body, ctx, where) -> bool:
+    value = _str_attr(body, 'on_exit', ctx, where)
+    if value not in (None, 'shutdown'):
+        raise LaunchError(f'{where}: on_exit must be `shutdown` (the only value ros2 launch knows), got {value!r}')
+    return value == 'shutdown'
+
+
+def _output(body, ctx, where):
+    value = _str_attr(body, 'output', ctx, where)
+    if value is not None and value not in _OUTPUTS:
+        raise LaunchError(f'{where}: output must be one of {", ".join(_OUTPUTS)}, got {value!r}')
+
+
+def _node(body, ctx, where) -> NodeSpec | None:
+    _keys(body, _NODE_KEYS, where, 'node')
+    if not _condition(body, ctx, where):
+        return None
+    exe = _str_attr(body, 'exec', ctx, where, required=True)
+    pkg = _str_attr(body, 'pkg', ctx, where)
+    name = _str_attr(body, 'name', ctx, where)
+    if name is not None and not _NAME_RE.match(name):
+        raise LaunchError(f'{where}: `name` must be a ROS node name (letters, digits, _; starting with a '
+                          f'letter), got {name!r}')
+    where = f'{ctx.source}: node {name or exe!r}'
+    try:
+        command = [str(find_executable(exe, pkg))]
+    except ExecutableNotFound as exc:
+        raise LaunchError(f'{where}: {exc}') from None
+    command += shlex.split(_str_attr(body, 'args', ctx, where) or '')
+    namespace = _str_attr(body, 'namespace', ctx, where) or ''
+    if namespace and not namespace.startswith('/'):
+        namespace = '/' + namespace          # ros2 launch makes it absolute too
+    params = []
+    for i, entry in enumerate(_entries(body, 'param', where, ('name', 'value', 'from')), start=1):
+        w = f'{where}: param {i}'
+        if 'from' in entry:
+            _keys(entry, {'from'}, w, 'param (from a file)')
+            path = Path(ctx.expand(entry['from'], f'{w}: from'))
             if not path.is_file():
-                raise LaunchError(f'{where}: parameters_file {str(p)!r} not found (looked at {path})')
-            resolved.append(path)
-        namespace = raw.get('namespace', '') or ''
-        if (parameters or remaps or resolved or namespace) and not ros_args:
-            raise LaunchError(f'{where}: parameters, remaps and namespace need ros_args: true')
-        env = {str(k): str(v) for k, v in _mapping(raw.get('environment'), f'{where}: environment').items()}
-        nodes.append(NodeSpec(name=name, command=command, parameters=parameters, parameters_files=resolved,
-                              remaps=remaps, namespace=str(namespace),
-                              required=_bool(raw.get('required', False), f'{where}: required'),
-                              ros_args=ros_args, environment=env))
-    duration = data.get('duration')
-    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0):
-        raise LaunchError(f'{source}: duration must be a number of seconds > 0, got {duration!r}')
-    stop_timeout = data.get('stop_timeout', 10.0)
-    if isinstance(stop_timeout, bool) or not isinstance(stop_timeout, (int, float)) or stop_timeout <= 0:
-        raise LaunchError(f'{source}: stop_timeout must be a number of seconds > 0, got {stop_timeout!r}')
-    return LaunchSpec(nodes=nodes, duration=None if duration is None else float(duration),
-                      stop_timeout=float(stop_timeout),
-                      localhost=_bool(data.get('localhost', True), f'{source}: localhost'),
-                      private_domain=_bool(data.get('private_domain', True), f'{source}: private_domain'),
-                      environment={str(k): str(v) for k, v in
-                                   _mapping(data.get('environment'), f'{source}: environment').items()},
-                      source=source)
+                raise LaunchError(f'{w}: parameters file {str(path)!r} not found (a relative path is read from '
+                                  f'the current folder; $(dirname)/FILE is beside the launch file)')
+            params.append(path)
+        else:
+            _keys(entry, {'name', 'value'}, w, 'param')
+            pname = _str_attr(entry, 'name', ctx, w, required=True)
+            if 'value' not in entry:
+                raise LaunchError(f'{w}: param {pname!r} needs a `value` (or use `from:` for a parameters file)')
+            value = _param_value(entry['value'], ctx, f'{w} ({pname}): value')
+            if params and isinstance(params[-1], dict):
+                params[-1][pname] = value
+            else:
+                params.append({pname: value})
+    remaps = {}
+    for i, entry in enumerate(_entries(body, 'remap', where, ('from', 'to')), start=1):
+        w = f'{where}: remap {i}'
+        _keys(entry, {'from', 'to'}, w, 'remap')
+        remaps[_str_attr(entry, 'from', ctx, w, True)] = _str_attr(entry, 'to', ctx, w, True)
+    _output(body, ctx, where)
+    return NodeSpec(name=name or Path(exe).name, command=command, params=params, remaps=remaps,
+                    namespace=namespace, required=_on_exit(body, ctx, where), ros_args=True,
+                    environment=_env_entries(body, ctx, where), node_name=name or '',
+                    extra_ros_args=shlex.split(_str_attr(body, 'ros_args', ctx, where) or ''))
 
 
-def load_launch_file(path, arguments=None) -> LaunchSpec:
+def _executable(body, ctx, where) -> NodeSpec | None:
+    _keys(body, _EXECUTABLE_KEYS, where, 'executable')
+    if not _condition(body, ctx, where):
+        return None
+    command = shlex.split(_str_attr(body, 'cmd', ctx, where, required=True))
+    if not command:
+        raise LaunchError(f'{where}: `cmd` is empty')
+    if command[0] in ('python', 'python3'):
+        command[0] = sys.executable          # this environment's Python
+    name = _str_attr(body, 'name', ctx, where) or Path(command[0]).name
+    _output(body, ctx, where)
+    return NodeSpec(name=name, command=command, required=_on_exit(body, ctx, where), ros_args=False,
+                    environment=_env_entries(body, ctx, where), cwd=_str_attr(body, 'cwd', ctx, where))
+
+
+def parse_launch(data, *, source='<launch>', dirname='.', filename='', arguments=None, env=None) -> LaunchSpec:
+    """A :class:`LaunchSpec` from a parsed ROS 2 YAML launch file (format: module docstring).
+
+    ``arguments`` ({name: value}, from NAME:=VALUE) set the `arg` entities; ``env`` is the
+    environment ``$(env ...)`` reads (default: this process's).
+    """
+    if not isinstance(data, dict) or set(data) != {'launch'}:
+        raise LaunchError(f'{source}: a ROS 2 YAML launch file has one root key, `launch:`, holding a list of '
+                          f'entities ({", ".join(ENTITIES)}); got {sorted(data) if isinstance(data, dict) else data!r}')
+    items = data['launch']
+    if isinstance(items, dict) and set(items) == {'children'}:
+        items = items['children']
+    if not isinstance(items, list):
+        raise LaunchError(f'{source}: `launch:` must be a list of entities')
+    ctx = _Context(source, dirname, filename, {k: str(v) for k, v in (arguments or {}).items()}, env)
+    nodes = []
+    for i, item in enumerate(items, start=1):
+        where = f'{source}: entity {i}'
+        if not isinstance(item, dict) or len(item) != 1:
+            raise LaunchError(f'{where}: each entity is a mapping with one key, its type '
+                              f'({", ".join(ENTITIES)}), got {item!r}')
+        (kind, body), = item.items()
+        where = f'{source}: {kind} (entity {i})'
+        if kind == 'arg':
+            _keys(body, {'name', 'default', 'description', 'choice'}, where, 'arg')
+            name = body.get('name')
+            if not isinstance(name, str):
+                raise LaunchError(f'{where}: `name` (a string) is required')
+            if name in ctx.given:
+                value = ctx.given[name]
+            elif 'default' in body:
+                value = ctx.expand(body['default'], f'{where}: default')
+            else:
+                raise LaunchArgumentError(f'{source}: launch argument {name!r} has no default and was not given: '
+                                          f'pass {name}:=VALUE')
+            choices = [c.get('value') for c in _entries(body, 'choice', where, ('value',))]
+            if choices and value not in choices:
+                error = LaunchArgumentError if name in ctx.given else LaunchError
+                raise error(f'{source}: launch argument {name!r} is {value!r}, not one of {choices}')
+            ctx.configs[name] = value
+            ctx.declared[name] = (value, body.get('description', ''))
+        elif kind == 'let':
+            _keys(body, {'name', 'value'}, where, 'let')
+            name = _str_attr(body, 'name', ctx, where, True)
+            ctx.configs[name] = _str_attr(body, 'value', ctx, where, True)
+        elif kind == 'set_env':
+            _keys(body, {'name', 'value'}, where, 'set_env')
+            name = _str_attr(body, 'name', ctx, where, True)
+            ctx.env[name] = ctx.set_env[name] = _str_attr(body, 'value', ctx, where, True)
+        elif kind in ('node', 'executable'):
+            spec = (_node if kind == 'node' else _executable)(body, ctx, where)
+            if spec is not None:
+                # set_env applies to what comes after it; a node's own env wins
+                spec.environment = {**{k: v for k, v in ctx.set_env.items()}, **spec.environment}
+                nodes.append(spec)
+        else:
+            raise LaunchError(f'{where}: `{kind}` is not supported by robot-dynamics launch (it reads '
+                              f'{", ".join(ENTITIES)}); use ros2 launch for the rest of the format')
+    undeclared = sorted(set(ctx.given) - set(ctx.declared))
+    if undeclared:
+        raise LaunchArgumentError(f'{source}: argument(s) {", ".join(map(repr, undeclared))} given on the command line '
+                          f'are not declared by an `arg` (declared: {", ".join(sorted(ctx.declared)) or "none"})')
+    if not nodes:
+        raise LaunchError(f'{source}: no node or executable to start')
+    names = set()
+    for n in nodes:
+        if n.name in names:
+            raise LaunchError(f'{source}: the name {n.name!r} is used twice (give each node its own `name`)')
+        names.add(n.name)
+    return LaunchSpec(nodes=nodes, environment=dict(ctx.set_env), arguments=ctx.declared, source=source)
+
+
+def load_launch_file(path, arguments=None, env=None) -> LaunchSpec:
     p = Path(path)
     try:
         data = load_yaml_file(p)
@@ -285,30 +475,89 @@ def load_launch_file(path, arguments=None) -> LaunchSpec:
         raise LaunchError(f'{p}: cannot read the launch file ({exc.strerror})') from None
     except YAMLInputError as exc:   # one line that starts with the file name
         raise LaunchError(str(exc)) from None
-    return parse_launch(data, source=str(p), dirname=p.resolve().parent, arguments=arguments)
+    return parse_launch(data, source=str(p), dirname=p.resolve().parent, filename=str(p.resolve()),
+                        arguments=arguments, env=env)
 
 
-def launch_environment(base=None, *, localhost=True, private_domain=True, domain_id=None) -> dict:
-    """The environment the nodes run in.
+def find_launch_file(package, name) -> Path:
+    """``ros2 launch PACKAGE NAME``: the file under the package's share folder."""
+    share = _package_dir(package, share=True, where=f'package {package!r}')
+    found = [p for p in (share / 'launch' / name, share / name) if p.is_file()]
+    if not found and share.is_dir():     # anywhere under share/PACKAGE, hidden folders (.venv) aside
+        found = sorted(p for p in share.rglob(name)
+                       if p.is_file() and not any(part.startswith('.') for part in p.relative_to(share).parts))
+    if not found:
+        raise LaunchError(f'no launch file {name!r} in {share} (package {package!r})')
+    return found[0]
 
-    localhost: DDS on loopback (:func:`robot_dynamics.ros_env.localhost_environment`);
-    private_domain: a fresh random ROS_DOMAIN_ID; otherwise the base's (unset: ROS's default 0);
-    domain_id: this ROS_DOMAIN_ID, whatever the other two say.
+
+def launch_environment(base=None, *, localhost=True, private_domain=True, domain_id=None, file_env=None):
+    """(env, origins): the environment the nodes run in, and where each DDS variable came from.
+
+    An exported (in ``base``) ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE or Fast DDS profile is
+    kept; ``domain_id`` sets the domain; what is unset is filled in: a random private domain
+    (``private_domain``), LOCALHOST and the shipped loopback profile (``localhost``; the profile
+    only where the range is LOCALHOST). ``file_env`` names the variables the launch file set.
     """
     env = dict(os.environ if base is None else base)
-    if domain_id is None and not private_domain:
-        domain_id = int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None
-        if not localhost:
-            return env
-        if domain_id is None:
-            domain_id = 0
-    if localhost:
-        return localhost_environment(env, domain_id=domain_id)
-    if domain_id is None:
-        from robot_dynamics.ros_env import pick_domain_id
-        domain_id = pick_domain_id()
-    env['ROS_DOMAIN_ID'] = str(int(domain_id))
-    return env
+    file_env = file_env or {}
+
+    def given(k):
+        return 'set in the launch file' if k in file_env else 'exported'
+
+    origins = {}
+    if domain_id is not None:
+        env[DOMAIN], origins[DOMAIN] = str(int(domain_id)), '--domain-id'
+    elif env.get(DOMAIN):
+        origins[DOMAIN] = given(DOMAIN)
+    elif private_domain:
+        env[DOMAIN], origins[DOMAIN] = str(pick_domain_id()), 'private, random'
+    else:
+        env.pop(DOMAIN, None)
+        origins[DOMAIN] = 'unset: ROS default 0'
+    if env.get(RANGE):
+        origins[RANGE] = given(RANGE)
+    elif localhost:
+        env[RANGE], origins[RANGE] = 'LOCALHOST', 'launcher default'
+    else:
+        origins[RANGE] = 'unset'
+    if env.get(PROFILE) or env.get(PROFILE_OLD):
+        origins[PROFILE] = given(PROFILE if env.get(PROFILE) else PROFILE_OLD)
+    elif localhost and env.get(RANGE) == 'LOCALHOST':
+        env[PROFILE] = env[PROFILE_OLD] = str(dds_profile())
+        origins[PROFILE] = 'launcher default: loopback only'
+    else:
+        origins[PROFILE] = 'unset'
+    env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    if not any(env.get(k) for k in ('HOME', 'ROS_HOME', 'ROS_LOG_DIR')):
+        env['ROS_LOG_DIR'] = os.path.join(os.getcwd(), 'log')   # rclpy.init() needs one of them
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env, origins
+
+
+def describe_environment(env, origins) -> str:
+    """One line: each DDS variable's value and where it came from."""
+    def value(k):
+        if k == PROFILE:
+            return env.get(PROFILE) or env.get(PROFILE_OLD, '')
+        return env.get(k, '')
+    return ', '.join(f'{k}={value(k) or "(unset)"} ({origins[k]})' for k in (DOMAIN, RANGE, PROFILE))
+
+
+def ros_log_dir(env=None) -> Path:
+    """ROS's log directory: ``$ROS_LOG_DIR``, ``$ROS_HOME/log`` or ``~/.ros/log``."""
+    env = os.environ if env is None else env
+    if env.get('ROS_LOG_DIR'):
+        return Path(env['ROS_LOG_DIR'])
+    if env.get('ROS_HOME'):
+        return Path(env['ROS_HOME']) / 'log'
+    return Path(env.get('HOME') or Path.home()) / '.ros' / 'log'
+
+
+def default_log_dir(env=None) -> Path:
+    """A fresh folder for one launch in ROS's log directory (as ``ros2 launch`` makes one)."""
+    stamp = time.strftime('%Y-%m-%d-%H-%M-%S')
+    return ros_log_dir(env) / f'robot_dynamics_launch_{stamp}_{os.getpid()}'
 
 
 # --- running --------------------------------------------------------------------------------
@@ -390,15 +639,15 @@ class Launch:
         nodes: the NodeSpecs.
         env: the environment of every node (each adds its own ``environment``).
         output: a text stream for the prefixed output (None: only the log files).
-        log_dir: where ``<name>.log`` files (raw output) and parameter files go (default: a
-            temporary folder).
+        log_dir: where ``<name>.log`` files (raw output) and parameter files go (default: a new
+            folder in ROS's log directory, :func:`default_log_dir`).
         stop_timeout: s between SIGINT and SIGKILL.
     """
 
     def __init__(self, nodes, env=None, output=sys.stdout, log_dir=None, stop_timeout=10.0, colour=None):
         self.nodes = list(nodes)
         self.env = dict(os.environ if env is None else env)
-        self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix='rd_launch_'))
+        self.log_dir = Path(log_dir) if log_dir else default_log_dir(self.env)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.stop_timeout = float(stop_timeout)
         self.echo = _Echo(output, [n.name for n in self.nodes] + ['launch'], colour)
@@ -420,7 +669,7 @@ class Launch:
         log_path = self.log_dir / f'{spec.name}.log'
         try:
             proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                    env=env, start_new_session=True)
+                                    env=env, start_new_session=True, cwd=spec.cwd)
         except OSError as exc:
             raise LaunchError(f'node {spec.name!r}: cannot start {argv[0]} ({exc.strerror})') from None
         p = Process(spec, proc, log_path)
@@ -490,18 +739,19 @@ class Launch:
 
 
 def run(spec: LaunchSpec, env, *, output=sys.stdout, log_dir=None, duration=None, stop_event=None,
-        colour=None) -> int:
+        colour=None, origins=None) -> int:
     """Start everything, wait for the end (duration, a required node ending, a death, or
     ``stop_event``), stop everything; return the exit status (0 or 1)."""
     launch = Launch(spec.nodes, env, output=output, log_dir=log_dir, stop_timeout=spec.stop_timeout,
                     colour=colour)
-    duration = spec.duration if duration is None else duration
     stop_event = stop_event or threading.Event()
     launch.say(f'{len(spec.nodes)} nodes from {spec.source}; ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "(unset: 0)")}, '
                + ('DDS on loopback' if env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
                   else 'DDS as the environment configures it')
                + (f', stopping after {duration:g} s' if duration else ', Ctrl-C to stop')
                + f'; logs in {launch.log_dir}')
+    if origins:
+        launch.say(describe_environment(env, origins))
     t0 = time.monotonic()
     reason = None
     try:
@@ -540,45 +790,62 @@ def run(spec: LaunchSpec, env, *, output=sys.stdout, log_dir=None, duration=None
         return 1
     return 0
 
-
 def _parse_arguments(items):
+    """NAME:=VALUE items: {name: value string} (launch arguments are strings, as in ros2 launch)."""
     out = {}
     for item in items:
         if ':=' not in item:
-            raise LaunchError(f'argument {item!r}: expected NAME:=VALUE')
+            raise LaunchArgumentError(f'argument {item!r}: expected NAME:=VALUE')
         k, v = item.split(':=', 1)
-        try:
-            out[k] = load_yaml_text(v, f'argument {k}') if v != '' else ''
-        except YAMLInputError:
-            out[k] = v
-        if out[k] is None:
-            out[k] = v
+        out[k] = v
     return out
 
 
 def build_parser():
     parser = ArgumentParser(
         prog='robot-dynamics launch',
-        description='Start the nodes of a YAML launch file as separate processes, echo their output '
-                    'with a [name] prefix, stop them all on Ctrl-C/SIGTERM or after --duration. Exit '
-                    'status 1 if any node died. By default DDS stays on loopback with a private '
-                    'ROS_DOMAIN_ID; --no-localhost and --no-private-domain (or --domain-id) turn that '
-                    'off for a multi-machine setup.',
-        epilog='Launch file format: see `python -c "import robot_dynamics.launcher as l; print(l.__doc__)"` '
-               'or doc/demo.md. Example: robot-dynamics launch config/launch/ur5e_loop.yaml law:=pd_gravity')
-    parser.add_argument('file', help='the launch file (YAML)')
-    parser.add_argument('arguments', nargs='*', metavar='NAME:=VALUE', help='override an `arguments:` default')
+        description='Start the nodes of a ROS 2 YAML launch file (the format `ros2 launch` reads: arg, let, '
+                    'set_env, node, executable) as separate processes, echo their output with a [name] '
+                    'prefix, stop them all on Ctrl-C/SIGTERM or after --duration. Exit status 1 if any node '
+                    'died. An exported ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE or '
+                    'FASTDDS_DEFAULT_PROFILES_FILE is used as it is; what is unset is filled in to keep DDS on '
+                    'this machine (a private ROS_DOMAIN_ID, LOCALHOST, the shipped loopback profile); '
+                    '--no-localhost and --no-private-domain leave them to the environment.',
+        epilog='Format: doc/demo.md, or `python -c "import robot_dynamics.launcher as l; print(l.__doc__)"`. '
+               'Examples: robot-dynamics launch robot_dynamics ur5e_loop.launch.yaml law:=pd_gravity; '
+               'robot-dynamics launch launch/ur5e_loop.launch.yaml --duration 30')
+    parser.add_argument('file', help='the launch file (a path), or PACKAGE followed by the file name')
+    parser.add_argument('arguments', nargs='*', metavar='NAME:=VALUE',
+                        help='set a launch argument (an `arg` of the file)')
     parser.add_argument('--duration', type=float, help='stop everything after this many seconds (wall time)')
     parser.add_argument('--no-localhost', action='store_true',
-                        help='do not restrict DDS to loopback (for nodes on several machines)')
+                        help='do not fill in ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the loopback Fast DDS '
+                             'profile where unset (for nodes on several machines)')
     parser.add_argument('--no-private-domain', action='store_true',
-                        help="use the environment's ROS_DOMAIN_ID (ROS default 0 if unset) instead of a random one")
+                        help='do not pick a random ROS_DOMAIN_ID where unset (ROS default 0)')
     parser.add_argument('--domain-id', type=int, help='use this ROS_DOMAIN_ID (0-232; 0-101 keeps the default port mapping)')
-    parser.add_argument('--log-dir', help='where <node>.log files and parameter files go (default: a temp folder)')
-    parser.add_argument('--stop-timeout', type=float, help='seconds from SIGINT to SIGKILL (default: the file, else 10)')
+    parser.add_argument('--log-dir', help="where <node>.log files and parameter files go (default: a new folder "
+                                          "in ROS's log directory, $ROS_LOG_DIR or ~/.ros/log)")
+    parser.add_argument('--stop-timeout', type=float, default=10.0,
+                        help='seconds from SIGINT to SIGKILL (default: 10)')
     parser.add_argument('--print', dest='print_only', action='store_true',
-                        help='print the command lines and environment, start nothing')
+                        help='print the command lines, parameters and environment; start nothing, write nothing')
     return parser
+
+
+def _print_spec(spec, env, origins, log_dir, stream=None):
+    stream = stream or sys.stdout
+    where = Path(log_dir) if log_dir else Path('<log_dir>')
+    for n in spec.nodes:
+        stream.write(f'{n.name}: {" ".join(n.argv(where, write=False))}\n')
+        for k, v in n.environment.items():
+            stream.write(f'  env {k}={v}\n')
+        for path, text in n.params_files(where):
+            if text is not None:
+                stream.write(f'  {path}:\n' + ''.join(f'    {line}\n' for line in text.splitlines()))
+    for k in (DOMAIN, RANGE, PROFILE):
+        stream.write(f'{k}={env.get(k, "")}\n')
+    stream.write(f'# {describe_environment(env, origins)}\n')
 
 
 def main(argv=None) -> int:
@@ -586,32 +853,33 @@ def main(argv=None) -> int:
     args = build_parser().parse_intermixed_args(sys.argv[1:] if argv is None else argv)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         return usage_error(prog, f'--domain-id must be 0..232, got {args.domain_id}')
+    for name in ('duration', 'stop_timeout'):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            return usage_error(prog, f'--{name.replace("_", "-")} must be > 0, got {value}')
+    path, items = args.file, list(args.arguments)
     try:
-        overrides = _parse_arguments(args.arguments)
-    except LaunchError as exc:                       # the command line: a usage mistake
+        if items and ':=' not in items[0] and not Path(path).is_file():
+            path = find_launch_file(args.file, items.pop(0))      # PACKAGE FILE, as ros2 launch
+        overrides = _parse_arguments(items)
+    except LaunchArgumentError as exc:               # the command line: a usage mistake
         return usage_error(prog, exc)
-    try:
-        spec = load_launch_file(args.file)           # the file alone: a runtime failure if it is unusable
     except LaunchError as exc:
         return runtime_error(prog, exc)
-    if overrides:
-        try:
-            spec = load_launch_file(args.file, overrides)
-        except LaunchError as exc:                   # it is the command line's NAME:=VALUE that breaks it
-            return usage_error(prog, exc)
-    if args.stop_timeout is not None:
-        spec.stop_timeout = args.stop_timeout
+    try:
+        spec = load_launch_file(path, overrides)
+    except LaunchArgumentError as exc:               # NAME:=VALUE (or one missing): the command line's
+        return usage_error(prog, exc)
+    except LaunchError as exc:                       # the file: a runtime failure
+        return runtime_error(prog, exc)
+    spec.stop_timeout = args.stop_timeout
     env_base = dict(os.environ)
     env_base.update(spec.environment)
-    env = launch_environment(env_base, localhost=spec.localhost and not args.no_localhost,
-                             private_domain=spec.private_domain and not args.no_private_domain,
-                             domain_id=args.domain_id)
+    env, origins = launch_environment(env_base, localhost=not args.no_localhost,
+                                      private_domain=not args.no_private_domain, domain_id=args.domain_id,
+                                      file_env=spec.environment)
     if args.print_only:
-        tmp = Path(tempfile.mkdtemp(prefix='rd_launch_print_'))
-        for n in spec.nodes:
-            print(f'{n.name}: {" ".join(n.argv(tmp))}')
-        for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
-            print(f'{k}={env.get(k, "")}')
+        _print_spec(spec, env, origins, args.log_dir)
         return 0
     stop = threading.Event()
 
@@ -620,7 +888,7 @@ def main(argv=None) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return run(spec, env, duration=args.duration, stop_event=stop, log_dir=args.log_dir)
+        return run(spec, env, duration=args.duration, stop_event=stop, log_dir=args.log_dir, origins=origins)
     finally:
         for s, h in previous.items():
             signal.signal(s, h)

@@ -14,13 +14,13 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import yaml
 
+from robot_dynamics.paths import find_executable
 from robot_dynamics.ros_env import localhost_environment
 
 
@@ -33,11 +33,10 @@ def isolate_ros(domain_id=None) -> dict:
 
 
 def executable(name) -> str:
-    """Path of one of the package's console scripts, next to this Python."""
-    path = Path(sys.executable).parent / name
-    if not path.exists():
-        raise FileNotFoundError(f'{name} is not installed next to {sys.executable}; run `make venv`')
-    return str(path)
+    """Path of one of the package's executables, found where ROS, pip or PATH put it
+    (:func:`robot_dynamics.paths.find_executable`: the ament index's ``lib/robot_dynamics``
+    first, so under ``colcon test`` the nodes of the install space run)."""
+    return str(find_executable(name))
 
 
 def write_params_file(params: dict, directory=None, node_name='/**') -> str:

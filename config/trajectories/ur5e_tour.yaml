@@ -3,7 +3,7 @@
 # (shoulder_pan, shoulder_lift, elbow, wrist_1, wrist_2, wrist_3). rad, rad/s, rad/s^2, s.
 # `time` = when the segment ends, in s since the trajectory's start (t = 0).
 # Play it: setpoint_generator --ros-args -p model:=ur5e -p trajectory_file:=<this file>
-# (or robot-dynamics launch config/launch/setpoints_ur5e.yaml).
+# (or robot-dynamics launch robot_dynamics setpoints_ur5e.launch.yaml).
 name: ur5e_tour
 start: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]     # UR's "home": upper arm up, forearm level
 max_velocity: 1.2                                        # rad/s, every move unless it says otherwise

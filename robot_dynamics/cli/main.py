@@ -23,7 +23,7 @@ SUBCOMMANDS = {
     'play': ('robot_dynamics.nodes.bag_player:main', 'replay a bag onto its topics'),
     'bag': ('robot_dynamics.bag.cli:main', 'bag tools: `bag check BAG` validates a bag'),
     'analyze': ('robot_dynamics.analysis.cli:main', 'offline analysis of a bag: figures, plots, report'),
-    'launch': ('robot_dynamics.launcher:main', 'start a set of nodes from a YAML launch file'),
+    'launch': ('robot_dynamics.launcher:main', 'start the nodes of a ROS 2 YAML launch file (as ros2 launch)'),
     'dds-profile': ('robot_dynamics.dds_profile:main',
                     'write a Fast DDS profile confining DDS to one interface address (several hosts)'),
     'demo': ('robot_dynamics.demo:main', 'closed-loop demo: plant + controller + recorder + report'),

@@ -35,12 +35,12 @@ def ros_args_error(argv) -> str | None:
             try:
                 from robot_dynamics.yaml_io import load_yaml_file
                 data = load_yaml_file(path)
-                if isinstance(data, dict) and 'nodes' in data:
-                    hint = ('this is a robot-dynamics launch file: run it with '
-                            f'`robot-dynamics launch {path}`; ' + hint)
+                if isinstance(data, dict) and 'launch' in data:
+                    hint = ('this is a ROS 2 launch file: run it with '
+                            f'`robot-dynamics launch {path}` (or ros2 launch); ' + hint)
             except Exception:        # not YAML at all: rcl's reason says so
                 pass
-            reason = text.split('Error: ', 1)[-1]
+            reason = ' '.join(text.split('Error: ', 1)[-1].split())
             return f'--params-file {path}: not a ROS 2 parameters file ({reason}); {hint}'
         if 'remap rule' in text:
             text += ' (a remap is -r FROM:=TO, e.g. -r joint_states:=/arm/joint_states)'

@@ -5,17 +5,27 @@ setuptools on an idle machine, more when loaded) and three interpreter starts fr
 space. The build runs in a temporary folder, on a copy of the tree without .venv/.git/build
 output, so it never writes into the checkout.
 
+The build uses a Python that has every dependency but none of the package's scripts next to it
+(as a system Python under ROS has): a copy of the venv's layout whose ``bin/`` holds only
+``python3``. So the install space's scripts are the only ones there are.
+
 Checked: every console script declared in setup.py's ``CONSOLE_SCRIPTS`` is installed in
 ``install/robot_dynamics/lib/robot_dynamics/`` (where ``ros2 run`` looks), the ament index
-marker, package.xml and every bundled model are under ``share/``, ``robot-dynamics --help``
-runs from the install after ``. install/setup.sh``, and ``robot-dynamics models`` run from the
-install finds the models through the install's share folder, with the source tree made
-unimportable in that run.
+marker, package.xml, every bundled model and every launch file are under ``share/``,
+``robot-dynamics --help`` runs from the install after ``. install/setup.sh``, and
+``robot-dynamics models`` run from the install finds the models through the install's share
+folder, with the source tree made unimportable in that run. colcon is what a ROS user has
+(colcon-common-extensions): ``install/setup.bash`` is there and ``source install/setup.bash``
+puts the package in the ament index, ``colcon list`` lists it; ``robot-dynamics launch`` from the
+install finds the nodes in ``lib/robot_dynamics``; ``colcon test`` of a topic-level test passes
+with ``colcon test-result --all`` clean.
 """
 from __future__ import annotations
 
 import ast
 import os
+import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -46,6 +56,35 @@ sys.path_importer_cache.clear()
 pytestmark = pytest.mark.slow
 
 
+@pytest.fixture(scope='module')
+def bare_python(tmp_path_factory) -> Path:
+    """A Python with the venv's packages and libraries but nothing else in its ``bin/`` (where the
+    venv has the package's console scripts): ``<root>/bin/python3``, ``lib`` and ``share`` linked
+    to the venv's, the venv's ``pyvenv.cfg``."""
+    venv = Path(sys.prefix)
+    if not (venv / 'pyvenv.cfg').is_file():
+        pytest.skip(f'{sys.prefix} is not a venv')
+    root = tmp_path_factory.mktemp('bare_python')
+    (root / 'bin').mkdir()
+    shutil.copy(venv / 'pyvenv.cfg', root / 'pyvenv.cfg')
+    for d in ('lib', 'share'):
+        if (venv / d).exists():
+            (root / d).symlink_to(venv / d)
+    python = root / 'bin' / 'python3'
+    python.symlink_to(os.path.realpath(sys.executable))
+    proc = subprocess.run([str(python), '-c', 'import sys, rclpy, colcon_core; print(sys.executable)'],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == str(python), proc.stderr
+    assert sorted(os.listdir(root / 'bin')) == ['python3']
+    return python
+
+
+def bare_path() -> str:
+    """$PATH without the venv's bin/ (which holds the package's scripts)."""
+    venv_bin = str(Path(sys.executable).parent)
+    return os.pathsep.join(p for p in os.environ.get('PATH', '').split(os.pathsep) if p and p != venv_bin)
+
+
 def console_scripts() -> list[str]:
     """Executable names from setup.py's CONSOLE_SCRIPTS list (parsed, not imported)."""
     tree = ast.parse((REPO / 'setup.py').read_text())
@@ -63,20 +102,21 @@ def run(cmd, env, cwd, timeout=300, shell=False):
 
 
 @pytest.fixture(scope='module')
-def colcon_install(tmp_path_factory):
-    """Copy the sources, `colcon build` them; returns the install folder (the slow part)."""
-    colcon = Path(sys.executable).parent / 'colcon'
-    assert colcon.exists(), f'{colcon} is missing: colcon-core/colcon-ros are pinned in requirements.txt'
+def colcon_install(tmp_path_factory, bare_python):
+    """Copy the sources, `colcon build` them with the bare Python; returns the install folder."""
+    assert (Path(sys.executable).parent / 'colcon').exists(), 'colcon-common-extensions is pinned in requirements.txt'
+    colcon = [str(bare_python), '-c', 'import sys; from colcon_core.command import main; sys.exit(main())']
     root = tmp_path_factory.mktemp('colcon')
     src = root / 'src' / PACKAGE
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(*IGNORED))
-    env = dict(os.environ)
+    env = dict(os.environ, PATH=bare_path())
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(
         [sys.prefix] + [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p])
     env.pop('ROBOT_DYNAMICS_SHARE', None)
+    env.pop('PYTHONPATH', None)
     outputs = ('build', 'install', 'log')
     before = {d for d in outputs if (REPO / d).exists()}
-    proc = run([str(colcon), '--log-base', str(root / 'log'), 'build', '--base-paths', str(root / 'src'),
+    proc = run([*colcon, '--log-base', str(root / 'log'), 'build', '--base-paths', str(root / 'src'),
                 '--build-base', str(root / 'build'), '--install-base', str(root / 'install'),
                 '--event-handlers', 'console_direct-'], env, root, timeout=600)
     assert proc.returncode == 0, (f'colcon build failed ({proc.returncode}):\n'
@@ -94,7 +134,7 @@ def site_packages(install: Path) -> Path:
 def user_env(install: Path, extra_pythonpath=()) -> dict:
     """The environment of a user who ran `. install/setup.sh`: done by sourcing it in /bin/sh."""
     env = {k: v for k, v in os.environ.items() if k not in ('ROBOT_DYNAMICS_SHARE', 'PYTHONPATH')}
-    env['PATH'] = f'{Path(sys.executable).parent}{os.pathsep}{env.get("PATH", "")}'
+    env['PATH'] = bare_path()
     proc = run(f'. "{install}/setup.sh" && env -0', env, install.parent, shell=True)
     assert proc.returncode == 0, proc.stderr
     sourced = dict(item.split('=', 1) for item in proc.stdout.split('\0') if '=' in item)
@@ -164,3 +204,70 @@ def test_installed_models_come_from_install_share(colcon_install, tmp_path):
     expected = {p.stem for p in robots.glob('*.yaml')}
     assert MARKER_MODEL in listed, proc.stdout
     assert expected <= listed, (expected, proc.stdout)
+
+
+def bash(install: Path, script: str, timeout=120, **extra_env):
+    """``script`` in bash after ``source install/setup.bash``, as a ROS user types it, with a PATH
+    that has none of the venv's scripts."""
+    env = {k: v for k, v in os.environ.items() if k not in ('ROBOT_DYNAMICS_SHARE', 'PYTHONPATH', 'AMENT_PREFIX_PATH')}
+    env.update(PATH=bare_path(), **extra_env)
+    return subprocess.run(['bash', '-c', f'source install/setup.bash && {script}'], env=env, cwd=install.parent,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_setup_bash_puts_the_package_in_the_ament_index_and_colcon_lists_it(colcon_install, bare_python):
+    assert (colcon_install / 'setup.bash').is_file(), sorted(os.listdir(colcon_install))
+    lookup = "from ament_index_python.packages import get_package_prefix as g; print(g('robot_dynamics'))"
+    proc = bash(colcon_install, f'echo "$AMENT_PREFIX_PATH"; {bare_python} -c "{lookup}"')
+    assert proc.returncode == 0, proc.stderr
+    prefix_path, prefix = proc.stdout.split()
+    assert str(colcon_install / PACKAGE) in prefix_path.split(os.pathsep)
+    assert Path(prefix) == colcon_install / PACKAGE
+    assert (Path(prefix) / 'lib' / PACKAGE / 'simulated_plant').is_file()
+    proc = run([str(bare_python), '-c', 'import sys; from colcon_core.command import main; sys.exit(main())',
+                '--log-base', os.devnull, 'list', '--base-paths', str(colcon_install.parent / 'src')],
+               dict(os.environ, PATH=bare_path()), colcon_install.parent)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split()[:3] == [PACKAGE, str(colcon_install.parent / 'src' / PACKAGE), '(ros.ament_python)']
+
+
+def test_shipped_launch_files_are_installed(colcon_install):
+    installed = sorted(p.name for p in (colcon_install / PACKAGE / 'share' / PACKAGE / 'launch').iterdir())
+    assert installed == sorted(p.name for p in (REPO / 'launch').glob('*.launch.yaml')), installed
+    assert 'ur5e_loop.launch.yaml' in installed
+
+
+def test_launch_from_the_install_finds_the_nodes_in_lib(colcon_install):
+    """`robot-dynamics launch` after colcon build (it used to look only next to the interpreter):
+    the ros2 launch way of naming the file, and the executables of the install space."""
+    lib = colcon_install / PACKAGE / 'lib' / PACKAGE
+    proc = bash(colcon_install, f'{lib}/robot-dynamics launch robot_dynamics ur5e_loop.launch.yaml --print')
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    started = dict(line.split(': ', 1) for line in proc.stdout.splitlines() if ': ' in line and line[0] != ' '
+                   and not line.startswith('#'))
+    assert {n: c.split()[0] for n, c in started.items()} == {
+        n: str(lib / n) for n in ('simulated_plant', 'setpoint_generator', 'torque_controller', 'mcap_recorder')}
+    tour = colcon_install / PACKAGE / 'share' / PACKAGE / 'config' / 'trajectories' / 'ur5e_tour.yaml'
+    assert f'trajectory_file: {tour}' in proc.stdout
+
+
+def test_colcon_test_finds_the_nodes_of_the_install(colcon_install, bare_python):
+    """`colcon test` in the workspace: topic-level tests start the install's node executables
+    (they used to look only next to the interpreter: 74 failures); `colcon test-result --all`
+    decides, as `colcon test` itself exits 0 whatever the tests did."""
+    ws = colcon_install.parent
+    colcon = [str(bare_python), '-c', 'import sys; from colcon_core.command import main; sys.exit(main())']
+    env = {k: v for k, v in os.environ.items() if k not in ('ROBOT_DYNAMICS_SHARE', 'PYTHONPATH', 'AMENT_PREFIX_PATH')}
+    env['PATH'] = bare_path()
+    selection = ('test/integration/test_setpoint_generator.py test/integration/test_simulated_plant.py '
+                 '-k "help or params0"')
+    proc = run([*colcon, '--log-base', str(ws / 'log'), 'test', '--base-paths', str(ws / 'src'),
+                '--build-base', str(ws / 'build'), '--install-base', str(colcon_install),
+                '--event-handlers', 'console_direct-', '--pytest-args', *shlex.split(selection)],
+               env, ws, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    result = run([*colcon, '--log-base', os.devnull, 'test-result', '--all', '--verbose',
+                  '--test-result-base', str(ws / 'build')], env, ws)
+    assert result.returncode == 0, result.stdout[-4000:]
+    counts = re.search(r'Summary: (\d+) tests?, (\d+) errors?, (\d+) failures?, (\d+) skipped', result.stdout)
+    assert counts and int(counts.group(1)) >= 3 and counts.group(2, 3) == ('0', '0'), result.stdout

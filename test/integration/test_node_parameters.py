@@ -122,9 +122,9 @@ USAGE = {   # id: (console script, arguments, what the one line says); run in th
     'malformed_params_file': ('simulated_plant', ['--ros-args', '--params-file', '{malformed}'],
                               'not a ROS 2 parameters file'),
     'launch_file_as_params_file': ('setpoint_generator', ['--ros-args', '--params-file',
-                                                          'config/launch/setpoints_ur5e.yaml', '-p',
+                                                          'launch/setpoints_ur5e.launch.yaml', '-p',
                                                           'use_sim_time:=true'],
-                                   'run it with `robot-dynamics launch config/launch/setpoints_ur5e.yaml`'),
+                                   'run it with `robot-dynamics launch launch/setpoints_ur5e.launch.yaml`'),
     'recorder_missing_params_file': ('mcap_recorder', ['--ros-args', '--params-file', 'no_such.yaml'],
                                      'no such file'),
 }
