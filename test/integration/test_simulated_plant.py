@@ -211,11 +211,12 @@ def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launc
     # no good command since: zero torque after 0.3 s, said once
     assert probe.wait_until(lambda: tuple(states[-1].effort) == (0.0, 0.0), 10)
     wait(probe, plant, lambda: 'applying zero torque' in plant.output(), 10)
-    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and int(d['commands_non_finite']) == 2, 10)
+    # /diagnostics comes at 1 Hz: one may have gone out between the bad commands and the timeout
+    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and int(d['commands_non_finite']) == 2
+                            and d['_level'] in (b'\x01', 1), 10), latest_diagnostics(diags)   # WARN: zero torque
     d = latest_diagnostics(diags)
     assert int(d['commands_wrong_length']) == 2 and int(d['commands_accepted']) == 2
     assert int(d['commands_malformed']) == 1
-    assert d['_level'] == b'\x01' or d['_level'] == 1          # WARN: zero torque
     assert 'effort_commands rejected: wrong length' in plant.output()
     assert plant.output().count('applying zero torque') == 1
 
