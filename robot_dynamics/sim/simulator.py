@@ -15,6 +15,13 @@ viscous damping, Coulomb friction and armature from the model file). Around it:
   implicitly, with a hard layer at ``stop_tolerance``: the penetration never exceeds it. An
   energy account per contact (what the stops absorbed since the joint touched) caps what they
   may give back, so over a contact their net work on the arm is never positive;
+* **brakes**: ``step(None)`` is a step with the joints' holding brakes engaged: they clamp
+  every joint, q̇ = 0 and q stays where it was when they engaged (the kinetic energy goes into
+  the brakes at once; a real brake stops in a few ms to tens of ms), and
+  :attr:`Simulator.applied_torque` is the torque the brakes supply to hold the arm there,
+  g(q) (the inverse dynamics at rest; the motors apply nothing, and the brakes are not bound by
+  the motors' effort limits). The next ``step(tau)`` releases them and starts from (q, 0);
+  ``counters['brake_steps']`` counts the braked steps;
 * **faults**: a state that turns non-finite or a joint speed above ``velocity_bound`` stops the
   simulator; it keeps the last good state and :attr:`Simulator.fault` says why.
 
@@ -201,8 +208,9 @@ class Simulator:
         self._stop_active = False
         self._stop_budget = 0.0          # energy the stops absorbed in the current contact (J)
         self._p_friction = None
+        self._braked = False
         self.counters = {'saturated_steps': 0, 'stop_steps': 0, 'stick_steps': 0,
-                         'nonsmooth_steps': 0}
+                         'nonsmooth_steps': 0, 'brake_steps': 0}
 
     @property
     def q(self) -> np.ndarray:
@@ -232,14 +240,18 @@ class Simulator:
     # --- stepping ------------------------------------------------------------------------
 
     def step(self, tau) -> bool:
-        """Advance one step with torque ``tau`` (n,) held over it. Returns False (and changes
-        nothing) once the simulator has a fault.
+        """Advance one step with torque ``tau`` (n,) held over it, or with the brakes engaged
+        for ``tau = None`` (see the module docstring). Returns False (and changes nothing) once
+        the simulator has a fault.
 
         Raises:
             ValueError: ``tau`` is not n finite numbers (a caller error, not a plant fault).
         """
         if self.fault is not None:
             return False
+        if tau is None:
+            return self._brake_step()
+        self._braked = False
         try:
             tau = np.asarray(tau, dtype=float)
             values = tau.tolist() if tau.ndim == 1 else None
@@ -290,6 +302,25 @@ class Simulator:
         except (ValueError, RuntimeError) as exc:      # Pinocchio refused the numbers
             return self._set_fault('dynamics_error', str(exc))
         return self._commit_checked(new)
+
+    @property
+    def braked(self) -> bool:
+        """True while the brakes hold the joints (the last step was ``step(None)``)."""
+        return self._braked
+
+    def _brake_step(self) -> bool:
+        n = self.n
+        if not self._braked:            # the brakes engage: stop, and hold this q against gravity
+            self._braked = True
+            self._x[n:] = 0.0
+            self.applied_torque = self.model.gravity_torque(self._x[:n].copy())
+            self.stop_torque = np.zeros(n)
+            self._stop_active = False
+            self._stop_budget = 0.0
+            self._p_friction = None
+        self.counters['brake_steps'] += 1
+        self.steps += 1
+        return True
 
     def acceleration(self, q, qd, tau) -> np.ndarray:
         """q̈ of the plant's law at (q, q̇, τ): :meth:`RobotModel.forward_dynamics` (no limits,

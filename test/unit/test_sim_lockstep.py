@@ -198,7 +198,7 @@ def test_commands_are_checked_reordered_and_counted():
 
 
 def test_a_command_is_held_for_at_most_the_timeout_then_zero_said_once():
-    cmd = CommandInput(2, timeout=0.1)
+    cmd = CommandInput(2, timeout=0.1, on_timeout='zero_torque')
     assert cmd.status == NEVER and cmd.torque(0.0).tolist() == [0.0, 0.0]
     cmd.offer([1.0, -1.0], 1.0)
     assert cmd.status == FRESH and cmd.torque(1.1).tolist() == [1.0, -1.0]
