@@ -19,7 +19,8 @@ simulated_plant:
     payload_mass: 0.0                # kg, point mass at payload_com in the tool frame
     payload_com: [0.0, 0.0, 0.0]     # m
     # gravity: [0.0, -9.81, 0.0]     # m/s^2 in the base frame; default: the model's
-    command_timeout: 0.1             # s (realtime: wall, lockstep: simulated) a command is held, then zero torque
+    command_timeout: 0.1             # s (realtime: wall, lockstep: simulated) a command is held, then:
+    on_command_timeout: brake        # brake (joints held, effort = g(q)) | zero_torque (limp) | hold_last
     start_on_first_command: true     # realtime: hold still until the first good command
     publish_clock: true              # /clock in simulated time, with each joint_states
     lockstep_timeout: 0.5            # wall s without an answer before the state is published again

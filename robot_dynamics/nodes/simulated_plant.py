@@ -12,7 +12,8 @@ Modes (``mode``):
 
 * ``realtime``: a steady wall timer steps every ``dt`` and publishes every
   ``1/(dt·publish_rate)`` steps; the last good command is applied for at most
-  ``command_timeout`` wall seconds, then zero torque. With ``start_on_first_command`` (default)
+  ``command_timeout`` wall seconds, then ``on_command_timeout`` acts (brake: the joints are
+  held). With ``start_on_first_command`` (default)
   the plant holds still (publishing its state) until the first good command arrives.
 * ``lockstep``: publish state k, wait for the command that answers it, step, publish k+1:
   deterministic and as fast as the controller answers. The protocol (startup, republication
@@ -46,7 +47,7 @@ from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTab
                                        declare, depth, finite_list, help_text, in_range,
                                        model_from_parameters, one_of, seconds)
 from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
-from robot_dynamics.sim.command import TIMED_OUT, CommandInput
+from robot_dynamics.sim.command import ON_TIMEOUT, ON_TIMEOUT_TEXT, TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
 from robot_dynamics.sim.stats import LoopStats
 
@@ -103,7 +104,12 @@ SPECS = [
               read_only=True, validate=_three_or_empty),
     ParamSpec('command_timeout', Type.DOUBLE, 0.1,
               's a good command keeps being applied (realtime: wall time; lockstep: simulated time); '
-              'then zero torque, said once', validate=seconds(1e-6, MAX_SECONDS)),
+              'then on_command_timeout acts, said once', validate=seconds(1e-6, MAX_SECONDS)),
+    ParamSpec('on_command_timeout', Type.STRING, 'brake',
+              'after command_timeout: brake (joints clamped where they are, at rest; effort = the '
+              'holding torque g(q); released by the next good command) | zero_torque (limp: the arm '
+              'falls) | hold_last (the last command stays applied: risky, its feedback is stale)',
+              validate=one_of(*ON_TIMEOUT)),
     ParamSpec('start_on_first_command', Type.BOOL, True,
               'realtime: hold still (time stopped, state published) until the first good command',
               read_only=True),
@@ -210,7 +216,7 @@ class SimulatedPlant(Node):
             raise ParameterError(f'{NAME}: {exc}') from exc
         self.sim.reset()
         self._perm = None if self.order == list(range(n)) else np.asarray(self.order)
-        self.commands = CommandInput(n, v['command_timeout'], self.order)
+        self.commands = CommandInput(n, v['command_timeout'], self.order, v['on_command_timeout'])
         self.sync = LockstepSync(v['lockstep_timeout'])
         self.loop_stats = LoopStats(self.dt_ns * 1e-9)
         self._reset_requested = False
@@ -293,6 +299,8 @@ class SimulatedPlant(Node):
         self.values = candidate
         if 'command_timeout' in changed:
             self.commands.timeout = candidate['command_timeout']
+        if 'on_command_timeout' in changed:
+            self.commands.on_timeout = candidate['on_command_timeout']
         if 'lockstep_timeout' in changed:
             self.sync.timeout = candidate['lockstep_timeout']
         if {'initial_positions', 'initial_velocities'} & set(changed):
@@ -325,7 +333,8 @@ class SimulatedPlant(Node):
             if kind == 'timed_out':
                 unit = 'simulated s' if self.lockstep else 's'
                 self.get_logger().warn(f'no good effort command for {age:.3g} {unit} (command_timeout '
-                                       f'{self.commands.timeout:g}): applying zero torque')
+                                       f'{self.commands.timeout:g}): '
+                                       f'{ON_TIMEOUT_TEXT[self.commands.on_timeout]}')
             else:
                 self.get_logger().info('effort commands resumed')
         self.commands.events.clear()
@@ -492,9 +501,11 @@ class SimulatedPlant(Node):
         d = {'mode': self.values['mode'], 'integrator': self.sim.integrator, 'dt': self.dt_ns * 1e-9,
              'sim_time': self.sim.t, 'steps': self.sim.steps, 'real_time_factor': rtf,
              'running': self._started and self.sim.fault is None,
-             'zero_torque': self.commands.status != 'fresh',
+             'zero_torque': self.commands.status != 'fresh' and self.commands.engaged in ('', 'zero_torque'),
+             'on_command_timeout': self.commands.on_timeout, 'timeout_engaged': self.commands.engaged,
              'fault': str(self.sim.fault) if self.sim.fault else ''}
         d.update({f'commands_{k}': c for k, c in self.commands.counters.items()})
+        d.update({f'timeouts_{k}': c for k, c in self.commands.engaged_counts.items()})
         d.update(self.sim.counters)
         if self.lockstep:
             d['lockstep_phase'] = self.sync.phase
@@ -509,7 +520,8 @@ class SimulatedPlant(Node):
         if self.sim.fault is not None:
             status.level, status.message = DiagnosticStatus.ERROR, f'fault: {self.sim.fault}'
         elif self.commands.status == TIMED_OUT:
-            status.level, status.message = DiagnosticStatus.WARN, 'no command: zero torque'
+            status.level, status.message = (DiagnosticStatus.WARN,
+                                            f'no command: {ON_TIMEOUT_TEXT[self.commands.engaged]}')
         elif not self._started or (self.lockstep and self.sync.phase == WAITING_FOR_PEERS):
             status.level, status.message = DiagnosticStatus.OK, 'waiting for the controller'
         else:

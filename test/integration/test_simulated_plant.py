@@ -191,7 +191,7 @@ def test_realtime_holds_still_until_the_first_command_then_runs(launch, probe):
 
 def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launch, probe):
     plant = launch(PLANT, params={'model': 'planar_2r', 'publish_rate': 100.0, 'command_timeout': 0.3,
-                                  'initial_positions': [0.3, -0.4]})
+                                  'initial_positions': [0.3, -0.4], 'on_command_timeout': 'zero_torque'})
     states = probe.collect(JointState, 'joint_states')
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     pub = probe.publisher(Float64MultiArray, 'effort_commands')
@@ -210,15 +210,60 @@ def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launc
     assert all(tuple(s.effort) in ((1.0, 2.0), (0.0, 0.0)) for s in states[n:])
     # no good command since: zero torque after 0.3 s, said once
     assert probe.wait_until(lambda: tuple(states[-1].effort) == (0.0, 0.0), 10)
-    wait(probe, plant, lambda: 'applying zero torque' in plant.output(), 10)
-    # /diagnostics comes at 1 Hz: one may have gone out between the bad commands and the timeout
-    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and int(d['commands_non_finite']) == 2
-                            and d['_level'] in (b'\x01', 1), 10), latest_diagnostics(diags)   # WARN: zero torque
+    wait(probe, plant, lambda: 'command_timeout 0.3): zero torque' in plant.output(), 10)
+    assert probe.wait_until(lambda: (d := latest_diagnostics(diags)) and d['timeout_engaged'] == 'zero_torque', 10)
     d = latest_diagnostics(diags)
+    assert int(d['commands_non_finite']) == 2 and d['_message'] == 'no command: zero torque'
     assert int(d['commands_wrong_length']) == 2 and int(d['commands_accepted']) == 2
     assert int(d['commands_malformed']) == 1
     assert 'effort_commands rejected: wrong length' in plant.output()
-    assert plant.output().count('applying zero torque') == 1
+    assert plant.output().count('command_timeout 0.3): zero torque') == 1
+
+
+def test_without_commands_the_brakes_hold_the_arm_then_release_on_the_next_command(launch, probe):
+    """The default on_command_timeout (brake), in real time: a few commands that move the arm,
+    then none. After command_timeout the joints stop and stay exactly where they are, the
+    effort is the holding torque g(q), /diagnostics say so (counted); the mode can be changed
+    at run time (a bad one refused); the next good command releases the brakes."""
+    plant = launch(PLANT, params={'model': 'planar_2r', 'publish_rate': 100.0, 'command_timeout': 0.2,
+                                  'initial_positions': [0.3, -0.4], 'diagnostics_period': 0.1})
+    model = rd.load_model('planar_2r')
+    states = probe.collect(JointState, 'joint_states')
+    diags = probe.collect(DiagnosticArray, '/diagnostics')
+    pub = probe.publisher(Float64MultiArray, 'effort_commands')
+    assert probe.wait_for_subscribers(pub, timeout=30) and probe.wait_until(lambda: states, 30)
+    push = (model.gravity_torque(np.array([0.3, -0.4])) + np.array([2.0, -1.0])).tolist()
+    for _ in range(3):
+        pub.publish(Float64MultiArray(data=push))
+        probe.spin_for(0.02)
+    wait(probe, plant, lambda: (d := latest_diagnostics(diags)) and d['timeout_engaged'] == 'brake', 15)
+    n = len(states)
+    wait(probe, plant, lambda: len(states) > n + 20, 15)
+    d = latest_diagnostics(diags)
+    assert d['_message'] == 'no command: brakes engaged, joints held' and d['on_command_timeout'] == 'brake'
+    assert d['timeouts_brake'] == '1' and d['commands_timeouts'] == '1' and int(d['brake_steps']) > 0
+    assert d['_level'] in (b'\x01', 1) and d['fault'] == ''
+    moving = [s for s in states if stamp_ns(s.header.stamp) > 0 and any(s.velocity)]
+    held = [s for s in states if stamp_ns(s.header.stamp) > 0 and not any(s.velocity)]
+    assert len(moving) >= 10 and len(held) >= 20, (len(moving), len(held))
+    assert stamp_ns(held[0].header.stamp) > stamp_ns(moving[-1].header.stamp)    # held, for good
+    q = held[0].position
+    assert tuple(q) != (0.3, -0.4)
+    assert all(tuple(s.position) == tuple(q) for s in held)
+    for s in held:
+        np.testing.assert_allclose(s.effort, model.gravity_torque(np.array(q)), rtol=1e-12, atol=1e-12)
+    assert plant.output().count('brakes engaged, joints held') == 1
+    # run-time choice: a bad one refused with the reason, a good one applied (the arm goes limp)
+    [bad] = probe.set_parameters(PLANT, {'on_command_timeout': 'coast'})
+    assert not bad.successful and 'must be one of brake, zero_torque, hold_last' in bad.reason
+    [ok] = probe.set_parameters(PLANT, {'on_command_timeout': 'zero_torque'})
+    assert ok.successful, ok.reason
+    wait(probe, plant, lambda: states[-1].effort and tuple(states[-1].effort) == (0.0, 0.0)
+         and any(states[-1].velocity), 10)
+    # a good command: resumed, applied
+    wait(probe, plant, lambda: pub.publish(Float64MultiArray(data=[0.5, 0.25])) or
+         tuple(states[-1].effort) == (0.5, 0.25), 10)
+    wait(probe, plant, lambda: 'effort commands resumed' in plant.output(), 10)
 
 
 def test_reset_puts_the_plant_back_and_time_runs_on(launch, probe):
@@ -276,6 +321,7 @@ def test_a_fault_stops_the_plant_and_says_why(launch, probe):
     ({'model': 'no_such_robot'}, 'no_such_robot'),
     ({'mode': 'lockstep', 'qos_reliability': 'best_effort'}, 'needs qos_reliability reliable'),
     ({'model': ''}, 'set `model`'),
+    ({'on_command_timeout': 'coast'}, 'must be one of brake, zero_torque, hold_last'),
 ])
 def test_bad_configuration_exits_with_a_message(launch, params, message):
     plant = launch(PLANT, params={'model': 'planar_2r', **params})
