@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import robot_dynamics as rd
 from robot_dynamics.bag.errors import BagError
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.dds_profile import fastdds_profile_xml, host_environment
@@ -207,8 +208,10 @@ def nft(ns, *args, check=True):
 
 class RealtimeLoop:
     """The real-time loop across the hosts, best-effort state and commands (depth 1): plant and
-    recorder (joint_states, effort_commands, /diagnostics) on host A, controller and setpoint
-    generator on host B on the plant's /clock."""
+    recorder (joint_states, effort_commands, controller_state, /diagnostics) on host A,
+    controller and setpoint generator on host B on the plant's /clock. controller_state (reliable,
+    depth 1000: the monitoring side of doc/distributed.md) carries each command the controller
+    sent, so the recorder has them all even when it misses best-effort effort_commands."""
 
     def __init__(self, tmp_path, hosts):
         self.env_a = host_environment(write_profile(tmp_path, 'dds_a', ADDR_A, [ADDR_B]))
@@ -230,11 +233,11 @@ class RealtimeLoop:
         best_effort = {'state_qos_reliability': 'best_effort', 'state_qos_depth': 1,
                        'command_qos_reliability': 'best_effort', 'command_qos_depth': 1}
         self.rec = self._start('mcap_recorder', self.env_a, self.in_a, args=[
-            '-o', str(self.bag), 'joint_states', 'effort_commands', '/diagnostics',
+            '-o', str(self.bag), 'joint_states', 'effort_commands', 'controller_state', '/diagnostics',
             '--chunk-interval', '0.2'])
         self._start('torque_controller', self.env_b, self.in_b, params={
             'model': 'ur5e', 'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
-            'use_sim_time': True, 'diagnostics_period': 0.25, **best_effort})
+            'use_sim_time': True, 'diagnostics_period': 0.25, 'output_qos_depth': 1000, **best_effort})
         self._start('setpoint_generator', self.env_b, self.in_b, params={
             'model': 'ur5e', 'trajectory_file': str(self.move), 'use_sim_time': True})
         self.plant = self._start('simulated_plant', self.env_a, self.in_a, params={
@@ -260,19 +263,23 @@ class RealtimeLoop:
             p.stop()
 
     def read(self):
-        """(commands {data: [receive times]}, [(receive time, effort)] of the states, [plant
-        diagnostics dicts] in order), from the bag."""
-        commands, efforts, diags = {}, [], []
+        """(commands {data: [receive times]} of effort_commands, [(receive time, effort, position,
+        velocity)] of the states, [plant diagnostics dicts] in order, {efforts the controller
+        sent}: controller_state's, and the receive time of the first), from the bag."""
+        commands, states, diags, sent, first_sent = {}, [], [], set(), None
         with open_bag(self.bag) as b:
-            for m, msg in b.decoded(['/effort_commands', '/joint_states', '/diagnostics']):
+            for m, msg in b.decoded(['/effort_commands', '/joint_states', '/controller_state', '/diagnostics']):
                 if m.topic == '/effort_commands':
                     commands.setdefault(tuple(msg.data), []).append(m.log_time)
                 elif m.topic == '/joint_states':
-                    efforts.append((m.log_time, tuple(msg.effort)))
+                    states.append((m.log_time, tuple(msg.effort), tuple(msg.position), tuple(msg.velocity)))
+                elif m.topic == '/controller_state':
+                    sent.add(tuple(msg.effort))
+                    first_sent = m.log_time if first_sent is None else first_sent
                 else:
                     diags += [{kv.key: kv.value for kv in st.values} | {'_message': st.message}
                               for st in msg.status if st.name.endswith('simulated plant')]
-        return commands, efforts, diags
+        return commands, states, diags, sent, first_sent
 
 
 def plant_diagnostics_on_disk(bag):
@@ -315,10 +322,11 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     keep the file short): 5 % of host B's UDP packets dropped (nftables in B's output chain:
     commands, relayed states, discovery alike); then every one (the link cut); then none.
 
-    With loss the plant applies only commands it received, each at most command_timeout old,
-    never a non-finite one, and its /diagnostics count the steps that got no answer in time.
-    Cut, it applies the last command for at most command_timeout, then zero torque (said and
-    counted), nothing else, until the controller's commands arrive again and are applied."""
+    With loss the plant applies only commands the controller sent, each at most command_timeout
+    old, never a non-finite one, and its /diagnostics count the steps that got no answer in time.
+    Cut, it applies the last command for at most command_timeout, then its brakes hold the arm
+    (on_command_timeout's default: at rest, where it was, effort the holding torque; said and
+    counted), until the controller's commands arrive again and are applied, without a fault."""
     hosts, _veth = two_hosts
     loss_rule(hosts, 5)
     loop = RealtimeLoop(tmp_path, hosts)
@@ -339,36 +347,53 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     finally:
         loop.kill_all()
     assert lost > 0
-    commands, efforts, diags = loop.read()
-    assert all(np.isfinite(e).all() for _t, e in efforts)
+    commands, states, diags, sent, first_sent = loop.read()
+    assert all(np.isfinite(e).all() for _t, e, _q, _v in states)
+    ur5e = rd.load_model('ur5e')
 
-    # phase 1, 5 % loss: each applied torque is a command the recorder also received (it misses
-    # some: the loss hits its copy independently), at most command_timeout (0.1 s) + slack older
-    lossy = [(t, e) for t, e in efforts if any(e) and t < t_cut]
+    # phase 1, 5 % loss: each applied torque is a command the controller sent (controller_state,
+    # reliable, has them all once the recorder matched it); where the recorder also received that
+    # effort_commands message itself (best effort: it misses some, more under CPU load), it was
+    # at most command_timeout (0.1 s) + slack old
+    assert first_sent is not None and sent
+    lossy = [(t, e) for t, e, _q, _v in states if any(e) and first_sent + 100_000_000 < t < t_cut]
+    unsent = [e for _t, e in lossy if e not in sent]
+    assert len(lossy) > 500 and not unsent, (len(unsent), len(lossy), unsent[:3])
     ages = np.array([command_age(t, commands[e]) for t, e in lossy if e in commands])
-    assert len(lossy) > 500 and ages.size >= 0.8 * len(lossy), (ages.size, len(lossy), len(commands))
+    assert ages.size >= 200, (ages.size, len(lossy), len(commands))
     assert ages.max() < 0.1 + 0.05, np.sort(ages)[-10:]
     at_cut = next(d for d in reversed(diags) if int(d['commands_timeouts']) <= timeouts_before)
     assert int(at_cut['commands_received']) < int(at_cut['steps']), at_cut
     assert int(at_cut['loop_answered']) < int(at_cut['loop_ticks']), at_cut      # counted, not hidden
 
-    # phase 2, cut: the held command (<= command_timeout old), then only zeros until phase 3
-    after_cut = next(i for i, (t, _e) in enumerate(efforts) if t >= t_cut)
-    first_zero = next(i for i in range(after_cut, len(efforts)) if not any(efforts[i][1]))
-    resumed = next(i for i in range(first_zero, len(efforts)) if any(efforts[i][1]))
-    held = [command_age(t, commands[e]) for t, e in efforts[after_cut:first_zero] if e in commands]
+    # phase 2, cut: the held command (<= command_timeout old), then the brakes until phase 3: at
+    # rest, where they engaged, the effort their holding torque g(q)
+    after_cut = next(i for i, s in enumerate(states) if s[0] >= t_cut)
+    braked = next(i for i in range(after_cut, len(states)) if not any(states[i][3]))
+    resumed = next(i for i in range(braked, len(states)) if any(states[i][3]))
+    held = [command_age(t, commands[e]) for t, e, _q, _v in states[after_cut:braked] if e in commands]
+    assert all(e in sent for _t, e, _q, _v in states[after_cut:braked])
     assert not held or max(held) < 0.1 + 0.05, sorted(held)[-10:]
-    assert all(not any(e) for _t, e in efforts[first_zero:resumed])
-    after = [(t, e) for t, e in efforts[resumed:] if any(e)]
-    assert len(after) > 100 and sum(e in commands for _t, e in after) >= 0.9 * len(after)
-    assert 'no command: zero torque' in {d['_message'] for d in diags}
+    q_brake = states[braked][2]
+    g = ur5e.gravity_torque(np.array(q_brake))
+    assert resumed - braked > 10
+    for _t, e, q, v in states[braked:resumed]:
+        assert q == q_brake and not any(v)
+        np.testing.assert_allclose(e, g, rtol=1e-12, atol=1e-12)
+    after = [(t, e) for t, e, _q, _v in states[resumed:] if any(e)]
+    assert len(after) > 100 and sum(e in sent or e in commands for _t, e in after) >= 0.9 * len(after)
+    messages = {d['_message'] for d in diags}
+    assert 'no command: brakes engaged, joints held' in messages and 'no command: zero torque' not in messages
     final = diags[-1]
     assert final['fault'] == '' and final['commands_non_finite'] == '0' and final['commands_malformed'] == '0'
     assert int(final['commands_timeouts']) > timeouts_before, final
-    cut = (efforts[resumed][0] - efforts[first_zero][0]) / 1e9
+    assert int(final['timeouts_brake']) == int(final['commands_timeouts']), final
+    cut = (states[resumed][0] - states[braked][0]) / 1e9
     print(f'5 % loss on host B: {lost} packets dropped; plant at the cut: {at_cut["steps"]} steps, '
           f'{at_cut["commands_received"]} commands received, answered share {at_cut["loop_answered_share"]}, '
-          f'timeouts {at_cut["commands_timeouts"]}; applied command age p50 {np.median(ages) * 1e3:.2f} ms, '
-          f'max {ages.max() * 1e3:.2f} ms. Link cut: zero torque for {cut:.2f} s ({resumed - first_zero} '
+          f'timeouts {at_cut["commands_timeouts"]}; {len(lossy)} applied torques, all sent by the controller, '
+          f'{ages.size} also recorded from effort_commands: age p50 {np.median(ages) * 1e3:.2f} ms, '
+          f'max {ages.max() * 1e3:.2f} ms. Link cut: brakes held for {cut:.2f} s ({resumed - braked} '
           f'states), the held command before it at most {max(held, default=0) * 1e3:.1f} ms old; '
-          f'{final["commands_timeouts"]} timeout(s) in all')
+          f'{final["commands_timeouts"]} timeout(s) in all, fault: {final["fault"] or "none"}; '
+          f'load {Path("/proc/loadavg").read_text().split()[0]}')
