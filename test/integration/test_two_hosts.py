@@ -268,7 +268,8 @@ class RealtimeLoop:
         sent}: controller_state's, and the receive time of the first), from the bag."""
         commands, states, diags, sent, first_sent = {}, [], [], set(), None
         with open_bag(self.bag) as b:
-            for m, msg in b.decoded(['/effort_commands', '/joint_states', '/controller_state', '/diagnostics']):
+            topics = ['/effort_commands', '/joint_states', '/controller_state', '/diagnostics']
+            for m, msg in b.decoded(topics):
                 if m.topic == '/effort_commands':
                     commands.setdefault(tuple(msg.data), []).append(m.log_time)
                 elif m.topic == '/joint_states':
@@ -354,9 +355,10 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     # phase 1, 5 % loss: each applied torque is a command the controller sent (controller_state,
     # reliable, has them all once the recorder matched it); where the recorder also received that
     # effort_commands message itself (best effort: it misses some, more under CPU load), it was
-    # at most command_timeout (0.1 s) + slack old
+    # at most command_timeout (0.1 s) + slack old. A machine stall longer than command_timeout
+    # engages the brakes here too: those states (at rest, effort the brakes' g(q)) are no command
     assert first_sent is not None and sent
-    lossy = [(t, e) for t, e, _q, _v in states if any(e) and first_sent + 100_000_000 < t < t_cut]
+    lossy = [(t, e) for t, e, _q, v in states if any(e) and any(v) and first_sent + 100_000_000 < t < t_cut]
     unsent = [e for _t, e in lossy if e not in sent]
     assert len(lossy) > 500 and not unsent, (len(unsent), len(lossy), unsent[:3])
     ages = np.array([command_age(t, commands[e]) for t, e in lossy if e in commands])
@@ -391,7 +393,8 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     cut = (states[resumed][0] - states[braked][0]) / 1e9
     print(f'5 % loss on host B: {lost} packets dropped; plant at the cut: {at_cut["steps"]} steps, '
           f'{at_cut["commands_received"]} commands received, answered share {at_cut["loop_answered_share"]}, '
-          f'timeouts {at_cut["commands_timeouts"]}; {len(lossy)} applied torques, all sent by the controller, '
+          f'timeouts {at_cut["commands_timeouts"]}; {len(lossy)} applied torques, all sent by the '
+          f'controller, '
           f'{ages.size} also recorded from effort_commands: age p50 {np.median(ages) * 1e3:.2f} ms, '
           f'max {ages.max() * 1e3:.2f} ms. Link cut: brakes held for {cut:.2f} s ({resumed - braked} '
           f'states), the held command before it at most {max(held, default=0) * 1e3:.1f} ms old; '
