@@ -32,9 +32,16 @@ import sys
 import threading
 import time
 
-from robot_dynamics.cli.errors import ArgumentParser, one_line
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from robot_dynamics.bag import msgdefs, qos as qosmod
+from robot_dynamics.bag.errors import BagError, UnknownMessageType
 from robot_dynamics.bag.writer import BagWriter, model_record
+from robot_dynamics.cli.errors import ArgumentParser, one_line
+from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros import qos as topics_mod
+from robot_dynamics.ros.params import ParameterError, declare
 
 NAME = 'mcap_recorder'
 DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFORT_COMMANDS,
@@ -110,242 +117,235 @@ class _Record:
             self(*got)
 
 
-def make_recorder_node(**kwargs):
-    """Create the rclpy node (import deferred so ``--help`` does not need rclpy)."""
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+class McapRecorder(Node):
+    """Records topics into a rosbag2 MCAP bag (see the module docstring)."""
 
-    from robot_dynamics.bag import msgdefs, qos as qosmod
-    from robot_dynamics.bag.errors import BagError, UnknownMessageType
-    from robot_dynamics.exceptions import RobotDynamicsError
-    from robot_dynamics.ros.params import ParameterError, declare
+    def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
+        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
+                         namespace=namespace)
+        self.params = declare(self, _specs())
+        p = self.params
+        out = p['output'] or time.strftime('rd_%Y%m%d_%H%M%S')
+        try:
+            self.writer = BagWriter(out, compression=p['compression'], chunk_size=p['chunk_size'],
+                                    chunk_interval=p['chunk_interval'], overwrite=p['overwrite'])
+        except BagError as exc:
+            raise ParameterError(f'output {out!r}: {exc}') from exc
+        if p['model']:
+            self.writer.add_metadata(METADATA_RECORD, model_record(p['model'], p['model_joints']))
+        self.use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.wanted = None if p['all_topics'] else [self.resolve_topic_name(t) for t in p['topics']]
+        self.subscribed = {}            # topic -> type
+        self.refused = {}               # topic -> reason (logged once)
+        self.gaps = {}                  # topic -> publication sequence numbers never received
+        self._single_publisher = set()
+        self._queue = queue.SimpleQueue()
+        self._recorded = []        # (subscription, _Record)
+        self._error = None
+        self._closed = False
+        self._started = time.monotonic()
+        self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
+        self._thread.start()
+        self._discover()
+        self.get_logger().info(f'recording to {self.writer.path} '
+                               f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
 
-    class McapRecorder(Node):
-        """Records topics into a rosbag2 MCAP bag (see the module docstring)."""
+    # --- graph ----------------------------------------------------------------------
 
-        def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
-            super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
-                             namespace=namespace)
-            self.params = declare(self, _specs())
-            p = self.params
-            out = p['output'] or time.strftime('rd_%Y%m%d_%H%M%S')
-            try:
-                self.writer = BagWriter(out, compression=p['compression'], chunk_size=p['chunk_size'],
-                                        chunk_interval=p['chunk_interval'], overwrite=p['overwrite'])
-            except BagError as exc:
-                raise ParameterError(f'output {out!r}: {exc}') from exc
-            if p['model']:
-                self.writer.add_metadata(METADATA_RECORD, model_record(p['model'], p['model_joints']))
-            self.use_sim_time = bool(self.get_parameter('use_sim_time').value)
-            self.wanted = None if p['all_topics'] else [self.resolve_topic_name(t) for t in p['topics']]
-            self.subscribed = {}            # topic -> type
-            self.refused = {}               # topic -> reason (logged once)
-            self.gaps = {}                  # topic -> publication sequence numbers never received
-            self._single_publisher = set()
-            self._queue = queue.SimpleQueue()
-            self._recorded = []        # (subscription, _Record)
-            self._error = None
-            self._closed = False
-            self._started = time.monotonic()
-            self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
-            self._thread.start()
-            self._discover()
-            self.get_logger().info(f'recording to {self.writer.path} '
-                                   f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
+    def _discover(self):
+        if self.wanted is not None and all(t in self.subscribed or t in self.refused for t in self.wanted):
+            return
+        graph = dict(self.get_topic_names_and_types())
+        names = [t for t in graph if t not in HIDDEN] if self.wanted is None else self.wanted
+        for name in names:
+            if name in self.subscribed or name in self.refused or name not in graph:
+                continue
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            types = graph[name]
+            if len(types) > 1:
+                self.get_logger().warn(f'{name} has several types {types}; recording {types[0]}')
+            self._subscribe(name, types[0], infos)
 
-        # --- graph ----------------------------------------------------------------------
+    def _subscribe(self, name, type_name, infos):
+        try:
+            cls = msgdefs.message_class(type_name)
+            definition = msgdefs.message_definition(type_name)
+        except UnknownMessageType as exc:
+            self.refused[name] = str(exc)
+            self.get_logger().error(f'not recording {name}: {exc}')
+            return
+        offered = [i.qos_profile for i in infos]
+        thash = next((str(i.topic_type_hash) for i in infos
+                      if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS01_')), None)
+        req = qosmod.adapted_request(offered)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params['queue_depth'],
+                         reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
+                         else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
+                         else DurabilityPolicy.VOLATILE)
+        self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
+        if len(infos) == 1:
+            self._single_publisher.add(name)
+        cb = self._callback(name)
+        sub = self.create_subscription(cls, name, cb, qos, raw=True)
+        self._recorded.append((sub, cb))
+        self.subscribed[name] = type_name
+        self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
+                               f'{req["reliability"]})')
 
-        def _discover(self):
-            if self.wanted is not None and all(t in self.subscribed or t in self.refused for t in self.wanted):
-                return
-            graph = dict(self.get_topic_names_and_types())
-            names = [t for t in graph if t not in HIDDEN] if self.wanted is None else self.wanted
-            for name in names:
-                if name in self.subscribed or name in self.refused or name not in graph:
+    def _callback(self, name):
+        """The subscription callback: queue (topic, bytes, log time, publish time, sequence).
+        ``drain(sub)`` takes every message already waiting on the subscription."""
+        return _Record(name, self._queue.put, self.get_clock() if self.use_sim_time else None)
+
+    def _time_up(self):
+        self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
+        self.context.try_shutdown()
+
+    # --- the receive loop -----------------------------------------------------------
+
+    def spin(self, stop=None):
+        """Receive until the context shuts down (or ``stop``, a threading.Event, is set).
+
+        rclpy's executor costs ~100 µs of CPU per message here (it rebuilds its wait set
+        around every callback): at three 1 kHz topics that is a third of a core, and a
+        starved recorder loses what the publishers' keep-last queues drop meanwhile. This
+        loop waits on the subscriptions only, with one wait set, and takes every waiting
+        message of a ready subscription at once (~30 µs a message). The parameter and type
+        services, and the graph checks, are served between waits (at most every 0.1 s).
+        Falls back to rclpy's executor if rclpy's wait-set API is not there.
+        """
+        from rclpy.executors import SingleThreadedExecutor
+        helper = SingleThreadedExecutor(context=self.context)
+        helper.add_node(self)
+        try:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+            wait_set_type = _rclpy.WaitSet
+        except (ImportError, AttributeError):
+            wait_set_type = None
+        period = self.params['discovery_period']
+        end = self._started + self.params['max_duration'] if self.params['max_duration'] > 0 else None
+        next_chores = time.monotonic()
+        ws, ws_subs = None, None
+        try:
+            while self.context.ok() and not (stop is not None and stop.is_set()):
+                now = time.monotonic()
+                if end is not None and now >= end:
+                    self._time_up()
+                    break
+                if now >= next_chores:
+                    self._discover()
+                    helper.spin_once(timeout_sec=0)       # services, parameter events
+                    next_chores = now + min(period, 0.1)
+                if wait_set_type is None:
+                    helper.spin_once(timeout_sec=0.05)
                     continue
-                infos = self.get_publishers_info_by_topic(name)
-                if not infos:
+                subs = self._recorded
+                if ws is None or ws_subs != len(subs):
+                    ws = wait_set_type(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+                    ws_subs = len(subs)
+                if not subs:
+                    time.sleep(0.02)
                     continue
-                types = graph[name]
-                if len(types) > 1:
-                    self.get_logger().warn(f'{name} has several types {types}; recording {types[0]}')
-                self._subscribe(name, types[0], infos)
+                ws.clear_entities()
+                for sub, _cb in subs:
+                    ws.add_subscription(sub.handle)
+                ws.wait(int(max(0.001, min(0.05, next_chores - time.monotonic())) * 1e9))
+                ready = ws.get_ready_entities('subscription')
+                for sub, cb in subs:
+                    if sub.handle.pointer in ready:
+                        cb.drain(sub)
+        except Exception:
+            if self.context.ok():
+                raise
+        finally:
+            helper.shutdown()
 
-        def _subscribe(self, name, type_name, infos):
-            try:
-                cls = msgdefs.message_class(type_name)
-                definition = msgdefs.message_definition(type_name)
-            except UnknownMessageType as exc:
-                self.refused[name] = str(exc)
-                self.get_logger().error(f'not recording {name}: {exc}')
-                return
-            offered = [i.qos_profile for i in infos]
-            thash = next((str(i.topic_type_hash) for i in infos
-                          if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS01_')), None)
-            req = qosmod.adapted_request(offered)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params['queue_depth'],
-                             reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
-                             else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
-                             else DurabilityPolicy.VOLATILE)
-            self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
-            if len(infos) == 1:
-                self._single_publisher.add(name)
-            cb = self._callback(name)
-            sub = self.create_subscription(cls, name, cb, qos, raw=True)
-            self._recorded.append((sub, cb))
-            self.subscribed[name] = type_name
-            self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
-                                   f'{req["reliability"]})')
+    # --- writing --------------------------------------------------------------------
 
-        def _callback(self, name):
-            """The subscription callback: queue (topic, bytes, log time, publish time, sequence).
-            ``drain(sub)`` takes every message already waiting on the subscription."""
-            return _Record(name, self._queue.put, self.get_clock() if self.use_sim_time else None)
+    def _now(self):
+        return self.get_clock().now().nanoseconds if self.use_sim_time else time.time_ns()
 
-        def _time_up(self):
-            self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
-            self.context.try_shutdown()
-
-        # --- the receive loop -----------------------------------------------------------
-
-        def spin(self, stop=None):
-            """Receive until the context shuts down (or ``stop``, a threading.Event, is set).
-
-            rclpy's executor costs ~100 µs of CPU per message here (it rebuilds its wait set
-            around every callback): at three 1 kHz topics that is a third of a core, and a
-            starved recorder loses what the publishers' keep-last queues drop meanwhile. This
-            loop waits on the subscriptions only, with one wait set, and takes every waiting
-            message of a ready subscription at once (~30 µs a message). The parameter and type
-            services, and the graph checks, are served between waits (at most every 0.1 s).
-            Falls back to rclpy's executor if rclpy's wait-set API is not there.
-            """
-            from rclpy.executors import SingleThreadedExecutor
-            helper = SingleThreadedExecutor(context=self.context)
-            helper.add_node(self)
-            try:
-                from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-                wait_set_type = _rclpy.WaitSet
-            except (ImportError, AttributeError):
-                wait_set_type = None
-            period = self.params['discovery_period']
-            end = self._started + self.params['max_duration'] if self.params['max_duration'] > 0 else None
-            next_chores = time.monotonic()
-            ws, ws_subs = None, None
-            try:
-                while self.context.ok() and not (stop is not None and stop.is_set()):
-                    now = time.monotonic()
-                    if end is not None and now >= end:
-                        self._time_up()
-                        break
-                    if now >= next_chores:
-                        self._discover()
-                        helper.spin_once(timeout_sec=0)       # services, parameter events
-                        next_chores = now + min(period, 0.1)
-                    if wait_set_type is None:
-                        helper.spin_once(timeout_sec=0.05)
-                        continue
-                    subs = self._recorded
-                    if ws is None or ws_subs != len(subs):
-                        ws = wait_set_type(len(subs), 0, 0, 0, 0, 0, self.context.handle)
-                        ws_subs = len(subs)
-                    if not subs:
-                        time.sleep(0.02)
-                        continue
-                    ws.clear_entities()
-                    for sub, _cb in subs:
-                        ws.add_subscription(sub.handle)
-                    ws.wait(int(max(0.001, min(0.05, next_chores - time.monotonic())) * 1e9))
-                    ready = ws.get_ready_entities('subscription')
-                    for sub, cb in subs:
-                        if sub.handle.pointer in ready:
-                            cb.drain(sub)
-            except Exception:
-                if self.context.ok():
-                    raise
-            finally:
-                helper.shutdown()
-
-        # --- writing --------------------------------------------------------------------
-
-        def _now(self):
-            return self.get_clock().now().nanoseconds if self.use_sim_time else time.time_ns()
-
-        def _drain(self):
-            q, w = self._queue, self.writer
-            topics = w.topics
-            last_seq = {}
-            get = q.get_nowait
-            try:
-                while True:
-                    try:
-                        item = get()
-                    except queue.Empty:        # poll: no thread wake-up per message
-                        w.flush_if_older(self._now())
-                        time.sleep(WRITER_POLL)
-                        continue
-                    if item is None:
-                        break
-                    name = item[0]
-                    if name is _ADD:
-                        _, tname, ttype, profiles, thash, definition = item
-                        w.add_topic(tname, ttype, qos_profiles=profiles, type_hash=thash, definition=definition)
-                        continue
-                    _, data, lt, pt, seq = item
-                    w.write_channel(topics[name], data, lt, pt, seq)
-                    if seq and name in self._single_publisher:
-                        prev = last_seq.get(name)
-                        if prev is not None and seq > prev + 1:
-                            self.gaps[name] = self.gaps.get(name, 0) + seq - prev - 1
-                        last_seq[name] = seq
-            except Exception as exc:          # disk full, ...: stop recording, say why
-                self._error = exc
+    def _drain(self):
+        q, w = self._queue, self.writer
+        topics = w.topics
+        last_seq = {}
+        get = q.get_nowait
+        try:
+            while True:
                 try:
-                    self.get_logger().error(f'writing {w.path} failed: {exc}; stopping')
-                    self.context.try_shutdown()
-                except Exception:
-                    pass
+                    item = get()
+                except queue.Empty:        # poll: no thread wake-up per message
+                    w.flush_if_older(self._now())
+                    time.sleep(WRITER_POLL)
+                    continue
+                if item is None:
+                    break
+                name = item[0]
+                if name is _ADD:
+                    _, tname, ttype, profiles, thash, definition = item
+                    w.add_topic(tname, ttype, qos_profiles=profiles, type_hash=thash, definition=definition)
+                    continue
+                _, data, lt, pt, seq = item
+                w.write_channel(topics[name], data, lt, pt, seq)
+                if seq and name in self._single_publisher:
+                    prev = last_seq.get(name)
+                    if prev is not None and seq > prev + 1:
+                        self.gaps[name] = self.gaps.get(name, 0) + seq - prev - 1
+                    last_seq[name] = seq
+        except Exception as exc:          # disk full, ...: stop recording, say why
+            self._error = exc
+            try:
+                self.get_logger().error(f'writing {w.path} failed: {exc}; stopping')
+                self.context.try_shutdown()
+            except Exception:
+                pass
 
-        def close(self):
-            """Stop recording: write what is queued, finalise the MCAP, write metadata.yaml."""
-            if self._closed:
-                return self.written
-            self._closed = True
-            self._queue.put(None)
-            self._thread.join()
-            self.written = self.writer.close()
-            counts = ', '.join(f'{k} {v}' for k, v in self.written.topics.items()) or 'no topics'
-            missing = [t for t in (self.wanted or []) if t not in self.subscribed]
-            line = (f'{NAME}: wrote {self.written.path}: {self.written.message_count} messages, '
-                    f'{self.written.duration_s:.3f} s ({counts})')
-            if missing:
-                line += f'; never published: {", ".join(missing)}'
-            if self.gaps:
-                line += '; publisher sequence gaps (messages lost before reaching the recorder): ' \
-                        + ', '.join(f'{k} {v}' for k, v in self.gaps.items())
-            if self._error is not None:
-                line = self._error_line()
-            print(line, file=sys.stderr, flush=True)
+    def close(self):
+        """Stop recording: write what is queued, finalise the MCAP, write metadata.yaml."""
+        if self._closed:
             return self.written
+        self._closed = True
+        self._queue.put(None)
+        self._thread.join()
+        self.written = self.writer.close()
+        counts = ', '.join(f'{k} {v}' for k, v in self.written.topics.items()) or 'no topics'
+        missing = [t for t in (self.wanted or []) if t not in self.subscribed]
+        line = (f'{NAME}: wrote {self.written.path}: {self.written.message_count} messages, '
+                f'{self.written.duration_s:.3f} s ({counts})')
+        if missing:
+            line += f'; never published: {", ".join(missing)}'
+        if self.gaps:
+            line += '; publisher sequence gaps (messages lost before reaching the recorder): ' \
+                    + ', '.join(f'{k} {v}' for k, v in self.gaps.items())
+        if self._error is not None:
+            line = self._error_line()
+        print(line, file=sys.stderr, flush=True)
+        return self.written
 
-        @property
-        def failed(self) -> bool:
-            """Recording stopped on an error (disk full...): ``main`` exits with status 1."""
-            return self._error is not None
+    @property
+    def failed(self) -> bool:
+        """Recording stopped on an error (disk full...): ``main`` exits with status 1."""
+        return self._error is not None
 
-        def _error_line(self) -> str:
-            """The one line said at exit after a write error: what happened, what the bag holds."""
-            w, path = self.written, self.writer.path
-            counts = ', '.join(f'{k} {v}' for k, v in w.topics.items()) or 'no topics'
-            line = f'{NAME}: error: {self._error}: recording stopped'
-            if self.writer.failed is None:           # not a write of the file: it was closed normally
-                return f'{line}; {path} closed with {w.message_count} messages ({counts})'
-            kept = f'{path} keeps {w.message_count} messages in complete chunks ({counts})'
-            meta = ('metadata.yaml written' if self.writer.metadata_written
-                    else 'no room for metadata.yaml')
-            return (f'{line}; {kept}, {meta}; the MCAP has no summary: '
-                    f'`robot-dynamics bag repair {path} -o OTHER_DISK/{path.name}` writes a closed copy')
+    def _error_line(self) -> str:
+        """The one line said at exit after a write error: what happened, what the bag holds."""
+        w, path = self.written, self.writer.path
+        counts = ', '.join(f'{k} {v}' for k, v in w.topics.items()) or 'no topics'
+        line = f'{NAME}: error: {self._error}: recording stopped'
+        if self.writer.failed is None:           # not a write of the file: it was closed normally
+            return f'{line}; {path} closed with {w.message_count} messages ({counts})'
+        kept = f'{path} keeps {w.message_count} messages in complete chunks ({counts})'
+        meta = ('metadata.yaml written' if self.writer.metadata_written
+                else 'no room for metadata.yaml')
+        return (f'{line}; {kept}, {meta}; the MCAP has no summary: '
+                f'`robot-dynamics bag repair {path} -o OTHER_DISK/{path.name}` writes a closed copy')
 
+
+def make_recorder_node(**kwargs):
+    """The recorder node; an OSError creating the bag becomes a ParameterError naming it."""
     try:
         return McapRecorder(**kwargs)
     except RobotDynamicsError:
@@ -488,7 +488,6 @@ def main(argv=None) -> int:
     import rclpy
     from rclpy.parameter import Parameter
 
-    from robot_dynamics.exceptions import RobotDynamicsError
     from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
     from robot_dynamics.ros.params import report_unused_overrides
     error = ros_args_error([NAME] + ros)

@@ -18,6 +18,13 @@ import time
 
 import numpy as np
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
 from robot_dynamics.bounds import clip, quote_names
 from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TIMEOUT_MAX, TIMEOUT_MIN, TRACKING,
                                                WAITING, TorqueControllerCore)
@@ -27,8 +34,9 @@ from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
-from robot_dynamics.ros.params import (MAX_SECONDS, ParamSpec, Range, Type, declare, depth, finite_list,
-                                       help_text, in_range, model_from_parameters, one_of, seconds)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
+                                       finite_list, help_text, in_range, model_from_parameters, one_of,
+                                       seconds)
 
 NAME = 'torque_controller'
 SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
@@ -200,402 +208,395 @@ class _Throttle:
         log(text + (f' ({n} more since the last report)' if n else ''))
 
 
-def make_node(**node_kwargs):
-    """Build the node (imports rclpy lazily so ``--help`` stays fast). ``node_kwargs`` go to
-    ``rclpy.node.Node`` (e.g. ``context=``, ``parameter_overrides=`` to run it in-process)."""
-    import rclpy.node
-    from rclpy.clock import Clock, ClockType
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import WrenchStamped
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+class TorqueController(Node):
+    """Subscribes joint_states/setpoint/wrench, publishes effort_commands, controller_state,
+    controller_terms and /diagnostics (see the module docstring)."""
 
-    from robot_dynamics.ros.params import ParameterTable
+    def __init__(self, **node_kwargs):
+        super().__init__(NAME, **node_kwargs)
+        values = declare(self, SPECS)
+        model = load_controller_model(values)
+        self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
+                                         **{k: values[k] for k in SETTINGS})
+        self.values = values
+        n = self.core.n
+        self.n = n
+        self._clock = self.get_clock()
+        self._throttle = _Throttle(1.0)
+        self._log = self.get_logger()
 
-    class TorqueController(rclpy.node.Node):
-        """Subscribes joint_states/setpoint/wrench, publishes effort_commands, controller_state,
-        controller_terms and /diagnostics (see the module docstring)."""
+        # the outgoing messages, serialized once and patched per command (SerializedTemplate)
+        cmd = Float64MultiArray()
+        self._cmd_tpl = SerializedTemplate(cmd, {'data': n}, stamp=False)
+        self._cmd_view = self._cmd_tpl.arrays['data']
+        st = JointState()
+        st.name = list(self.core.joints)
+        self._state_tpl = SerializedTemplate(st, {'position': n, 'velocity': n, 'effort': n})
+        self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
+        tm = JointState()
+        tm.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
+        self._terms_tpl = SerializedTemplate(tm, {'position': 0, 'velocity': 0, 'effort': n * len(TERMS)})
+        self._terms_view = self._terms_tpl.arrays['effort'].reshape(len(TERMS), n)
+        self._last_stamp = None
+        self._publish_terms = bool(values['publish_terms'])
+        self._singular_threshold = float(values['singularity_threshold'])
 
-        def __init__(self):
-            super().__init__(NAME, **node_kwargs)
-            values = declare(self, SPECS)
-            model = load_controller_model(values)
-            self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
-                                             **{k: values[k] for k in SETTINGS})
-            self.values = values
-            n = self.core.n
-            self.n = n
-            self._clock = self.get_clock()
-            self._throttle = _Throttle(1.0)
-            self._log = self.get_logger()
+        # loop statistics (hot path: one store each)
+        self._compute_us = Window()
+        self._callback_us = Window()
+        self._latency_ms = Window()
+        self._period = Period()
+        self._window_counters = dict(self.core.counters)
+        self._window_saturated = self.core.saturated_count.copy()
 
-            # the outgoing messages, serialized once and patched per command (SerializedTemplate)
-            cmd = Float64MultiArray()
-            self._cmd_tpl = SerializedTemplate(cmd, {'data': n}, stamp=False)
-            self._cmd_view = self._cmd_tpl.arrays['data']
-            st = JointState()
-            st.name = list(self.core.joints)
-            self._state_tpl = SerializedTemplate(st, {'position': n, 'velocity': n, 'effort': n})
-            self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
-            tm = JointState()
-            tm.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
-            self._terms_tpl = SerializedTemplate(tm, {'position': 0, 'velocity': 0, 'effort': n * len(TERMS)})
-            self._terms_view = self._terms_tpl.arrays['effort'].reshape(len(TERMS), n)
-            self._last_stamp = None
-            self._publish_terms = bool(values['publish_terms'])
-            self._singular_threshold = float(values['singularity_threshold'])
+        qos_state = topics.qos_profile(values['state_qos_reliability'], values['state_qos_depth'])
+        qos_sp = topics.qos_profile(values['setpoint_qos_reliability'], values['setpoint_qos_depth'])
+        qos_cmd = topics.qos_profile(values['command_qos_reliability'], values['command_qos_depth'])
+        self._pub_cmd = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos_cmd)
+        qos_out = topics.qos_profile('reliable', values['output_qos_depth'])
+        self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
+        self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
+        self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
+        # joint_states arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
+        # ~4 µs instead of rclpy's ~11 µs per message); rclpy's path if the definition is missing
+        self._state_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
+        if self._state_decoder is not None:
+            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
+        else:
+            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_msg, qos_state)
+        self._JointState = JointState
+        # setpoint and wrench arrive serialized too, so that bytes that are no message of the
+        # type are counted and logged (rclpy's own deserializing take drops them silently)
+        self._sp_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
+        self._sp_raw = self._sp_decoder is not None
+        self._sp_sub = self.create_subscription(
+            JointState, topics.SETPOINT, self._on_setpoint_raw if self._sp_raw else self._on_setpoint,
+            qos_sp, raw=self._sp_raw)
+        self._wrench_decoder = raw_decoder('geometry_msgs/msg/WrenchStamped', WRENCH_FIELDS)
+        if self._wrench_decoder is not None:
+            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
+        else:
+            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
 
-            # loop statistics (hot path: one store each)
-            self._compute_us = Window()
-            self._callback_us = Window()
-            self._latency_ms = Window()
-            self._period = Period()
-            self._window_counters = dict(self.core.counters)
-            self._window_saturated = self.core.saturated_count.copy()
+        self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(values['diagnostics_period']), self._on_diagnostics, clock=self._steady)
+        self._watchdog = None
+        self._make_watchdog()
+        rate = float(values['rate_hz'])
+        if rate > 0:
+            self.create_timer(1.0 / rate, self._on_rate_timer)
 
-            qos_state = topics.qos_profile(values['state_qos_reliability'], values['state_qos_depth'])
-            qos_sp = topics.qos_profile(values['setpoint_qos_reliability'], values['setpoint_qos_depth'])
-            qos_cmd = topics.qos_profile(values['command_qos_reliability'], values['command_qos_depth'])
-            self._pub_cmd = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos_cmd)
-            qos_out = topics.qos_profile('reliable', values['output_qos_depth'])
-            self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
-            self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
-            self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
-            # joint_states arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
-            # ~4 µs instead of rclpy's ~11 µs per message); rclpy's path if the definition is missing
-            self._state_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
-            if self._state_decoder is not None:
-                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
-            else:
-                self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_msg, qos_state)
-            self._JointState = JointState
-            # setpoint and wrench arrive serialized too, so that bytes that are no message of the
-            # type are counted and logged (rclpy's own deserializing take drops them silently)
-            self._sp_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
-            self._sp_raw = self._sp_decoder is not None
-            self._sp_sub = self.create_subscription(
-                JointState, topics.SETPOINT, self._on_setpoint_raw if self._sp_raw else self._on_setpoint,
-                qos_sp, raw=self._sp_raw)
-            self._wrench_decoder = raw_decoder('geometry_msgs/msg/WrenchStamped', WRENCH_FIELDS)
-            if self._wrench_decoder is not None:
-                self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
-            else:
-                self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
+        self._table = ParameterTable(self, SPECS, values, cross_check=self._cross_check,
+                                     apply=self._apply)
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.add_post_set_parameters_callback(self._on_use_sim_time)
+        gains = ('gains from bandwidth and D(q0) at the first measured position'
+                 if self.core.gain_info['pending'] else self.core.gains_text())
+        self._log.info(
+            f'model {model.name!r} ({model.source}), joints {list(self.core.joints)}, law '
+            f'{values["control_law"]}, {gains}, effort limits {self.core.law.limits.limit.tolist()}; '
+            f'waiting for {self.resolve_topic_name(topics.JOINT_STATES)}')
+        # everything allocated so far (model, modules) lives as long as the node: keep it
+        # out of the collector's full passes, which would otherwise pause a callback
+        gc.collect()
+        gc.freeze()
 
-            self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
-            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(float(values['diagnostics_period']), self._on_diagnostics, clock=self._steady)
-            self._watchdog = None
+    # --- parameters --------------------------------------------------------------------
+
+    def _cross_check(self, candidate):
+        return self.core.check(**{k: candidate[k] for k in SETTINGS})
+
+    def _apply(self, candidate, changed):
+        self.core.configure(**{k: candidate[k] for k in SETTINGS})
+        self.values = candidate
+        self._publish_terms = bool(candidate['publish_terms'])
+        self._singular_threshold = float(candidate['singularity_threshold'])
+        if 'state_timeout' in changed:
             self._make_watchdog()
-            rate = float(values['rate_hz'])
-            if rate > 0:
-                self.create_timer(1.0 / rate, self._on_rate_timer)
+        text = 'parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed)
+        if set(changed) & {'control_law', 'kp', 'kd', 'bandwidth', 'damping_ratio'}:
+            text += '; ' + self.core.gains_text()
+        self._log.info(text)
 
-            self._table = ParameterTable(self, SPECS, values, cross_check=self._cross_check,
-                                         apply=self._apply)
-            self._sim_time = bool(self.get_parameter('use_sim_time').value)
-            self.add_post_set_parameters_callback(self._on_use_sim_time)
-            gains = ('gains from bandwidth and D(q0) at the first measured position'
-                     if self.core.gain_info['pending'] else self.core.gains_text())
-            self._log.info(
-                f'model {model.name!r} ({model.source}), joints {list(self.core.joints)}, law '
-                f'{values["control_law"]}, {gains}, effort limits {self.core.law.limits.limit.tolist()}; '
-                f'waiting for {self.resolve_topic_name(topics.JOINT_STATES)}')
-            # everything allocated so far (model, modules) lives as long as the node: keep it
-            # out of the collector's full passes, which would otherwise pause a callback
-            gc.collect()
-            gc.freeze()
+    def _on_use_sim_time(self, params):
+        for p in params:
+            if p.name == 'use_sim_time':
+                self._sim_time = bool(p.value)
 
-        # --- parameters --------------------------------------------------------------------
+    def _make_watchdog(self):
+        if self._watchdog is not None:
+            self.destroy_timer(self._watchdog)
+            self._watchdog = None
+        timeout = self.core.state_timeout_ns * 1e-9
+        if timeout > 0:
+            self._watchdog = self.create_timer(min(max(timeout / 4, 0.01), 0.25), self._on_watchdog)
 
-        def _cross_check(self, candidate):
-            return self.core.check(**{k: candidate[k] for k in SETTINGS})
+    # --- callbacks (hot path first) ------------------------------------------------------
 
-        def _apply(self, candidate, changed):
-            self.core.configure(**{k: candidate[k] for k in SETTINGS})
-            self.values = candidate
-            self._publish_terms = bool(candidate['publish_terms'])
-            self._singular_threshold = float(candidate['singularity_threshold'])
-            if 'state_timeout' in changed:
-                self._make_watchdog()
-            text = 'parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed)
-            if set(changed) & {'control_law', 'kp', 'kd', 'bandwidth', 'damping_ratio'}:
-                text += '; ' + self.core.gains_text()
-            self._log.info(text)
-
-        def _on_use_sim_time(self, params):
-            for p in params:
-                if p.name == 'use_sim_time':
-                    self._sim_time = bool(p.value)
-
-        def _make_watchdog(self):
-            if self._watchdog is not None:
-                self.destroy_timer(self._watchdog)
-                self._watchdog = None
-            timeout = self.core.state_timeout_ns * 1e-9
-            if timeout > 0:
-                self._watchdog = self.create_timer(min(max(timeout / 4, 0.01), 0.25), self._on_watchdog)
-
-        # --- callbacks (hot path first) ------------------------------------------------------
-
-        def _take_waiting_setpoints(self):
-            """Serve the setpoints already waiting on their subscription before a state: every
-            message that has arrived when the state is handled is taken into account (messages
-            ready together would otherwise be served by subscription order). A setpoint stamped
-            ahead of the state waits in the core for its own state (``setpoint_hold_ahead``)."""
-            h = self._sp_sub.handle
-            raw = self._sp_raw
-            while True:
-                with h:
-                    got = h.take_message(self._JointState, raw)
-                if got is None:
-                    return
-                (self._on_setpoint_raw if raw else self._on_setpoint)(got[0])
-
-        def _on_state_raw(self, buf):
-            self._take_waiting_setpoints()
-            try:
-                f = self._state_decoder.read(buf)
-            except UnreadableMessage as exc:      # not CDR of this type at all
-                self._malformed('joint_states', 'JointState', exc)
+    def _take_waiting_setpoints(self):
+        """Serve the setpoints already waiting on their subscription before a state: every
+        message that has arrived when the state is handled is taken into account (messages
+        ready together would otherwise be served by subscription order). A setpoint stamped
+        ahead of the state waits in the core for its own state (``setpoint_hold_ahead``)."""
+        h = self._sp_sub.handle
+        raw = self._sp_raw
+        while True:
+            with h:
+                got = h.take_message(self._JointState, raw)
+            if got is None:
                 return
-            self._state(f['name'], f['position'], f['velocity'], f['effort'],
-                        f['header.stamp.sec'], f['header.stamp.nanosec'])
+            (self._on_setpoint_raw if raw else self._on_setpoint)(got[0])
 
-        def _on_state_msg(self, msg):       # without the layout decoder (definition not installed)
-            self._take_waiting_setpoints()
-            self._on_state(msg)
+    def _on_state_raw(self, buf):
+        self._take_waiting_setpoints()
+        try:
+            f = self._state_decoder.read(buf)
+        except UnreadableMessage as exc:      # not CDR of this type at all
+            self._malformed('joint_states', 'JointState', exc)
+            return
+        self._state(f['name'], f['position'], f['velocity'], f['effort'],
+                    f['header.stamp.sec'], f['header.stamp.nanosec'])
 
-        def _on_state(self, msg):
-            stamp = msg.header.stamp
-            self._state(msg.name, msg.position, msg.velocity, msg.effort, stamp.sec, stamp.nanosec)
+    def _on_state_msg(self, msg):       # without the layout decoder (definition not installed)
+        self._take_waiting_setpoints()
+        self._on_state(msg)
 
-        def _state(self, names, position, velocity, effort, sec, nsec):
-            # the hot path: check, compute, publish effort_commands; everything else after
-            t0 = time.perf_counter_ns()
-            # the node clock: /clock with use_sim_time, else the system clock (= time.time_ns)
-            now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
-            try:
-                out = self.core.on_state(names, position, velocity, effort, now, sec * 1_000_000_000 + nsec)
-            except InputRejected as exc:
-                self._reject('joint_states', exc)
+    def _on_state(self, msg):
+        stamp = msg.header.stamp
+        self._state(msg.name, msg.position, msg.velocity, msg.effort, stamp.sec, stamp.nanosec)
+
+    def _state(self, names, position, velocity, effort, sec, nsec):
+        # the hot path: check, compute, publish effort_commands; everything else after
+        t0 = time.perf_counter_ns()
+        # the node clock: /clock with use_sim_time, else the system clock (= time.time_ns)
+        now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
+        try:
+            out = self.core.on_state(names, position, velocity, effort, now, sec * 1_000_000_000 + nsec)
+        except InputRejected as exc:
+            self._reject('joint_states', exc)
+            return
+        self._cmd_view[:] = out.effort
+        t1 = time.perf_counter_ns()
+        self._cmd_tpl.publish(self._pub_cmd)
+        t2 = time.perf_counter_ns()
+        stamp = (sec, nsec)
+        self._publish_side(out, stamp)
+        self._last_stamp = stamp
+        self._period.tick(t0)
+        self._compute_us.add((t1 - t0) * 1e-3)
+        self._latency_ms.add((now + (t2 - t0) - sec * 1_000_000_000 - nsec) * 1e-6)
+        self._callback_us.add((time.perf_counter_ns() - t0) * 1e-3)
+        if out.event is not None:
+            self._log.info(out.event)
+
+    def _publish_side(self, out, stamp):
+        sec, nsec = stamp
+        tpl = self._state_tpl
+        tpl.set_stamp(sec, nsec)
+        pv, vv, ev = self._state_views
+        pv[:] = out.q_d
+        vv[:] = out.qd_d
+        ev[:] = out.effort
+        tpl.publish(self._pub_state)
+        if self._publish_terms:
+            terms = out.terms
+            if not math.isfinite(sum(terms.ravel().tolist())):     # never a non-finite number out
+                self._throttle(('controller_terms', 'not_finite'), self._log.error,
+                               'controller_terms: a term is not finite: not published')
                 return
-            self._cmd_view[:] = out.effort
-            t1 = time.perf_counter_ns()
-            self._cmd_tpl.publish(self._pub_cmd)
-            t2 = time.perf_counter_ns()
-            stamp = (sec, nsec)
-            self._publish_side(out, stamp)
-            self._last_stamp = stamp
-            self._period.tick(t0)
-            self._compute_us.add((t1 - t0) * 1e-3)
-            self._latency_ms.add((now + (t2 - t0) - sec * 1_000_000_000 - nsec) * 1e-6)
-            self._callback_us.add((time.perf_counter_ns() - t0) * 1e-3)
-            if out.event is not None:
-                self._log.info(out.event)
-
-        def _publish_side(self, out, stamp):
-            sec, nsec = stamp
-            tpl = self._state_tpl
+            tpl = self._terms_tpl
             tpl.set_stamp(sec, nsec)
+            self._terms_view[:] = terms
+            tpl.publish(self._pub_terms)
+
+    def _on_rate_timer(self):
+        out = self.core.recompute()
+        if out is None:
+            return
+        self._cmd_view[:] = out.effort
+        self._cmd_tpl.publish(self._pub_cmd)
+        self._publish_side(out, self._last_stamp)
+
+    def _malformed(self, topic, type_name, exc):
+        self.core.count_malformed(topic)
+        self._throttle((topic, 'malformed'), self._log.warning,
+                       f'{topic}: not a readable {type_name} ({clip(str(exc), 300)}): message dropped')
+
+    def _on_setpoint_raw(self, buf):
+        try:
+            f = self._sp_decoder.read(buf)
+        except UnreadableMessage as exc:
+            self._malformed('setpoint', 'JointState', exc)
+            return
+        self._setpoint_in(f['name'], f['position'], f['velocity'], f['effort'],
+                          f['header.stamp.sec'] * 1_000_000_000 + f['header.stamp.nanosec'])
+
+    def _on_setpoint(self, msg):         # without the layout decoder (definition not installed)
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._setpoint_in(msg.name, msg.position, msg.velocity, msg.effort, stamp)
+
+    def _setpoint_in(self, names, position, velocity, effort, stamp):
+        now = self._clock.now().nanoseconds
+        was = self.core.mode
+        try:
+            clamped = self.core.on_setpoint(names, position, velocity, effort, stamp, now)
+        except InputRejected as exc:
+            self._reject('setpoint', exc)
+            return
+        if clamped:
+            mj = self.core.model.joint_names
+            limits = ', '.join(f'{j} to [{self.core.lower[mj.index(j)]:g}, {self.core.upper[mj.index(j)]:g}]'
+                               for j in clamped)
+            self._throttle(('setpoint', 'clamped'), self._log.warning,
+                           clip(f'setpoint: position of {quote_names(clamped)} outside the joint limits: '
+                                f'clamped ({limits})'))
+        if was == HOLDING and self.core.mode == TRACKING:
+            self._log.info('setpoint received: tracking it')
+
+    def _on_wrench_raw(self, buf):
+        try:
+            f = self._wrench_decoder.read(buf)
+        except UnreadableMessage as exc:
+            self._malformed('wrench', 'WrenchStamped', exc)
+            return
+        self._wrench_in(f['header.frame_id'], [f[k] for k in WRENCH_FIELDS[1:]])
+
+    def _on_wrench(self, msg):           # without the layout decoder (definition not installed)
+        w = msg.wrench
+        self._wrench_in(msg.header.frame_id,
+                        (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
+
+    def _wrench_in(self, frame_id, values):
+        try:
+            self.core.on_wrench(frame_id, values, self._clock.now().nanoseconds)
+        except InputRejected as exc:
+            self._reject('wrench', exc)
+
+    def _on_watchdog(self):
+        if self.core.watchdog(self._clock.now().nanoseconds):
+            timeout = self.core.state_timeout_ns * 1e-9
+            self._log.error(f'joint_states stale: none accepted for {timeout:g} s (state_timeout): '
+                            'published zero effort once, commanding stopped until fresh joint_states')
+            out = self.core.zero_output()
+            self._cmd_view[:] = 0.0
+            self._cmd_tpl.publish(self._pub_cmd)
+            sec, nsec = divmod(self._clock.now().nanoseconds, 1_000_000_000)
+            self._state_tpl.set_stamp(sec, nsec)
             pv, vv, ev = self._state_views
             pv[:] = out.q_d
-            vv[:] = out.qd_d
-            ev[:] = out.effort
-            tpl.publish(self._pub_state)
-            if self._publish_terms:
-                terms = out.terms
-                if not math.isfinite(sum(terms.ravel().tolist())):     # never a non-finite number out
-                    self._throttle(('controller_terms', 'not_finite'), self._log.error,
-                                   'controller_terms: a term is not finite: not published')
-                    return
-                tpl = self._terms_tpl
-                tpl.set_stamp(sec, nsec)
-                self._terms_view[:] = terms
-                tpl.publish(self._pub_terms)
+            vv[:] = 0.0
+            ev[:] = 0.0
+            self._state_tpl.publish(self._pub_state)
 
-        def _on_rate_timer(self):
-            out = self.core.recompute()
-            if out is None:
-                return
-            self._cmd_view[:] = out.effort
-            self._cmd_tpl.publish(self._pub_cmd)
-            self._publish_side(out, self._last_stamp)
+    def _reject(self, topic, exc):
+        self._throttle((topic, exc.cause), self._log.warning,
+                       clip(f'{topic}: {exc}') + ': message dropped')
 
-        def _malformed(self, topic, type_name, exc):
-            self.core.count_malformed(topic)
-            self._throttle((topic, 'malformed'), self._log.warning,
-                           f'{topic}: not a readable {type_name} ({clip(str(exc), 300)}): message dropped')
+    # --- diagnostics (off the hot path) ----------------------------------------------------
 
-        def _on_setpoint_raw(self, buf):
+    def _on_diagnostics(self):
+        self._pub_diag.publish(self.diagnostics())
+
+    def diagnostics(self):
+        DS, KV = self._DiagnosticStatus, self._KeyValue
+        core = self.core
+        fq = self.get_fully_qualified_name()
+        hw = core.model.name
+        counters = core.counters
+        delta = {k: v - self._window_counters.get(k, 0) for k, v in counters.items()}
+        self._window_counters = dict(counters)
+        commands = delta['commands']
+        sat_window = core.saturated_count - self._window_saturated
+        self._window_saturated = core.saturated_count.copy()
+        share_w = (sat_window / commands)[core.out_index] if commands else np.zeros(self.n)
+        share_t = core.saturated_share_total
+
+        def kv(key, value):
+            return KV(key=key, value=value if isinstance(value, str) else _num(value))
+
+        # control loop
+        loop = []
+        loop.append(kv('mode', core.mode))
+        loop.append(kv('control_law', core.settings['control_law']))
+        loop.append(kv('kp', ', '.join(_num(x) for x in core.law.gains.kp[core.out_index])))
+        loop.append(kv('kd', ', '.join(_num(x) for x in core.law.gains.kd[core.out_index])))
+        loop.append(kv('commands', counters['commands']))
+        loop.append(kv('commands_in_window', commands))
+        for label, w, unit in (('compute_time', self._compute_us, 'us'),
+                               ('callback_time', self._callback_us, 'us'),
+                               ('latency_stamp_to_publish', self._latency_ms, 'ms')):
+            s = w.summary()
+            for stat in ('median', 'p99', 'max'):
+                loop.append(kv(f'{label}_{stat}_{unit}', s[stat] if s else math.nan))
+        p = self._period.summary()
+        loop.append(kv('state_period_mean_ms', p['mean'] * 1e3 if p else math.nan))
+        loop.append(kv('state_rate_hz', 1.0 / p['mean'] if p and p['mean'] > 0 else math.nan))
+        loop.append(kv('state_jitter_std_ms', p['std'] * 1e3 if p else math.nan))
+        loop.append(kv('state_period_max_ms', p['max'] * 1e3 if p else math.nan))
+        for j, name in enumerate(core.joints):
+            loop.append(kv(f'saturation_share/{name}', float(share_w[j])))
+        for j, name in enumerate(core.joints):
+            loop.append(kv(f'saturation_share_total/{name}', float(share_t[j])))
+        if core.mode == STOPPED:
+            level, message = DS.ERROR, 'joint_states stale: commanding stopped'
+        elif core.mode == WAITING:
+            level, message = DS.WARN, 'no joint_states received yet'
+        elif commands and share_w.max() > 0:
+            worst = core.joints[int(np.argmax(share_w))]
+            level, message = DS.WARN, f'{core.mode}; saturating (worst {worst}: {share_w.max():.0%} of commands)'
+        else:
+            level, message = DS.OK, core.mode
+        s_loop = DS(level=level, name=f'{fq}: control loop', message=message, hardware_id=hw, values=loop)
+
+        # inputs
+        inputs = [kv(k, v) for k, v in counters.items()]
+        ignored = core.ignored_joints
+        inputs.append(kv('ignored_joint_names', clip(','.join(ignored[:20]), 400)
+                         + (f',... ({len(ignored)} names)' if len(ignored) > 20 else '')))
+        rejected = {k: v for k, v in delta.items() if '.rejected.' in k and v}
+        clamped = delta['setpoint.clamped']
+        if rejected or clamped:
+            parts = [f'{k} +{v}' for k, v in rejected.items()] + ([f'setpoint.clamped +{clamped}'] if clamped else [])
+            level, message = DS.WARN, 'bad input in the last period: ' + ', '.join(parts)
+        else:
+            level, message = DS.OK, (f'{delta["joint_states.accepted"]} joint_states, '
+                                     f'{delta["setpoint.accepted"]} setpoints accepted in the last period')
+        s_in = DS(level=level, name=f'{fq}: inputs', message=message, hardware_id=hw, values=inputs)
+
+        # kinematics at the latest measured position
+        kin = []
+        sv = None
+        if core.state is not None:
             try:
-                f = self._sp_decoder.read(buf)
-            except UnreadableMessage as exc:
-                self._malformed('setpoint', 'JointState', exc)
-                return
-            self._setpoint_in(f['name'], f['position'], f['velocity'], f['effort'],
-                              f['header.stamp.sec'] * 1_000_000_000 + f['header.stamp.nanosec'])
-
-        def _on_setpoint(self, msg):         # without the layout decoder (definition not installed)
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self._setpoint_in(msg.name, msg.position, msg.velocity, msg.effort, stamp)
-
-        def _setpoint_in(self, names, position, velocity, effort, stamp):
-            now = self._clock.now().nanoseconds
-            was = self.core.mode
-            try:
-                clamped = self.core.on_setpoint(names, position, velocity, effort, stamp, now)
-            except InputRejected as exc:
-                self._reject('setpoint', exc)
-                return
-            if clamped:
-                mj = self.core.model.joint_names
-                limits = ', '.join(f'{j} to [{self.core.lower[mj.index(j)]:g}, {self.core.upper[mj.index(j)]:g}]'
-                                   for j in clamped)
-                self._throttle(('setpoint', 'clamped'), self._log.warning,
-                               clip(f'setpoint: position of {quote_names(clamped)} outside the joint limits: '
-                                    f'clamped ({limits})'))
-            if was == HOLDING and self.core.mode == TRACKING:
-                self._log.info('setpoint received: tracking it')
-
-        def _on_wrench_raw(self, buf):
-            try:
-                f = self._wrench_decoder.read(buf)
-            except UnreadableMessage as exc:
-                self._malformed('wrench', 'WrenchStamped', exc)
-                return
-            self._wrench_in(f['header.frame_id'], [f[k] for k in WRENCH_FIELDS[1:]])
-
-        def _on_wrench(self, msg):           # without the layout decoder (definition not installed)
-            w = msg.wrench
-            self._wrench_in(msg.header.frame_id,
-                            (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
-
-        def _wrench_in(self, frame_id, values):
-            try:
-                self.core.on_wrench(frame_id, values, self._clock.now().nanoseconds)
-            except InputRejected as exc:
-                self._reject('wrench', exc)
-
-        def _on_watchdog(self):
-            if self.core.watchdog(self._clock.now().nanoseconds):
-                timeout = self.core.state_timeout_ns * 1e-9
-                self._log.error(f'joint_states stale: none accepted for {timeout:g} s (state_timeout): '
-                                'published zero effort once, commanding stopped until fresh joint_states')
-                out = self.core.zero_output()
-                self._cmd_view[:] = 0.0
-                self._cmd_tpl.publish(self._pub_cmd)
-                sec, nsec = divmod(self._clock.now().nanoseconds, 1_000_000_000)
-                self._state_tpl.set_stamp(sec, nsec)
-                pv, vv, ev = self._state_views
-                pv[:] = out.q_d
-                vv[:] = 0.0
-                ev[:] = 0.0
-                self._state_tpl.publish(self._pub_state)
-
-        def _reject(self, topic, exc):
-            self._throttle((topic, exc.cause), self._log.warning,
-                           clip(f'{topic}: {exc}') + ': message dropped')
-
-        # --- diagnostics (off the hot path) ----------------------------------------------------
-
-        def _on_diagnostics(self):
-            self._pub_diag.publish(self.diagnostics())
-
-        def diagnostics(self):
-            DS, KV = self._DiagnosticStatus, self._KeyValue
-            core = self.core
-            fq = self.get_fully_qualified_name()
-            hw = core.model.name
-            counters = core.counters
-            delta = {k: v - self._window_counters.get(k, 0) for k, v in counters.items()}
-            self._window_counters = dict(counters)
-            commands = delta['commands']
-            sat_window = core.saturated_count - self._window_saturated
-            self._window_saturated = core.saturated_count.copy()
-            share_w = (sat_window / commands)[core.out_index] if commands else np.zeros(self.n)
-            share_t = core.saturated_share_total
-
-            def kv(key, value):
-                return KV(key=key, value=value if isinstance(value, str) else _num(value))
-
-            # control loop
-            loop = []
-            loop.append(kv('mode', core.mode))
-            loop.append(kv('control_law', core.settings['control_law']))
-            loop.append(kv('kp', ', '.join(_num(x) for x in core.law.gains.kp[core.out_index])))
-            loop.append(kv('kd', ', '.join(_num(x) for x in core.law.gains.kd[core.out_index])))
-            loop.append(kv('commands', counters['commands']))
-            loop.append(kv('commands_in_window', commands))
-            for label, w, unit in (('compute_time', self._compute_us, 'us'),
-                                   ('callback_time', self._callback_us, 'us'),
-                                   ('latency_stamp_to_publish', self._latency_ms, 'ms')):
-                s = w.summary()
-                for stat in ('median', 'p99', 'max'):
-                    loop.append(kv(f'{label}_{stat}_{unit}', s[stat] if s else math.nan))
-            p = self._period.summary()
-            loop.append(kv('state_period_mean_ms', p['mean'] * 1e3 if p else math.nan))
-            loop.append(kv('state_rate_hz', 1.0 / p['mean'] if p and p['mean'] > 0 else math.nan))
-            loop.append(kv('state_jitter_std_ms', p['std'] * 1e3 if p else math.nan))
-            loop.append(kv('state_period_max_ms', p['max'] * 1e3 if p else math.nan))
-            for j, name in enumerate(core.joints):
-                loop.append(kv(f'saturation_share/{name}', float(share_w[j])))
-            for j, name in enumerate(core.joints):
-                loop.append(kv(f'saturation_share_total/{name}', float(share_t[j])))
-            if core.mode == STOPPED:
-                level, message = DS.ERROR, 'joint_states stale: commanding stopped'
-            elif core.mode == WAITING:
-                level, message = DS.WARN, 'no joint_states received yet'
-            elif commands and share_w.max() > 0:
-                worst = core.joints[int(np.argmax(share_w))]
-                level, message = DS.WARN, f'{core.mode}; saturating (worst {worst}: {share_w.max():.0%} of commands)'
+                sv = core.model.singular_values(core.state.q)
+            except ValueError as exc:      # never raise from a timer: it would end the node
+                level, message = DS.ERROR, clip(f'cannot evaluate the Jacobian: {exc}', 300)
+        if sv is not None:
+            smin = float(sv[-1]) if len(sv) else 0.0
+            manip = float(np.prod(sv))
+            kin += [kv('manipulability', manip), kv('smallest_singular_value', smin),
+                    kv('singularity_threshold', self._singular_threshold), kv('tool_frame', core.model.tool_frame)]
+            if smin < self._singular_threshold:
+                level, message = DS.WARN, (f'near a singularity: smallest singular value {smin:.3g} < '
+                                           f'{self._singular_threshold:g}')
             else:
-                level, message = DS.OK, core.mode
-            s_loop = DS(level=level, name=f'{fq}: control loop', message=message, hardware_id=hw, values=loop)
+                level, message = DS.OK, f'smallest singular value {smin:.3g}'
+        elif core.state is None:
+            level, message = DS.STALE, 'no joint_states yet'
+        s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
 
-            # inputs
-            inputs = [kv(k, v) for k, v in counters.items()]
-            ignored = core.ignored_joints
-            inputs.append(kv('ignored_joint_names', clip(','.join(ignored[:20]), 400)
-                             + (f',... ({len(ignored)} names)' if len(ignored) > 20 else '')))
-            rejected = {k: v for k, v in delta.items() if '.rejected.' in k and v}
-            clamped = delta['setpoint.clamped']
-            if rejected or clamped:
-                parts = [f'{k} +{v}' for k, v in rejected.items()] + ([f'setpoint.clamped +{clamped}'] if clamped else [])
-                level, message = DS.WARN, 'bad input in the last period: ' + ', '.join(parts)
-            else:
-                level, message = DS.OK, (f'{delta["joint_states.accepted"]} joint_states, '
-                                         f'{delta["setpoint.accepted"]} setpoints accepted in the last period')
-            s_in = DS(level=level, name=f'{fq}: inputs', message=message, hardware_id=hw, values=inputs)
+        arr = self._DiagnosticArray()
+        arr.header.stamp = self._clock.now().to_msg()
+        arr.status = [s_loop, s_in, s_kin]
+        return arr
 
-            # kinematics at the latest measured position
-            kin = []
-            sv = None
-            if core.state is not None:
-                try:
-                    sv = core.model.singular_values(core.state.q)
-                except ValueError as exc:      # never raise from a timer: it would end the node
-                    level, message = DS.ERROR, clip(f'cannot evaluate the Jacobian: {exc}', 300)
-            if sv is not None:
-                smin = float(sv[-1]) if len(sv) else 0.0
-                manip = float(np.prod(sv))
-                kin += [kv('manipulability', manip), kv('smallest_singular_value', smin),
-                        kv('singularity_threshold', self._singular_threshold), kv('tool_frame', core.model.tool_frame)]
-                if smin < self._singular_threshold:
-                    level, message = DS.WARN, (f'near a singularity: smallest singular value {smin:.3g} < '
-                                               f'{self._singular_threshold:g}')
-                else:
-                    level, message = DS.OK, f'smallest singular value {smin:.3g}'
-            elif core.state is None:
-                level, message = DS.STALE, 'no joint_states yet'
-            s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
 
-            arr = self._DiagnosticArray()
-            arr.header.stamp = self._clock.now().to_msg()
-            arr.status = [s_loop, s_in, s_kin]
-            return arr
+def make_node(**node_kwargs):
+    """The node; ``node_kwargs`` go to ``rclpy.node.Node`` (e.g. ``context=``,
+    ``parameter_overrides=`` to run it in-process)."""
+    return TorqueController(**node_kwargs)
 
-    return TorqueController()
 
 
 def _num(x) -> str:
