@@ -2,7 +2,7 @@
 """Round trip joint_states → effort_commands through the torque_controller process, side by side
 with a bare rclpy echo node, same QoS, same machine, same run.
 
-Three processes run at the same time, each in its own namespace:
+Four processes run at the same time, each in its own namespace:
 * ``/ctl``: the ``torque_controller`` console script on the Franka Panda (URDF from
   example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
   (controller_state and controller_terms are published after every command, diagnostics at 1 Hz)
@@ -10,6 +10,8 @@ Three processes run at the same time, each in its own namespace:
 * ``/echo``: a bare rclpy node (this file with ``--echo``): subscribes ``joint_states``
   (sensor_msgs/JointState), publishes its positions as ``effort_commands``
   (std_msgs/Float64MultiArray), spun by ``rclpy.spin``: the issue's reference;
+* ``/events``: the same bare echo on rclpy's ``EventsExecutor``, driven as every node of the
+  package is (:func:`robot_dynamics.ros.spin.spin`: ``spin_once`` in a loop);
 * ``/lean``: the floor (this file with ``--lean-echo``): the same echo with no executor at all
   (one wait set, the message taken and answered directly): the least any rclpy process can add,
   i.e. what the machine and DDS cost by themselves.
@@ -64,7 +66,10 @@ PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3
 P99_BAR_MS = 2.0
 DEPTH = {'best_effort': 1, 'reliable': 10}
-TARGETS = ('controller', 'echo', 'floor')
+TARGETS = ('controller', 'echo', 'events_echo', 'floor')
+MEDIAN_BAR_EVENTS = 1.1     # controller median / bare EventsExecutor echo median (issue 12)
+MEDIAN_BAR_SPIN = 1.0       # controller median / bare rclpy.spin echo median (issue 12)
+P99_BAR_FLOOR = 1.2         # controller p99 / floor p99 (issue 12)
 
 
 def panda_urdf() -> Path:
@@ -76,7 +81,9 @@ def panda_urdf() -> Path:
 
 # --- the bare echo node (run as its own process) -----------------------------------------------
 
-def run_echo(reliability: str, depth: int) -> int:
+def run_echo(reliability: str, depth: int, events: bool = False) -> int:
+    """The bare echo, on ``rclpy.spin`` or (``events``) on rclpy's EventsExecutor driven as the
+    nodes drive it (:func:`robot_dynamics.ros.spin.spin`)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
@@ -96,7 +103,11 @@ def run_echo(reliability: str, depth: int) -> int:
 
     node.create_subscription(JointState, 'joint_states', echo, qos)
     try:
-        rclpy.spin(node)
+        if events:
+            from robot_dynamics.ros.spin import spin
+            spin(node)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -223,7 +234,7 @@ def run_pair(reliability, args, log_dir):
         'command_qos_reliability': reliability, 'command_qos_depth': depth})
     import subprocess
     helpers, logs = [], []
-    for role, ns in (('--echo', '/echo'), ('--lean-echo', '/lean')):
+    for role, ns in (('--echo', '/echo'), ('--events-echo', '/events'), ('--lean-echo', '/lean')):
         logs.append(open(Path(log_dir) / f'{role[2:]}_{reliability}.log', 'wb'))
         helpers.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), role, '--reliability',
                                          reliability, '--depth', str(depth), '--ros-args', '-r', f'__ns:={ns}'],
@@ -234,7 +245,7 @@ def run_pair(reliability, args, log_dir):
     diag = []
     diag_sub = node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
     targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos),
-               'floor': Target(node, '/lean', qos)}
+               'events_echo': Target(node, '/events', qos), 'floor': Target(node, '/lean', qos)}
     rx = Receiver(node, targets.values(), diag_sub, diag)
     try:
         deadline = time.monotonic() + 60
@@ -306,6 +317,12 @@ def run_pair(reliability, args, log_dir):
     res['ratio_p99'] = c['p99_ms'] / e['p99_ms']
     res['bar_median_ok'] = res['ratio_median'] <= MEDIAN_BAR
     res['bar_p99_ok'] = c['p99_ms'] <= P99_BAR_MS
+    ev, fl = res['events_echo'], res['floor']
+    res['ratio_median_events'] = c['median_ms'] / ev['median_ms']
+    res['ratio_p99_floor'] = c['p99_ms'] / fl['p99_ms']
+    res['bar_median_events_ok'] = res['ratio_median_events'] <= MEDIAN_BAR_EVENTS
+    res['bar_median_spin_ok'] = res['ratio_median'] <= MEDIAN_BAR_SPIN
+    res['bar_p99_floor_ok'] = res['ratio_p99_floor'] <= P99_BAR_FLOOR
     res['controller_self_report'] = own   # medians over its 1 s reports
     res['qos'] = {'reliability': reliability, 'depth': depth}
     return res
@@ -390,6 +407,7 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument('--echo', action='store_true', help='run as the bare echo node (internal)')
     ap.add_argument('--lean-echo', action='store_true', help='run as the floor echo (internal)')
+    ap.add_argument('--events-echo', action='store_true', help='run as the EventsExecutor echo (internal)')
     ap.add_argument('--reliability', default='best_effort')
     ap.add_argument('--depth', type=int, default=1)
     ap.add_argument('--pings', type=int, default=4000, help='measured round trips per target and QoS')
@@ -403,6 +421,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(own)
     if args.echo:
         return run_echo(args.reliability, args.depth)
+    if args.events_echo:
+        return run_echo(args.reliability, args.depth, events=True)
     if args.lean_echo:
         return run_lean_echo(args.reliability, args.depth)
 
@@ -418,7 +438,9 @@ def main(argv=None) -> int:
                'settings': {'pings': args.pings, 'warmup': args.warmup, 'block': args.block,
                             'period_ms': args.period_ms, 'model': 'panda (7 arm joints)',
                             'law': 'computed_torque'},
-               'bars': {'median_ratio_max': MEDIAN_BAR, 'p99_max_ms': P99_BAR_MS}, 'runs': {}}
+               'bars': {'median_ratio_max': MEDIAN_BAR, 'p99_max_ms': P99_BAR_MS,
+                        'median_ratio_events_max': MEDIAN_BAR_EVENTS, 'median_ratio_spin_max': MEDIAN_BAR_SPIN,
+                        'p99_ratio_floor_max': P99_BAR_FLOOR}, 'runs': {}}
     print('callback CPU cost in-process ...', flush=True)
     results['callback_cpu'] = callback_cost(args)
     try:
@@ -439,7 +461,7 @@ def main(argv=None) -> int:
     print(f'{"qos":<12} {"target":<11} {"min":>7} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} '
           f'{"lost":>5}  (ms)')
     for rel, r in results['runs'].items():
-        for name in ('floor', 'echo', 'controller'):
+        for name in ('floor', 'echo', 'events_echo', 'controller'):
             s = r[name]
             print(f'{rel:<12} {name:<11} {s["min_ms"]:7.3f} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
                   f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
@@ -447,6 +469,12 @@ def main(argv=None) -> int:
         ok_p = 'ok' if r['bar_p99_ok'] else 'MISSED'
         print(f'{"":<12} median ratio controller/echo {r["ratio_median"]:.3f} (bar <= {MEDIAN_BAR}: {ok_m}); '
               f'controller p99 {r["controller"]["p99_ms"]:.3f} ms (bar <= {P99_BAR_MS} ms: {ok_p})')
+        print(f'{"":<12} issue 12: controller/events_echo median {r["ratio_median_events"]:.3f} '
+              f'(<= {MEDIAN_BAR_EVENTS}: {"ok" if r["bar_median_events_ok"] else "MISSED"}), '
+              f'controller/echo median {r["ratio_median"]:.3f} '
+              f'(<= {MEDIAN_BAR_SPIN}: {"ok" if r["bar_median_spin_ok"] else "MISSED"}), '
+              f'controller/floor p99 {r["ratio_p99_floor"]:.3f} '
+              f'(<= {P99_BAR_FLOOR}: {"ok" if r["bar_p99_floor_ok"] else "MISSED"})')
         sr = r['controller_self_report']
         if sr:
             print(f'{"":<12} controller self-report (its diagnostics): receipt -> publish median '

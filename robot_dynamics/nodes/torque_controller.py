@@ -22,6 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -33,7 +34,7 @@ from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.ros import qos as topics
-from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
+from robot_dynamics.ros.raw import SerializedTemplate
 from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
                                        finite_list, help_text, in_range, model_from_parameters, one_of,
                                        seconds)
@@ -169,12 +170,6 @@ a throttled warning and counted in /diagnostics; nothing non-finite is ever publ
 """
 
 
-# the fields of joint_states the controller reads (robot_dynamics.ros.raw.LayoutDecoder paths)
-STATE_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
-WRENCH_FIELDS = ('header.frame_id', 'wrench.force.x', 'wrench.force.y', 'wrench.force.z',
-                 'wrench.torque.x', 'wrench.torque.y', 'wrench.torque.z')
-
-
 def make_help() -> str:
     return help_text(f'{NAME}: robot_dynamics torque controller', DESCRIPTION, SPECS, TOPICS)
 
@@ -257,26 +252,14 @@ class TorqueController(Node):
         self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
         self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
-        # joint_states arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
-        # ~4 µs instead of rclpy's ~11 µs per message); rclpy's path if the definition is missing
-        self._state_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
-        if self._state_decoder is not None:
-            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
-        else:
-            self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_msg, qos_state)
-        self._JointState = JointState
-        # setpoint and wrench arrive serialized too, so that bytes that are no message of the
-        # type are counted and logged (rclpy's own deserializing take drops them silently)
-        self._sp_decoder = raw_decoder('sensor_msgs/msg/JointState', STATE_FIELDS)
-        self._sp_raw = self._sp_decoder is not None
-        self._sp_sub = self.create_subscription(
-            JointState, topics.SETPOINT, self._on_setpoint_raw if self._sp_raw else self._on_setpoint,
-            qos_sp, raw=self._sp_raw)
-        self._wrench_decoder = raw_decoder('geometry_msgs/msg/WrenchStamped', WRENCH_FIELDS)
-        if self._wrench_decoder is not None:
-            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
-        else:
-            self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench, qos_sp)
+        # the inputs arrive serialized and are read by rclpy's deserialize_message in a try, so
+        # that bytes that are no message of the type are counted and logged (rclpy's own
+        # deserializing take would drop them silently); events are served in arrival order
+        # (EventsExecutor), so a setpoint that arrived before a state is taken into account by it
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state_raw, qos_state, raw=True)
+        self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint_raw, qos_sp,
+                                                raw=True)
+        self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
 
         self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -334,33 +317,18 @@ class TorqueController(Node):
 
     # --- callbacks (hot path first) ------------------------------------------------------
 
-    def _take_waiting_setpoints(self):
-        """Serve the setpoints already waiting on their subscription before a state: every
-        message that has arrived when the state is handled is taken into account (messages
-        ready together would otherwise be served by subscription order). A setpoint stamped
-        ahead of the state waits in the core for its own state (``setpoint_hold_ahead``)."""
-        h = self._sp_sub.handle
-        raw = self._sp_raw
-        while True:
-            with h:
-                got = h.take_message(self._JointState, raw)
-            if got is None:
-                return
-            (self._on_setpoint_raw if raw else self._on_setpoint)(got[0])
+    def _read(self, buf, msg_type, topic):
+        """The message of ``msg_type`` in ``buf``, or None (counted, logged) if it is none."""
+        try:
+            return deserialize_message(buf, msg_type)
+        except Exception as exc:      # not CDR of this type at all
+            self._malformed(topic, msg_type.__name__, exc)
+            return None
 
     def _on_state_raw(self, buf):
-        self._take_waiting_setpoints()
-        try:
-            f = self._state_decoder.read(buf)
-        except UnreadableMessage as exc:      # not CDR of this type at all
-            self._malformed('joint_states', 'JointState', exc)
-            return
-        self._state(f['name'], f['position'], f['velocity'], f['effort'],
-                    f['header.stamp.sec'], f['header.stamp.nanosec'])
-
-    def _on_state_msg(self, msg):       # without the layout decoder (definition not installed)
-        self._take_waiting_setpoints()
-        self._on_state(msg)
+        msg = self._read(buf, JointState, 'joint_states')
+        if msg is not None:
+            self._on_state(msg)
 
     def _on_state(self, msg):
         stamp = msg.header.stamp
@@ -424,15 +392,11 @@ class TorqueController(Node):
                        f'{topic}: not a readable {type_name} ({clip(str(exc), 300)}): message dropped')
 
     def _on_setpoint_raw(self, buf):
-        try:
-            f = self._sp_decoder.read(buf)
-        except UnreadableMessage as exc:
-            self._malformed('setpoint', 'JointState', exc)
-            return
-        self._setpoint_in(f['name'], f['position'], f['velocity'], f['effort'],
-                          f['header.stamp.sec'] * 1_000_000_000 + f['header.stamp.nanosec'])
+        msg = self._read(buf, JointState, 'setpoint')
+        if msg is not None:
+            self._on_setpoint(msg)
 
-    def _on_setpoint(self, msg):         # without the layout decoder (definition not installed)
+    def _on_setpoint(self, msg):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self._setpoint_in(msg.name, msg.position, msg.velocity, msg.effort, stamp)
 
@@ -455,14 +419,11 @@ class TorqueController(Node):
             self._log.info('setpoint received: tracking it')
 
     def _on_wrench_raw(self, buf):
-        try:
-            f = self._wrench_decoder.read(buf)
-        except UnreadableMessage as exc:
-            self._malformed('wrench', 'WrenchStamped', exc)
-            return
-        self._wrench_in(f['header.frame_id'], [f[k] for k in WRENCH_FIELDS[1:]])
+        msg = self._read(buf, WrenchStamped, 'wrench')
+        if msg is not None:
+            self._on_wrench(msg)
 
-    def _on_wrench(self, msg):           # without the layout decoder (definition not installed)
+    def _on_wrench(self, msg):
         w = msg.wrench
         self._wrench_in(msg.header.frame_id,
                         (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))

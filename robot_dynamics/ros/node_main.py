@@ -57,8 +57,8 @@ def ros_args_error(argv) -> str | None:
 def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     """Create the node, spin it until Ctrl-C/SIGTERM/shutdown, clean up; return an exit code.
 
-    The node is served by :func:`robot_dynamics.ros.spin.spin` (rclpy's executor semantics for
-    one node, without its per-callback wait-set rebuild).
+    The node is served by :func:`robot_dynamics.ros.spin.spin`: rclpy's ``EventsExecutor``
+    (public API), chosen by ``bench/bench_controller_latency.py``.
 
     A command line that cannot run (an unknown argument, a missing or malformed params file, a
     bad remap) is refused with one line and exit status 2; a configuration error raised while
@@ -113,4 +113,6 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
                         print(f'{name}: error while stopping: {exc}', file=sys.stderr, flush=True)
                         status = status or 1
         rclpy.try_shutdown()
+    if getattr(node, 'failed', False):      # the node stopped on an error of its own (the recorder's disk)
+        status = status or 1
     return status

@@ -1,4 +1,4 @@
-"""robot_dynamics.ros.spin: the loop every node runs on serves what rclpy's executor serves.
+"""robot_dynamics.ros.spin: the executor every node runs on serves what rclpy's executor serves.
 
 The node under test runs ``spin`` in a thread on its own context; the test talks to it from a
 RosProbe (another context, so every message crosses DDS as between processes).
@@ -15,13 +15,13 @@ from rclpy.context import Context  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from robot_dynamics.ros.spin import spin  # noqa: E402
+from robot_dynamics.ros.spin import make_executor, spin  # noqa: E402
 
 
 class Served:
     """A node with one of each entity kind, spun by ``spin`` in a thread."""
 
-    def __init__(self):
+    def __init__(self, info=True):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = node = rclpy.create_node('spin_under_test', context=self.context)
@@ -29,7 +29,9 @@ class Served:
         self.echo = node.create_publisher(Float64MultiArray, 'answer', 10)
         self.messages, self.infos, self.ticks = [], [], []
         node.create_subscription(Float64MultiArray, 'ask', self._on_ask, 10)
-        node.create_subscription(String, 'note', lambda m, info: self.infos.append((m.data, info)), 10)
+        if info:      # served by the SingleThreadedExecutor (EventsExecutor 7.1.5 fails on these)
+            node.create_subscription(String, 'note', lambda m, info: self.infos.append((m.data, info)), 10)
+        self.executor_kind = type(make_executor(node)).__name__
         node.create_timer(0.01, lambda: self.ticks.append(time.monotonic()))
         node.create_service(Trigger, '~/poke', self._on_poke)
         self.late_timer_ticks = []
@@ -54,9 +56,9 @@ class Served:
         rclpy.try_shutdown(context=self.context)
 
 
-@pytest.fixture
-def served():
-    s = Served()
+@pytest.fixture(params=[True, False], ids=['with-info-subscription', 'events-executor'])
+def served(request):
+    s = Served(info=request.param)
     try:
         yield s
     finally:
@@ -67,7 +69,10 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
     answers = probe.collect(Float64MultiArray, '/answer')
     ask = probe.publisher(Float64MultiArray, '/ask')
     note = probe.publisher(String, '/note')
-    assert probe.wait_for_subscribers(ask) and probe.wait_for_subscribers(note)
+    with_info = bool(served.node.get_subscriptions_info_by_topic('/note'))
+    expected = 'SingleThreadedExecutor' if with_info else 'EventsExecutor'
+    assert served.executor_kind == expected
+    assert probe.wait_for_subscribers(ask) and (not with_info or probe.wait_for_subscribers(note))
     assert probe.wait_for_publishers('/answer')
 
     # subscription (message only) answered through a publisher
@@ -76,10 +81,11 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
         assert probe.wait_until(lambda: len(answers) == k + 1, 5), f'no answer to message {k}'
     assert [list(a.data) for a in answers] == [[2.0 * k, 2.0] for k in range(5)]
     # subscription whose callback takes the MessageInfo too
-    note.publish(String(data='hello'))
-    assert probe.wait_until(lambda: served.infos, 5)
-    text, info = served.infos[0]
-    assert text == 'hello' and info['source_timestamp'] > 0
+    if with_info:
+        note.publish(String(data='hello'))
+        assert probe.wait_until(lambda: served.infos, 5)
+        text, info = served.infos[0]
+        assert text == 'hello' and info['source_timestamp'] > 0 and info['received_timestamp'] > 0
     # timer at 100 Hz keeps ticking
     n0 = len(served.ticks)
     probe.spin_for(0.3)
@@ -98,8 +104,8 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
 
 
 def test_spin_returns_on_stop_and_on_shutdown():
-    for how in ('stop', 'shutdown'):
-        s = Served()
+    for how, info in (('stop', True), ('shutdown', True), ('stop', False), ('shutdown', False)):
+        s = Served(info)
         try:
             time.sleep(0.05)       # let it enter its wait (nothing to wait for otherwise)
             t0 = time.monotonic()
