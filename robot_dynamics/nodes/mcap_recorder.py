@@ -111,6 +111,8 @@ class _Record:
 class McapRecorder(Node):
     """Records topics into a rosbag2 MCAP bag (see the module docstring)."""
 
+    MESSAGE_INFO = True     # its subscriptions (created as topics appear) take the MessageInfo
+
     def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          namespace=namespace)

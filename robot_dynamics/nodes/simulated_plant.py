@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -42,7 +43,7 @@ from std_srvs.srv import Trigger
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.raw import SerializedTemplate, UnreadableMessage, raw_decoder
+from robot_dynamics.ros.raw import SerializedTemplate
 from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
                                        declare, depth, finite_list, help_text, in_range,
                                        model_from_parameters, one_of, seconds)
@@ -239,16 +240,11 @@ class SimulatedPlant(Node):
         # /clock goes out only while someone listens (checked every 50 ms in lockstep, every 100
         # steps in realtime): a publication nobody reads still costs ~12 µs a step
         self._clock_listeners = self.clock_pub is not None
-        # effort_commands arrive serialized and are read by their byte layout (robot_dynamics.ros.raw:
-        # ~2 µs instead of rclpy's ~9 µs deserialization, on every step); rclpy's path if the
-        # message definition is not installed
-        self._command_decoder = raw_decoder('std_msgs/msg/Float64MultiArray', ['data'])
-        if self._command_decoder is not None:
-            self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
-                                                        self._on_command_raw, qos, raw=True)
-        else:
-            self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
-                                                        self._on_command, qos)
+        # effort_commands arrive serialized and are read by rclpy's deserialize_message in a try,
+        # so that bytes that are no Float64MultiArray are counted as malformed (rclpy's own
+        # deserializing take would drop them silently)
+        self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
+                                                    self._on_command_raw, qos, raw=True)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
         # joint_states serialized once, numbers patched per step (SerializedTemplate: rclpy's
         # per-publish serialization of the names is the larger part of a publish)
@@ -356,9 +352,9 @@ class SimulatedPlant(Node):
 
     def _on_command_raw(self, buf):
         try:
-            data = self._command_decoder.read(buf)['data']
-        except UnreadableMessage as exc:       # not CDR of this type at all
-            self._command(None, self.commands.malformed(str(exc)))
+            data = deserialize_message(buf, Float64MultiArray).data
+        except Exception as exc:       # not CDR of this type at all
+            self._command(None, self.commands.malformed(str(exc) or type(exc).__name__))
             return
         self._command(data)
 

@@ -19,8 +19,8 @@ callback takes the ``MessageInfo`` (``callback(msg, info)``) makes ``spin_once``
 subscription (the recorder, which takes each message's ``received_timestamp`` from it) is
 therefore served by rclpy's ``SingleThreadedExecutor`` (the executor of ``rclpy.spin``), same
 loop; so is every node where ``rclpy.experimental`` is missing. :func:`make_executor` decides
-from the node's subscriptions when ``spin`` starts (a later info subscription: pass
-``executor=``).
+from the node's subscriptions when ``spin`` starts; a node that creates such subscriptions later
+(the recorder, as topics appear) says so with a class attribute ``MESSAGE_INFO = True``.
 
 Every entity of the node is served as rclpy serves it: subscriptions (a callback with two
 parameters gets the ``MessageInfo``), timers, services and clients (parameter services
@@ -47,10 +47,11 @@ def takes_info(callback) -> bool:
 
 def make_executor(node):
     """The executor for ``node`` on its context: an ``EventsExecutor``, or rclpy's
-    ``SingleThreadedExecutor`` when a subscription's callback takes the ``MessageInfo`` or this
+    ``SingleThreadedExecutor`` when a subscription's callback takes the ``MessageInfo`` (or the
+    node's ``MESSAGE_INFO`` says it will) or this
     rclpy has no ``rclpy.experimental`` (see the module docstring)."""
     from rclpy.executors import SingleThreadedExecutor
-    if any(takes_info(s.callback) for s in node.subscriptions):
+    if getattr(node, 'MESSAGE_INFO', False) or any(takes_info(s.callback) for s in node.subscriptions):
         return SingleThreadedExecutor(context=node.context)
     try:
         from rclpy.experimental import EventsExecutor
