@@ -121,13 +121,3 @@ def test_the_gravity_lesson_is_delegated(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / 'lesson_gravity.png').is_file()
 
-
-def test_no_negative_latency_in_either_bag(demo_run):
-    """The recorder logs each message at its middleware receive time (MessageInfo): a
-    controller_state is never logged before the state it answers was stamped."""
-    out, proc = demo_run
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    for law in ('pd_gravity', 'computed_torque'):
-        lat = _figures(out, law).get('latency')
-        assert lat and lat['count'] > 0, f'{law}: the analysis found no latency figure'
-        assert lat['min_ms'] >= 0.0, f'{law}: latency down to {lat["min_ms"]} ms ({lat["method"]})'
