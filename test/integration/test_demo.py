@@ -120,4 +120,3 @@ def test_the_gravity_lesson_is_delegated(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / 'lesson_gravity.png').is_file()
-
