@@ -1,16 +1,13 @@
-"""Serialized messages, in and out: read by their byte layout (numpy views) on the nodes' 1 kHz
-inputs, written by patching a template on their outputs.
+"""Serialized messages: :class:`SerializedTemplate` writes the nodes' 1 kHz outputs by patching a
+template; :class:`LayoutDecoder` reads serialized messages by their byte layout.
 
-rclpy turns every received message into Python objects (``deserialize_message``: ~9 µs for a
-7-value Float64MultiArray, ~11 µs for a 7-joint JointState here, several times that when the
-process has just woken up). The plant's ``effort_commands`` and the controller's
-``joint_states`` repeat one byte layout message after message (same joint names, same array
-lengths), so :class:`LayoutDecoder` walks the first message with the type's schema
-(:mod:`robot_dynamics.bag.cdr`, the bag reader's CDR walker), keeps where every field sits and
-which bytes define that layout, and reads the next messages that share it with
-``np.frombuffer`` at the known offsets (~2 µs). A message with another layout is walked again;
-one the walker cannot read raises :class:`~robot_dynamics.bag.cdr.NotColumnar`, and the caller
-falls back to rclpy's deserializer. :class:`SerializedTemplate` is the other direction.
+The nodes no longer read their inputs with :class:`LayoutDecoder`: they use rclpy's
+``deserialize_message`` on raw subscriptions (issue 12: the decoder saved ~7 µs a message, under
+1 % of a 0.7–1.7 ms round trip, see doc/torque_controller.md). It stays here, with its tests, for
+offline use; it walks the first message with the type's schema (:mod:`robot_dynamics.bag.cdr`),
+keeps where every field sits and which bytes define that layout, and reads the next messages
+that share it with ``np.frombuffer`` at the known offsets. A message with another layout is
+walked again; one the walker cannot read falls back to rclpy's deserializer.
 
 No rclpy import at module level (only :class:`SerializedTemplate` uses rclpy's serializer, when
 one is built, through :func:`robot_dynamics.bag.cdr.serialize`).
