@@ -8,8 +8,10 @@ What is computed (per joint and overall; formulas in :mod:`robot_dynamics.analys
   saturation share (the controller's ``saturation`` term non-zero; without terms: |τ| at the
   model's effort limit);
 * controller latency: receive time of ``controller_state`` minus the stamp of the state it answers
-  when the stamps run on the recorder's clock; otherwise (simulated-time stamps) minus the receive
-  time of that state (``latency.method`` says which). p50, p99, max;
+  when the stamps run on the recorder's clock; otherwise (simulated-time stamps) the send time
+  (``publish_time``, the publisher's source timestamp) of ``controller_state`` minus that of the
+  state, or, in a bag without send times, the difference of the two receive times
+  (``latency.method`` says which). p50, p99, max;
 * loop period and jitter of ``joint_states`` (stamps and receive times), ``controller_state`` and
   ``effort_commands`` (receive times); states left unanswered;
 * mechanical power τ q̇ and energy ∫ τ q̇ dt (applied torque);
@@ -293,6 +295,13 @@ def _latency(series: RunSeries):
     if offset < 10e9:     # the stamps run on the recorder's clock (wall time, or sim time for both)
         lat = (cs_log - stamps) / 1e9
         method = 'receive time of controller_state - stamp of the state it answers'
+    elif _has_send_times(series, answered):
+        # both send times are taken by the publishers on this machine's clock, so an answer is never
+        # sent before its state; the recorder's receive times are not ordered that way (it may get the
+        # answer before the state when the state's delivery to it is late)
+        lat = (series.cs_pub_ns[answered] - series.js_pub_ns[answered]) / 1e9
+        method = ('send time of controller_state - send time of the state it answers (the publishers\' '
+                  'source timestamps; the stamps are simulated time, not the recorder\'s clock)')
     else:
         lat = (cs_log - series.js_log_ns[answered]) / 1e9
         method = ('receive time of controller_state - receive time of the state it answers (the stamps '
@@ -303,6 +312,18 @@ def _latency(series: RunSeries):
     full = np.full(series.t.size, np.nan)
     full[answered] = lat
     return fig, full
+
+
+def _has_send_times(series: RunSeries, answered) -> bool:
+    """The bag has real send times (publish_time) for the states and their answers: set, and not
+    merely the receive times again (a recorder without source timestamps writes those)."""
+    js, cs = series.js_pub_ns, series.cs_pub_ns
+    if js is None or cs is None:
+        return False
+    js, cs = js[answered], cs[answered]
+    if (js <= 0).any() or (cs <= 0).any():
+        return False
+    return not (np.array_equal(js, series.js_log_ns[answered]) and np.array_equal(cs, series.cs_log_ns[answered]))
 
 
 def _loop(series: RunSeries) -> dict:

@@ -44,6 +44,7 @@ class JointTable:
     velocity: np.ndarray
     effort: np.ndarray
     name_sets: list = field(default_factory=list)
+    pub_ns: Optional[np.ndarray] = None   # send (source) times, as the recorder wrote publish_time
 
 
 @dataclass
@@ -64,6 +65,8 @@ class RunSeries:
     reference_source: Optional[str]
     terms: dict = field(default_factory=dict)        # term -> (N, n)
     topic_log_ns: dict = field(default_factory=dict)  # topic -> receive times of every message
+    js_pub_ns: Optional[np.ndarray] = None            # send times of the states (publish_time)
+    cs_pub_ns: Optional[np.ndarray] = None            # send time of the answer, -1 where none
     counts: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -99,7 +102,7 @@ def joint_table(cols, joints=None) -> JointTable:
         arrays = {f: g.arrays[f] if g.arrays.get(f) is not None and g.arrays[f].shape == (N, n)
                   else np.full((N, n), np.nan) for f in ('position', 'velocity', 'effort')}
         return JointTable(joints, stamps, cols.log_time, arrays['position'], arrays['velocity'],
-                          arrays['effort'], name_sets)
+                          arrays['effort'], name_sets, cols.publish_time)
     arrays = {f: np.full((N, n), np.nan) for f in ('position', 'velocity', 'effort')}
     name_sets = []
     for g in groups:
@@ -116,7 +119,7 @@ def joint_table(cols, joints=None) -> JointTable:
                 continue
             arrays[f][g.index[:, None], dst[None, :]] = a[:, src]
     return JointTable(joints, stamps, cols.log_time, arrays['position'], arrays['velocity'], arrays['effort'],
-                      name_sets)
+                      name_sets, cols.publish_time)
 
 
 def terms_table(cols, joints):
@@ -210,7 +213,8 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
     series = RunSeries(
         joints=js.joints, stamp_ns=stamp, t=(stamp - stamp[0]) / 1e9, js_log_ns=pick(js.log_ns),
         q=pick(js.position), qd=pick(js.velocity), tau=pick(js.effort), q_d=None, qd_d=None,
-        tau_cmd=None, cs_log_ns=np.full(N, -1, np.int64), reference_source=None, notes=notes)
+        tau_cmd=None, cs_log_ns=np.full(N, -1, np.int64), reference_source=None, notes=notes,
+        js_pub_ns=None if js.pub_ns is None else pick(js.pub_ns), cs_pub_ns=np.full(N, -1, np.int64))
     series.counts = {bag.topic(t).name: len(by[t]) for t in wanted}
     series.topic_log_ns = {bag.topic(t).name: np.sort(by[t].log_time) for t in wanted}
     if np.isnan(series.qd).all():
@@ -231,6 +235,8 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
                 full[pos] = src[keep]
                 setattr(series, attr, full)
         series.cs_log_ns[pos] = cs.log_ns[keep]
+        if cs.pub_ns is not None:
+            series.cs_pub_ns[pos] = cs.pub_ns[keep]
         series.reference_source = 'controller_state'
         if unmatched:
             notes.append(f'{unmatched} controller_state stamps match no joint_states stamp (answers to '

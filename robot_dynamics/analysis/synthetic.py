@@ -44,7 +44,8 @@ def _joint_state_rows(joints, stamp_ns, position, velocity, effort, names=None):
 
 def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, q_d=None, qd_d=None,
                   tau_cmd=None, cs_log_ns=None, terms=None, effort_commands=True, setpoint=None,
-                  model=None, model_joints=(), compression='zstd', chunk_size=1 << 20, overwrite=False):
+                  model=None, model_joints=(), compression='zstd', chunk_size=1 << 20, overwrite=False,
+                  pub_ns=None, cs_pub_ns=None):
     """Write the run; returns :class:`robot_dynamics.bag.writer.WrittenBag`.
 
     Args:
@@ -52,15 +53,18 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         stamp_ns, log_ns: (N,) header stamps and receive times of joint_states.
         q_d, qd_d, tau_cmd, cs_log_ns: the controller's answers (one per state; NaN rows of
             q_d are states without an answer, not written); cs_log_ns their receive times.
+        pub_ns, cs_pub_ns: send times (publish_time) of joint_states and of the answers (default:
+            the receive times, as a recorder without source timestamps writes them).
         terms: {term: (N, n)} for controller_terms.
         setpoint: {'stamp_ns', 'q', 'qd', 'log_ns'} arrays of a setpoint topic.
         model, model_joints: stored in the ``robot_dynamics`` metadata record.
     """
     stamp_ns = np.asarray(stamp_ns, np.int64)
     log_ns = stamp_ns if log_ns is None else np.asarray(log_ns, np.int64)
-    streams = []       # (topic, type, log times, rows)
+    streams = []       # (topic, type, log times, rows, publish times or None)
     streams.append(('/joint_states', 'sensor_msgs/msg/JointState', log_ns,
-                    _joint_state_rows(joints, stamp_ns, q, qd, tau)))
+                    _joint_state_rows(joints, stamp_ns, q, qd, tau),
+                    None if pub_ns is None else np.asarray(pub_ns, np.int64)))
     if q_d is not None:
         q_d = np.asarray(q_d, float)
         ans = np.isfinite(q_d).all(axis=1)
@@ -68,24 +72,25 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         cmd = None if tau_cmd is None else np.asarray(tau_cmd, float)[ans]
         streams.append(('/controller_state', 'sensor_msgs/msg/JointState', cs_log,
                         _joint_state_rows(joints, stamp_ns[ans], q_d[ans],
-                                          None if qd_d is None else np.asarray(qd_d, float)[ans], cmd)))
+                                          None if qd_d is None else np.asarray(qd_d, float)[ans], cmd),
+                        None if cs_pub_ns is None else np.asarray(cs_pub_ns, np.int64)[ans]))
         if cmd is not None and effort_commands:
             from std_msgs.msg import Float64MultiArray
             b = MessageBatch(Float64MultiArray(data=[0.0] * len(joints)))
             streams.append(('/effort_commands', 'std_msgs/msg/Float64MultiArray', np.maximum(cs_log - 1000, 0),
-                            b.rows(int(ans.sum()), data=cmd)))
+                            b.rows(int(ans.sum()), data=cmd), None))
         if terms:
             names = [f'{term}/{j}' for term in terms for j in joints]
             values = np.concatenate([np.asarray(terms[term], float)[ans] for term in terms], axis=1)
             streams.append(('/controller_terms', 'sensor_msgs/msg/JointState', cs_log + 1000,
-                            _joint_state_rows(joints, stamp_ns[ans], None, None, values, names=names)))
+                            _joint_state_rows(joints, stamp_ns[ans], None, None, values, names=names), None))
     if setpoint is not None:
         sp_stamp = np.asarray(setpoint['stamp_ns'], np.int64)
         streams.append(('/setpoint', 'sensor_msgs/msg/JointState',
                         np.asarray(setpoint.get('log_ns', sp_stamp), np.int64),
-                        _joint_state_rows(joints, sp_stamp, setpoint['q'], setpoint.get('qd'), None)))
+                        _joint_state_rows(joints, sp_stamp, setpoint['q'], setpoint.get('qd'), None), None))
     with BagWriter(path, compression=compression, chunk_size=chunk_size, overwrite=overwrite) as w:
-        for topic, typ, _lt, _rows in streams:
+        for topic, typ, _lt, _rows, _pt in streams:
             w.add_topic(topic, typ, qos_profiles=[RELIABLE])
         if model:
             w.add_metadata('robot_dynamics', model_record(str(model), model_joints))
@@ -95,6 +100,8 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         order = np.lexsort((which, times))
         records = [w.topics[s[0]] for s in streams]
         rows = [s[3] for s in streams]
+        pubs = [s[4] for s in streams]
         for lt, i, r in zip(times[order].tolist(), which[order].tolist(), row[order].tolist()):
-            w.write_channel(records[i], rows[i][r].tobytes(), lt, lt, r + 1)
+            pt = lt if pubs[i] is None else int(pubs[i][r])
+            w.write_channel(records[i], rows[i][r].tobytes(), lt, pt, r + 1)
     return w.close()

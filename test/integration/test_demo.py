@@ -81,6 +81,17 @@ def test_computed_torque_tracks_below_a_milliradian_and_5x_better_than_pd_gravit
     assert pd >= 5 * ct, f'PD + gravity {pd} rad is not 5x computed torque {ct} rad'
 
 
+def test_no_negative_latency_in_either_bag(demo_run):
+    """The stamps are simulated time, so the latency is taken between the publishers' send times
+    (a state is answered after it was sent); the recorder's receive times can be out of order."""
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for law in ('pd_gravity', 'computed_torque'):
+        lat = _figures(out, law)['latency']
+        assert 'send time' in lat['method'], lat
+        assert lat['count'] > 1000 and lat['min_ms'] >= 0.0, (law, lat)
+
+
 def test_no_command_saturated_unless_the_report_says_so(demo_run):
     out, proc = demo_run
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -85,6 +85,26 @@ def test_latency_when_the_stamps_are_simulated_time(tmp_path):
     assert lat['p50_ms'] == pytest.approx(0.45) and lat['max_ms'] == pytest.approx(0.45)
 
 
+def test_latency_from_send_times_is_never_negative_when_the_recorder_gets_a_state_late(tmp_path):
+    """Simulated-time stamps, and the recorder receives every 10th state 5 ms late, after the
+    controller's answer to it: the receive times differ by -4.5 ms there, the send times (the
+    publishers' source timestamps, written as publish_time) always by the controller's 0.4 ms."""
+    N = 500
+    k = np.arange(N)
+    stamp = k * DT_NS
+    js_pub = EPOCH + 7 * 10**9 + stamp
+    js_log = js_pub + np.where(k % 10 == 0, 5_000_000, 50_000)
+    cs_pub = js_pub + 400_000
+    cs_log = cs_pub + 100_000
+    q = np.zeros((N, 2))
+    write_run_bag(tmp_path / 'late', joints=JOINTS, stamp_ns=stamp, q=q, qd=q, tau=q, log_ns=js_log,
+                  pub_ns=js_pub, q_d=q, qd_d=q, tau_cmd=q, cs_log_ns=cs_log, cs_pub_ns=cs_pub)
+    assert ((cs_log - js_log) < 0).sum() == N // 10          # what the receive times would say
+    lat = analyze_bag(tmp_path / 'late').figures['latency']
+    assert 'send time of controller_state' in lat['method']
+    assert lat['min_ms'] == pytest.approx(0.4) and lat['max_ms'] == pytest.approx(0.4)
+
+
 def trajectory(N, dt=1e-3):
     t = np.arange(N) * dt
     w1, w2 = 2 * math.pi * 0.7, 2 * math.pi * 1.1
