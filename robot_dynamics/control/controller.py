@@ -53,6 +53,7 @@ from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap
 from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
+from robot_dynamics.trajectory.joint_trajectory import CAUSES as TRAJECTORY_CAUSES, TrajectoryRejected, check_trajectory
 
 WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
 
@@ -88,12 +89,13 @@ class Output:
     access: read it before the next command); ``event`` is a message for the log when this
     state changed the mode (else None)."""
 
-    __slots__ = ('effort', 'q_d', 'qd_d', 'saturated', 'event', '_command', '_index')
+    __slots__ = ('effort', 'q_d', 'qd_d', 'qdd_d', 'saturated', 'event', '_command', '_index')
 
-    def __init__(self, effort, q_d, qd_d, saturated, command, index, event=None):
+    def __init__(self, effort, q_d, qd_d, saturated, command, index, event=None, qdd_d=None):
         self.effort = effort
         self.q_d = q_d
         self.qd_d = qd_d
+        self.qdd_d = qdd_d if qdd_d is not None else np.zeros(len(effort))
         self.saturated = saturated
         self.event = event
         self._command = command
@@ -116,6 +118,8 @@ def counter_names() -> list:
     keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
     keys += ['setpoint.rejected.malformed']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
+    keys += ['joint_trajectory.received', 'joint_trajectory.accepted', 'joint_trajectory.started']
+    keys += [f'joint_trajectory.rejected.{c}' for c in TRAJECTORY_CAUSES + ('malformed',)]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
              'events.resumed']
     return keys
@@ -175,6 +179,9 @@ class TorqueControllerCore:
         self._wrench = None
         self._wrench_ns = None
         self._held = []                 # (stamp_ns, q, qd_received, qd, ff, outside), by stamp
+        self._trajectory = None         # the JointTrajectory in force (reference_source 'joint_trajectory')
+        self._pending = None            # an accepted one whose start time has not come yet
+        self.reference_source = 'hold'  # 'setpoint' | 'joint_trajectory' | 'hold': which input is in force
         self._last_state_stamp = None
         self.q_start = None             # the first measured position: D(q0) of the default gains
         self._gains_pending = False
@@ -305,6 +312,8 @@ class TorqueControllerCore:
             self._last_state_stamp = stamp_ns
         self.state = State(q, qd)
         event = None
+        if self._pending is not None or self._trajectory is not None:
+            event = self._sample_trajectory(stamp_ns or now_ns, q, qd, now_ns)
         if self.q_start is None:
             self.q_start = q.copy()
             if self._gains_pending:          # the default PD gains need D(q0): now they have it
@@ -391,6 +400,8 @@ class TorqueControllerCore:
         return clamped
 
     def _apply_setpoint(self, stamp_ns, q, qd_received, qd, ff, outside, now_ns):
+        self._trajectory = self._pending = None          # the input that arrived last is in force
+        self.reference_source = 'setpoint'
         qdd = self.reference.update(stamp_ns, qd_received)
         if outside is not None:
             qdd = np.where(outside, 0.0, qdd)
@@ -398,6 +409,55 @@ class TorqueControllerCore:
         self._setpoint_ns = now_ns
         if self.mode == HOLDING:
             self.mode = TRACKING
+
+    def on_trajectory(self, names, points, stamp_ns: int, now_ns: int) -> str:
+        """A JointTrajectory (:func:`~robot_dynamics.trajectory.joint_trajectory.check_trajectory`
+        fields) stamped ``stamp_ns`` (0: start now), received at ``now_ns``. It replaces what is
+        in force from its start time on (sampled at each state's stamp); an empty one stops at
+        once (holds the measured position). Returns a line for the log. Raises InputRejected
+        (counted; what is in force goes on)."""
+        c = self.counters
+        c['joint_trajectory.received'] += 1
+        try:
+            traj = check_trajectory(self.model.joint_names, names, points, stamp_ns)
+        except TrajectoryRejected as exc:
+            c['joint_trajectory.rejected.' + exc.cause] += 1
+            raise InputRejected(exc.cause, f'trajectory refused: {exc}') from None
+        c['joint_trajectory.accepted'] += 1
+        if traj.empty:
+            self._trajectory = self._pending = None
+            self._setpoint = None
+            if self.state is not None and self.mode in (HOLDING, TRACKING):
+                self._start_hold(self.state.q)
+            self.reference_source = 'hold'
+            return 'empty trajectory: stopped, holding the measured position'
+        self._pending = traj
+        self._held.clear()            # setpoints streamed ahead arrived before it: superseded
+        ahead = (traj.start_ns - now_ns) * 1e-9 if traj.start_ns else 0.0
+        when = f'in {ahead:.6g} s' if ahead > 0 else 'now'
+        return (f'trajectory of {len(traj.t_ns)} point(s) over {traj.t_ns[-1] * 1e-9:g} s accepted, '
+                f'starting {when}')
+
+    def _sample_trajectory(self, t_ns, q, qd, now_ns):
+        """Start a pending trajectory whose time has come, and sample the one in force at ``t_ns``
+        into the setpoint the law tracks. Returns a log line when one started, else None."""
+        event = None
+        p = self._pending
+        if p is not None and t_ns >= p.start_ns:
+            p.begin(t_ns, q, qd)
+            self._trajectory, self._pending = p, None
+            self.reference_source = 'joint_trajectory'
+            self.counters['joint_trajectory.started'] += 1
+            self.reference.reset()
+            event = 'joint_trajectory started: tracking it'
+        traj = self._trajectory
+        if traj is not None:
+            qs, qds, qdds = traj.sample(t_ns)
+            self._setpoint = Setpoint(qs, qds, qdds, None)
+            self._setpoint_ns = now_ns
+            if self.mode == HOLDING:
+                self.mode = TRACKING
+        return event
 
     def on_wrench(self, frame_id: str, wrench, now_ns: int):
         """A wrench [fx, fy, fz, mx, my, mz] (N, N m) the tool should exert on its environment,
@@ -450,6 +510,7 @@ class TorqueControllerCore:
 
     def _start_hold(self, q):
         self._hold = Setpoint(q.copy(), self._zero, self._zero, None)
+        self.reference_source = 'hold'
         self.reference.reset()
         self.mode = HOLDING
 
@@ -486,9 +547,9 @@ class TorqueControllerCore:
         mask = cmd.saturated
         self.saturated_count += mask
         if self._out_identity:
-            return Output(cmd.effort, sp.q, sp.qd, mask, cmd, None, event)
+            return Output(cmd.effort, sp.q, sp.qd, mask, cmd, None, event, sp.qdd)
         i = self.out_index
-        return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd, i, event)
+        return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd, i, event, sp.qdd[i])
 
     def zero_output(self) -> Output:
         """Zero effort (what the node publishes once when the state goes stale)."""
