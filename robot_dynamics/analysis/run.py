@@ -134,7 +134,7 @@ def terms_table(cols, joints):
             continue
         for i, full in enumerate(names):
             term, _, joint = full.partition('/')
-            if not joint or joint not in where:
+            if not joint or joint not in where or term == 'reference_acceleration':   # qdd_d, no torque
                 continue
             if term not in out:
                 out[term] = np.full((N, len(joints)), np.nan)

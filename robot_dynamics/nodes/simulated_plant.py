@@ -42,6 +42,7 @@ from std_srvs.srv import Trigger
 
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.raw import SerializedTemplate
 from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
@@ -143,6 +144,8 @@ SPECS = [
 
 TOPICS = [
     f'{topics.EFFORT_COMMANDS} (in, std_msgs/Float64MultiArray): torque per joint, joints order',
+    'robot_description (in, std_msgs/String, transient local): the URDF, waited for when neither model '
+    'nor robot_description is set',
     f'{topics.JOINT_STATES} (out, sensor_msgs/JointState): position, velocity, effort = applied torque; '
     'stamp = simulated time',
     f'{topics.CLOCK} (out, rosgraph_msgs/Clock): simulated time (publish_clock)',
@@ -190,6 +193,7 @@ class SimulatedPlant(Node):
     def __init__(self, **kwargs):
         super().__init__(NAME, **kwargs)
         self.values = v = declare(self, SPECS)
+        wait_for_robot_description(self, v)             # neither model nor robot_description set
         self.model, self.order, self.joint_names = build_model(v)
         n = self.model.dof
         self.n = n

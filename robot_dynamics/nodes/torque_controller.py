@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from robot_dynamics.bounds import clip, quote_names
 from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TIMEOUT_MAX, TIMEOUT_MIN, TRACKING,
@@ -34,12 +35,15 @@ from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.raw import SerializedTemplate
 from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
                                        finite_list, help_text, in_range, model_from_parameters, one_of,
                                        seconds)
 
 NAME = 'torque_controller'
+JOINT_TRAJECTORY = '~/joint_trajectory'     # the name joint_trajectory_controller uses
+REFERENCE_ACCELERATION = 'reference_acceleration'   # the extra row of controller_terms: qdd_d
 SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
 
 
@@ -155,9 +159,14 @@ TOPICS = [
     f'subscribes {topics.JOINT_STATES} (sensor_msgs/JointState): measured q, qd by joint name',
     f'subscribes {topics.SETPOINT} (sensor_msgs/JointState): q_d; qd_d, feed-forward effort optional',
     f'subscribes {topics.WRENCH} (geometry_msgs/WrenchStamped): wrench the tool exerts, tau += J^T W',
+    f'subscribes {JOINT_TRAJECTORY} (trajectory_msgs/JointTrajectory): a trajectory, sampled as JTC does '
+    '(linear / cubic / quintic splines); it or setpoint, whichever arrived last, is in force',
+    'subscribes robot_description (std_msgs/String, transient local) when neither model nor '
+    'robot_description is set: waits for it',
     f'publishes {topics.EFFORT_COMMANDS} (std_msgs/Float64MultiArray): tau, order of `joints`',
     f'publishes {topics.CONTROLLER_STATE} (sensor_msgs/JointState): q_d, qd_d, tau; stamp of the answered state',
-    f'publishes {topics.CONTROLLER_TERMS} (sensor_msgs/JointState): name "<term>/<joint>", effort = term',
+    f'publishes {topics.CONTROLLER_TERMS} (sensor_msgs/JointState): name "<term>/<joint>", effort = term; '
+    'then "reference_acceleration/<joint>" = qdd_d (rad/s^2, not a torque)',
     f'publishes {topics.DIAGNOSTICS} (diagnostic_msgs/DiagnosticArray), every diagnostics_period s',
 ]
 
@@ -210,6 +219,7 @@ class TorqueController(Node):
     def __init__(self, **node_kwargs):
         super().__init__(NAME, **node_kwargs)
         values = declare(self, SPECS)
+        wait_for_robot_description(self, values)     # neither model nor robot_description set
         model = load_controller_model(values)
         self.core = TorqueControllerCore(model, joints=list(values['joints']) or None,
                                          **{k: values[k] for k in SETTINGS})
@@ -229,9 +239,11 @@ class TorqueController(Node):
         self._state_tpl = SerializedTemplate(st, {'position': n, 'velocity': n, 'effort': n})
         self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
         tm = JointState()
-        tm.name = [f'{t}/{j}' for t in TERMS for j in self.core.joints]
-        self._terms_tpl = SerializedTemplate(tm, {'position': 0, 'velocity': 0, 'effort': n * len(TERMS)})
-        self._terms_view = self._terms_tpl.arrays['effort'].reshape(len(TERMS), n)
+        tm.name = [f'{t}/{j}' for t in TERMS + (REFERENCE_ACCELERATION,) for j in self.core.joints]
+        nt = len(TERMS)
+        self._terms_tpl = SerializedTemplate(tm, {'position': 0, 'velocity': 0, 'effort': n * (nt + 1)})
+        rows = self._terms_tpl.arrays['effort'].reshape(nt + 1, n)
+        self._terms_view, self._qdd_view = rows[:nt], rows[nt]
         self._last_stamp = None
         self._publish_terms = bool(values['publish_terms'])
         self._singular_threshold = float(values['singularity_threshold'])
@@ -260,6 +272,7 @@ class TorqueController(Node):
         self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint_raw, qos_sp,
                                                 raw=True)
         self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
+        self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_trajectory, qos_sp)
 
         self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -376,6 +389,7 @@ class TorqueController(Node):
             tpl = self._terms_tpl
             tpl.set_stamp(sec, nsec)
             self._terms_view[:] = terms
+            self._qdd_view[:] = out.qdd_d
             tpl.publish(self._pub_terms)
 
     def _on_rate_timer(self):
@@ -434,6 +448,17 @@ class TorqueController(Node):
         except InputRejected as exc:
             self._reject('wrench', exc)
 
+    def _on_trajectory(self, msg):
+        points = [(p.positions, p.velocities, p.accelerations,
+                   p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec) for p in msg.points]
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            text = self.core.on_trajectory(msg.joint_names, points, stamp, self._clock.now().nanoseconds)
+        except InputRejected as exc:
+            self._log.warning(clip(f'joint_trajectory: {exc}') + ': the current motion goes on')
+            return
+        self._log.info(f'joint_trajectory: {text}')
+
     def _on_watchdog(self):
         if self.core.watchdog(self._clock.now().nanoseconds):
             timeout = self.core.state_timeout_ns * 1e-9
@@ -479,6 +504,7 @@ class TorqueController(Node):
         # control loop
         loop = []
         loop.append(kv('mode', core.mode))
+        loop.append(kv('reference_source', core.reference_source))
         loop.append(kv('control_law', core.settings['control_law']))
         loop.append(kv('kp', ', '.join(_num(x) for x in core.law.gains.kp[core.out_index])))
         loop.append(kv('kd', ', '.join(_num(x) for x in core.law.gains.kd[core.out_index])))

@@ -320,7 +320,6 @@ def test_a_fault_stops_the_plant_and_says_why(launch, probe):
     ({'publish_rate': 5000.0}, 'above 1/dt'),
     ({'model': 'no_such_robot'}, 'no_such_robot'),
     ({'mode': 'lockstep', 'qos_reliability': 'best_effort'}, 'needs qos_reliability reliable'),
-    ({'model': ''}, 'set `model`'),
     ({'on_command_timeout': 'coast'}, 'must be one of brake, zero_torque, hold_last'),
 ])
 def test_bad_configuration_exits_with_a_message(launch, params, message):

@@ -194,16 +194,19 @@ def expected_a(law, q, qd, q_d, qd_d=(0.0, 0.0), ff=None, kp=KP_A, kd=KD_A, qdd=
     return cmd.effort[::-1], cmd.terms[:, ::-1]
 
 
-def assert_command(ctl, answer, effort, terms=None):
+def assert_command(ctl, answer, effort, terms=None, qdd_d=None):
     st, tm = answer
     np.testing.assert_allclose(st.effort, effort, rtol=1e-12, atol=1e-12)
     # the same numbers on effort_commands (joints order), among the last commands received
     assert ctl.probe.wait_until(lambda: any(np.allclose(c.data, effort, rtol=1e-12, atol=1e-12)
                                             for c in ctl.cmds[-5:]), DEADLINE)
     if terms is not None:
-        assert list(tm.name) == [f'{t}/{j}' for t in TERMS for j in st.name]
-        np.testing.assert_allclose(np.reshape(tm.effort, (len(TERMS), len(st.name))), terms, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(np.reshape(tm.effort, (len(TERMS), -1)).sum(axis=0), st.effort, atol=1e-9)
+        # the torque terms, then the reference acceleration q̈_d (rad/s², not summed)
+        assert list(tm.name) == [f'{t}/{j}' for t in TERMS + ('reference_acceleration',) for j in st.name]
+        rows = np.reshape(tm.effort, (len(TERMS) + 1, len(st.name)))
+        np.testing.assert_allclose(rows[:-1], terms, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(rows[:-1].sum(axis=0), st.effort, atol=1e-9)
+        np.testing.assert_allclose(rows[-1], np.zeros(len(st.name)) if qdd_d is None else qdd_d, rtol=1e-12)
 
 
 def test_holds_the_first_measured_position_before_any_setpoint(rig):
@@ -277,7 +280,7 @@ def test_computed_torque_differentiates_the_velocity_setpoints(rig):
         answer = a.exchange(PLANAR, q, qd)
         qdd = (np.array([0.02, -0.01]) - 0.0) * (1e9 / 10_000_000)
         effort, terms = expected_a('computed_torque', q, qd, [0.2, 0.3], [0.02, -0.01], qdd=qdd)
-        assert_command(a, answer, effort, terms)
+        assert_command(a, answer, effort, terms, qdd_d=qdd[::-1])
         np.testing.assert_allclose(terms[TERMS.index('inertial')][::-1], planar().mass_matrix(np.zeros(2)) @ qdd)
     finally:
         probe.set_parameters(a.name, {'reference_acceleration': 'zero'})
@@ -517,7 +520,6 @@ def test_robot_description_and_the_rate_timer(rig):
     ({'model': 'BAD_DH'}, ['bad_arm.yaml', "field 'mass'", 'must be > 0']),
     ({'model': 'planar_2r', 'kp': [-1.0]}, ["parameter 'kp'", '>= 0']),
     ({'model': 'planar_2r', 'joints': ['joint1', 'elbow']}, ["unknown: ['elbow']"]),
-    ({}, ['no model: set the parameter model']),
 ])
 def test_configuration_errors_exit_1_with_the_file_and_the_problem(launch, tmp_path, params, expected):
     if params.get('model') == 'BAD_DH':
