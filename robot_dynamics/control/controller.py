@@ -325,8 +325,9 @@ class TorqueControllerCore:
                 c['events.resumed'] += 1
             if self._setpoint is not None and not self._setpoint_stale(now_ns):
                 self.mode = TRACKING
-                track = ('tracking the setpoint' if mode == WAITING else
-                         'fresh joint_states: resumed, tracking the setpoint')
+                what = 'the joint_trajectory' if self._trajectory is not None else 'the setpoint'
+                track = (f'tracking {what}' if mode == WAITING else
+                         f'fresh joint_states: resumed, tracking {what}')
                 event = track if event is None else f'{track}; {event}'
             else:
                 self._start_hold(q)
@@ -449,7 +450,7 @@ class TorqueControllerCore:
             self.reference_source = 'joint_trajectory'
             self.counters['joint_trajectory.started'] += 1
             self.reference.reset()
-            event = 'joint_trajectory started: tracking it'
+            event = f'joint_trajectory started at t = {t_ns * 1e-9:.9g} s'
         traj = self._trajectory
         if traj is not None:
             qs, qds, qdds = traj.sample(t_ns)

@@ -105,7 +105,7 @@ def test_quintic_trajectory_starts_on_time_and_is_followed_10x_better_than_strea
     for t, q in after:
         np.testing.assert_allclose(q, _reference(t, T0), atol=1e-9)   # the spline reproduces the move
     assert np.abs(np.array([q for _, q in after]) - UR5E_START).max() > 1e-3     # it was moving
-    assert 'joint_trajectory started' in ctl.output()
+    assert 'joint_trajectory started at t = 0.1 s' in ctl.output()      # on its stamp, in sim time
     streamed_rms, *_ = _lockstep_run(launch, probe, streamed=True, steps=steps)
     print(f'tracking RMS: joint_trajectory {rms:.3g} rad, streamed setpoints {streamed_rms:.3g} rad')
     assert rms < 1e-4, rms
