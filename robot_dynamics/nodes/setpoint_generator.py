@@ -41,8 +41,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
-                                       finite_list, help_text, one_of, seconds)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type, declare,
+                                       depth, finite_list, help_text, one_of, seconds)
 from robot_dynamics.trajectory import (FLAT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
                                        spec_from_parameters)
 
@@ -107,6 +107,10 @@ SPECS = [
     ParamSpec('plan_period', Type.DOUBLE, 0.01,
               's between the points of the JointTrajectory published on `trajectory` (segment '
               'boundaries are always included)', read_only=True, validate=seconds(1e-4, MAX_SECONDS)),
+    ParamSpec('trajectory_to', Type.STRING, '',
+              'planner mode: publish the plan once, as trajectory_msgs/JointTrajectory stamped with its '
+              't = 0, on this topic (e.g. /torque_controller/joint_trajectory) as soon as a subscriber '
+              'is there, instead of streaming setpoints; empty: stream setpoints', read_only=True),
     ParamSpec('qos_reliability', Type.STRING, 'reliable', 'setpoint QoS: reliable | best_effort',
               read_only=True, validate=one_of('reliable', 'best_effort')),
     ParamSpec('qos_depth', Type.INTEGER, 10, 'setpoint QoS history depth', read_only=True, validate=depth()),
@@ -115,6 +119,8 @@ SPECS = [
 TOPICS = [
     f'{topics.SETPOINT} (out, sensor_msgs/JointState): position and velocity, stamped, at rate_hz',
     f'{topics.TRAJECTORY} (out, trajectory_msgs/JointTrajectory, transient_local): the whole plan, once',
+    '<trajectory_to> (out, trajectory_msgs/JointTrajectory, reliable, volatile): the plan, once, in '
+    'planner mode (no setpoints then)',
     f'<relay_states_from> (in, sensor_msgs/JointState) and {topics.JOINT_STATES} (out, the same bytes): '
     'relay mode only',
 ]
@@ -184,6 +190,12 @@ class SetpointGenerator(Node):
         self._msg.name = self._names
         self.relayed = 0
         self.relay_dropped = 0
+        self._target = None
+        if v['trajectory_to']:
+            if v['relay_states_from'] or v['loop']:
+                raise ParameterError('parameter trajectory_to (publish the plan once) cannot be combined with '
+                                     'relay_states_from or loop: set only one of them')
+            self._target = self.create_publisher(JointTrajectory, v['trajectory_to'], 10)
         if v['relay_states_from']:
             self._step_ns = int(round(v['relay_step'] * 1e9))
             qos = topics.qos_profile(v['qos_reliability'], v['qos_depth'])
@@ -197,6 +209,9 @@ class SetpointGenerator(Node):
             self.timer = self.create_timer(self._period, self._tick)
             sim = self.get_parameter('use_sim_time').value
             how = f'{v["rate_hz"]:g} Hz on the {"/clock (sim)" if sim else "system"} clock'
+            if self._target is not None:
+                how = (f'planner mode: the plan once on {self._target.topic_name} when it has a subscriber '
+                       f'(checked at {v["rate_hz"]:g} Hz on the {"/clock (sim)" if sim else "system"} clock)')
         self.get_logger().info(
             f'{len(self.trajectory.segments)} segments, {self.trajectory.duration:.3f} s, joints '
             f'{", ".join(self._names)}; {how}{", looping" if self._loop else ""}\n{self.trajectory.table()}')
@@ -209,6 +224,15 @@ class SetpointGenerator(Node):
     def _tick(self):
         now = self.get_clock().now().nanoseconds
         if now == 0:          # sim time, and /clock has not started yet
+            return
+        if self._target is not None:          # planner mode: the plan once, no setpoints
+            if self._target.get_subscription_count() == 0:
+                return
+            self._t0_ns = now
+            self._publish_plan()
+            self.timer.cancel()
+            self.get_logger().info(f'plan published on {self._target.topic_name}, t = 0 at '
+                                   f'{self.origin_ns * 1e-9:.9g} s (node clock)')
             return
         if self._t0_ns is None:
             self._t0_ns = now
@@ -274,6 +298,8 @@ class SetpointGenerator(Node):
             _duration(p.time_from_start, float(t))
             msg.points.append(p)
         self.plan_pub.publish(msg)
+        if self._target is not None:
+            self._target.publish(msg)
 
 
 def make_node():

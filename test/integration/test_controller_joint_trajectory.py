@@ -25,7 +25,7 @@ UR5E = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joi
 S = 1_000_000_000
 T0 = S // 10                    # the trajectory's header stamp: 0.1 s of sim time
 AMP = np.array([0.3, -0.25, 0.3, 0.2, -0.2, 0.3])
-T_MOVE = 1.0                    # s
+T_MOVE = 1.5                    # s
 INTEGRATOR = 'rk4'
 
 
@@ -54,11 +54,13 @@ def _reference(t_ns, origin_ns):
     return motion(min(max((t_ns - origin_ns) * 1e-9, 0.0), T_MOVE))[0]
 
 
-def _lockstep_run(launch, probe, streamed, steps):
+def _lockstep_run(launch, probe, how, steps):
     """One lock-step run (rk4 plant); returns (tracking RMS over the move, controller_state answers
-    (stamp, q_d), the controller process). ``streamed``: the same move as setpoints from
-    setpoint_generator on the sim clock (rate_hz 1000, its quintic is this minimum-jerk move),
-    as a ROS user streams it; else the JointTrajectory of quintic_trajectory()."""
+    (stamp, q_d), the controller process). ``how``: 'trajectory' = the JointTrajectory of
+    quintic_trajectory() from this process; 'streamed' = the same move as setpoints from
+    setpoint_generator on the sim clock (rate_hz 1000; its quintic is this minimum-jerk move), as
+    a ROS user streams it; 'planner' = setpoint_generator publishing its plan of the move once
+    on the controller's ~/joint_trajectory (trajectory_to)."""
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     ctl = launch(CONTROLLER, params={'model': 'ur5e', 'use_sim_time': True, 'publish_terms': False,
                                      'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
@@ -66,15 +68,18 @@ def _lockstep_run(launch, probe, streamed, steps):
     states, answers, origin = [], [], []
     probe.node.create_subscription(JointState, 'controller_state',
                                    lambda m: answers.append((stamp_ns(m.header.stamp), np.array(m.position))), DEEP)
-    if streamed:
+    if how != 'trajectory':
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         probe.node.create_subscription(JointTrajectory, 'trajectory',
                                        lambda m: origin.append(stamp_ns(m.header.stamp)), latched)
         goal = (np.array(UR5E_START) + AMP).tolist()
-        launch('setpoint_generator', params={'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic',
+        gen = launch('setpoint_generator', params={'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic',
                                              'start': UR5E_START, 'waypoints': goal, 'times': [T_MOVE],
-                                             'duration': 1.0, 'rate_hz': 1000.0})
+                                             'duration': 1.0, 'rate_hz': 1000.0,
+                                             'start_delay': 0.1 if how == 'planner' else 0.0,
+                                             'trajectory_to': f'/{CONTROLLER}/joint_trajectory' if how == 'planner'
+                                             else ''})
     else:
         pub = probe.publisher(JointTrajectory, f'/{CONTROLLER}/joint_trajectory')
         wait(probe, ctl, lambda: pub.get_subscription_count() >= 1, 60)
@@ -87,8 +92,8 @@ def _lockstep_run(launch, probe, streamed, steps):
                                   'integrator': INTEGRATOR, 'qos_depth': DEEP, 'lockstep_subscribers': 2})
     wait(probe, plant, lambda: origin and states and states[-1][0] >= origin[0] + steps * 1_000_000
          and len(answers) >= len(states) - 5, 120)
-    plant.stop()
-    ctl.stop()
+    for proc in (plant, ctl) + ((gen,) if how != 'trajectory' else ()):
+        proc.stop()
     o = origin[0]
     err = np.array([q - _reference(t, o) for t, q in states if o <= t <= o + steps * 1_000_000])
     return math.sqrt(float(np.mean(err ** 2))), answers, ctl
@@ -96,19 +101,22 @@ def _lockstep_run(launch, probe, streamed, steps):
 
 def test_quintic_trajectory_starts_on_time_and_is_followed_10x_better_than_streamed(launch, probe):
     steps = int((T_MOVE + 0.1) / 1e-3)             # the move and 0.1 s after it
-    rms, answers, ctl = _lockstep_run(launch, probe, streamed=False, steps=steps)
+    rms, answers, ctl = _lockstep_run(launch, probe, 'trajectory', steps)
     # on time: the start position held before the stamp, the spline from it on
     before = [q for t, q in answers if t < T0]
-    after = [(t, q) for t, q in answers if T0 + S // 20 <= t <= T0 + S // 10]
+    after = [(t, q) for t, q in answers if T0 <= t <= T0 + 3 * S // 10]
     assert before and after
     np.testing.assert_allclose(np.array(before), np.tile(UR5E_START, (len(before), 1)), atol=1e-12)
     for t, q in after:
         np.testing.assert_allclose(q, _reference(t, T0), atol=1e-9)   # the spline reproduces the move
     assert np.abs(np.array([q for _, q in after]) - UR5E_START).max() > 1e-3     # it was moving
     assert 'joint_trajectory started at t = 0.1 s' in ctl.output()      # on its stamp, in sim time
-    streamed_rms, *_ = _lockstep_run(launch, probe, streamed=True, steps=steps)
-    print(f'tracking RMS: joint_trajectory {rms:.3g} rad, streamed setpoints {streamed_rms:.3g} rad')
+    streamed_rms, *_ = _lockstep_run(launch, probe, 'streamed', steps)
+    planner_rms, *_ = _lockstep_run(launch, probe, 'planner', steps)
+    print(f'tracking RMS: joint_trajectory {rms:.3g} rad, streamed setpoints {streamed_rms:.3g} rad, '
+          f'setpoint_generator trajectory_to {planner_rms:.3g} rad')
     assert rms < 1e-4, rms
+    assert planner_rms < 1e-4, planner_rms        # the generator as a planner: its plan once
     assert streamed_rms > 10.0 * rms, (rms, streamed_rms)
 
 
