@@ -53,7 +53,8 @@ from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap
 from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
-from robot_dynamics.trajectory.joint_trajectory import CAUSES as TRAJECTORY_CAUSES, TrajectoryRejected, check_trajectory
+from robot_dynamics.trajectory.joint_trajectory import (CAUSES as TRAJECTORY_CAUSES, TrajectoryRejected,
+                                                        check_trajectory)
 
 WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
 

@@ -41,8 +41,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type, declare,
-                                       depth, finite_list, help_text, one_of, seconds)
+from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
+                                       declare, depth, finite_list, help_text, one_of, seconds)
 from robot_dynamics.trajectory import (FLAT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
                                        spec_from_parameters)
 
@@ -193,8 +193,8 @@ class SetpointGenerator(Node):
         self._target = None
         if v['trajectory_to']:
             if v['relay_states_from'] or v['loop']:
-                raise ParameterError('parameter trajectory_to (publish the plan once) cannot be combined with '
-                                     'relay_states_from or loop: set only one of them')
+                raise ParameterError('parameter trajectory_to (publish the plan once) cannot be combined '
+                                     'with relay_states_from or loop: set only one of them')
             self._target = self.create_publisher(JointTrajectory, v['trajectory_to'], 10)
         if v['relay_states_from']:
             self._step_ns = int(round(v['relay_step'] * 1e9))

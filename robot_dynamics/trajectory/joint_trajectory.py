@@ -85,8 +85,8 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
                                      f'{n} (one per joint_names entry)')
         for field, arr, dest, flag in (('velocities', vel, V, has_v), ('accelerations', acc, A, has_a)):
             if len(arr) not in (0, n):
-                raise TrajectoryRejected('wrong_length', f'points[{k}].{field} has {len(arr)} values, expected '
-                                         f'0 or {n}')
+                raise TrajectoryRejected('wrong_length', f'points[{k}].{field} has {len(arr)} values, '
+                                         f'expected 0 or {n}')
             if len(arr):
                 dest[k] = np.asarray(arr, dtype=float)[order]
                 flag[k] = True
@@ -96,9 +96,9 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
                                      'acceleration')
         tfs_ns = int(tfs_ns)
         if tfs_ns < 0 or (prev is not None and tfs_ns <= prev):
-            raise TrajectoryRejected('time_not_increasing', f'points[{k}].time_from_start = {tfs_ns * 1e-9:g} s '
-                                     + ('is negative' if tfs_ns < 0 else
-                                        f'is not after points[{k - 1}] ({prev * 1e-9:g} s)'))
+            why = 'is negative' if tfs_ns < 0 else f'is not after points[{k - 1}] ({prev * 1e-9:g} s)'
+            raise TrajectoryRejected('time_not_increasing',
+                                     f'points[{k}].time_from_start = {tfs_ns * 1e-9:g} s {why}')
         prev = tfs_ns
         t[k] = tfs_ns
     return JointTrajectory(joints, t, P, V, A, has_v, has_a, start_ns)

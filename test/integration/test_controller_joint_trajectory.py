@@ -33,7 +33,8 @@ def motion(t):
     """A minimum-jerk move by AMP over T_MOVE from rest to rest (q, q̇, q̈ closed form)."""
     s, T = t / T_MOVE, T_MOVE
     return (np.array(UR5E_START) + AMP * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5),
-            AMP * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T, AMP * (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2)
+            AMP * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T,
+            AMP * (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2)
 
 
 def quintic_trajectory(stamp_ns_=T0, knots=5):
@@ -64,36 +65,43 @@ def _lockstep_run(launch, probe, how, steps):
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     ctl = launch(CONTROLLER, params={'model': 'ur5e', 'use_sim_time': True, 'publish_terms': False,
                                      'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
-                                     'diagnostics_period': 0.2})
+                                     'diagnostics_period': 0.2, 'output_qos_depth': DEEP})
     states, answers, origin = [], [], []
-    probe.node.create_subscription(JointState, 'controller_state',
-                                   lambda m: answers.append((stamp_ns(m.header.stamp), np.array(m.position))), DEEP)
+    subs = [probe.node.create_subscription(
+        JointState, 'controller_state', lambda m: answers.append((stamp_ns(m.header.stamp), np.array(m.position))),
+        DEEP)]
     if how != 'trajectory':
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        probe.node.create_subscription(JointTrajectory, 'trajectory',
-                                       lambda m: origin.append(stamp_ns(m.header.stamp)), latched)
+        subs.append(probe.node.create_subscription(
+            JointTrajectory, 'trajectory', lambda m: origin.append(stamp_ns(m.header.stamp)), latched))
         goal = (np.array(UR5E_START) + AMP).tolist()
-        gen = launch('setpoint_generator', params={'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic',
-                                             'start': UR5E_START, 'waypoints': goal, 'times': [T_MOVE],
-                                             'duration': 1.0, 'rate_hz': 1000.0,
-                                             'start_delay': 0.1 if how == 'planner' else 0.0,
-                                             'trajectory_to': f'/{CONTROLLER}/joint_trajectory' if how == 'planner'
-                                             else ''})
+        planner = how == 'planner'
+        gen = launch('setpoint_generator', params={
+            'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic', 'start': UR5E_START,
+            'waypoints': goal, 'times': [T_MOVE], 'duration': 1.0, 'rate_hz': 1000.0,
+            'start_delay': 0.5 if planner else 0.0,       # sim time for the plan to arrive before its start
+            'trajectory_to': f'/{CONTROLLER}/joint_trajectory' if planner else ''})
+        if planner:    # up, and publishing on the controller's topic (the plan waits for its subscriber)
+            wait(probe, gen, lambda: probe.node.count_publishers(f'/{CONTROLLER}/joint_trajectory') >= 1, 60)
     else:
         pub = probe.publisher(JointTrajectory, f'/{CONTROLLER}/joint_trajectory')
         wait(probe, ctl, lambda: pub.get_subscription_count() >= 1, 60)
         pub.publish(quintic_trajectory())
         wait(probe, ctl, lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1, 30)
         origin.append(T0)
-    probe.node.create_subscription(JointState, 'joint_states',
-                                   lambda m: states.append((stamp_ns(m.header.stamp), np.array(m.position))), DEEP)
+    subs.append(probe.node.create_subscription(
+        JointState, 'joint_states', lambda m: states.append((stamp_ns(m.header.stamp), np.array(m.position))),
+        DEEP))
+    wait(probe, ctl, lambda: probe.node.count_publishers('effort_commands') >= 1, 60)   # the controller is up
     plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'ur5e', 'initial_positions': UR5E_START,
                                   'integrator': INTEGRATOR, 'qos_depth': DEEP, 'lockstep_subscribers': 2})
     wait(probe, plant, lambda: origin and states and states[-1][0] >= origin[0] + steps * 1_000_000
          and len(answers) >= len(states) - 5, 120)
     for proc in (plant, ctl) + ((gen,) if how != 'trajectory' else ()):
         proc.stop()
+    for sub in subs:
+        probe.node.destroy_subscription(sub)
     o = origin[0]
     err = np.array([q - _reference(t, o) for t, q in states if o <= t <= o + steps * 1_000_000])
     return math.sqrt(float(np.mean(err ** 2))), answers, ctl
@@ -142,7 +150,8 @@ def test_refused_trajectories_get_a_reason_and_leave_the_motion_alone(launch, pr
     answers = probe.collect(JointState, 'controller_state')
     state_pub = probe.publisher(JointState, 'joint_states')
     traj_pub = probe.publisher(JointTrajectory, f'/{CONTROLLER}/joint_trajectory')
-    wait(probe, ctl, lambda: state_pub.get_subscription_count() >= 1 and traj_pub.get_subscription_count() >= 1, 60)
+    wait(probe, ctl, lambda: state_pub.get_subscription_count() >= 1 and traj_pub.get_subscription_count() >= 1,
+         60)
     t = [1000 * S]
 
     def answer():
@@ -183,7 +192,8 @@ def test_controller_and_plant_take_the_model_from_a_late_robot_description(launc
     plant = launch(PLANT, params={'mode': 'lockstep'})
     for node in (ctl, plant):
         assert wait(probe, node, lambda: 'waiting for the /robot_description topic' in node.output(), 30)
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
     desc = probe.publisher(String, 'robot_description', latched)
     states = probe.collect(JointState, 'joint_states')
     desc.publish(String(data=model_to_urdf(rd.load_model('planar_2r'))))

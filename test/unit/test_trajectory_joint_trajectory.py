@@ -165,8 +165,8 @@ def test_core_replacement_refusal_and_the_last_input_in_force():
     with pytest.raises(InputRejected):
         core.on_trajectory(names[:1], [([0.3], [], [], S)], 0, 3 * S + S // 2)
     assert core.counters['joint_trajectory.rejected.missing_joint'] == 1
-    np.testing.assert_allclose(core.on_state(names, zero, zero, [], 3 * S + 3 * S // 4, 3 * S + 3 * S // 4).q_d,
-                               [-0.75, 0.0], atol=1e-12)
+    t = 3 * S + 3 * S // 4
+    np.testing.assert_allclose(core.on_state(names, zero, zero, [], t, t).q_d, [-0.75, 0.0], atol=1e-12)
     # a setpoint after it: the setpoint is in force
     core.on_setpoint(names, [0.2, 0.2], [], [], 0, 4 * S)
     np.testing.assert_allclose(core.on_state(names, zero, zero, [], 4 * S, 4 * S).q_d, [0.2, 0.2])
