@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Soak: the real-time loop and a recorder for 10 minutes (issue 16), as four processes:
-``simulated_plant`` (realtime, 1 kHz, UR5e), ``torque_controller`` (computed torque),
-``setpoint_generator`` (the UR5e tour, looping) and ``mcap_recorder`` (joint_states,
-effort_commands, controller_state, /diagnostics). The harness is :mod:`robot_dynamics.soak`
+``simulated_plant`` (realtime, 1 kHz, UR5e), ``torque_controller`` (computed torque, 10 rad/s:
+see ``soak.KP``), ``setpoint_generator`` (the UR5e tour, looping) and ``mcap_recorder``
+(joint_states, effort_commands, controller_state, /diagnostics). The harness is :mod:`robot_dynamics.soak`
 (``test/integration/test_soak.py`` runs it for 60 s).
 
 Every ``--interval`` s: RSS (``/proc/PID/status`` VmRSS) and CPU share (``/proc/PID/stat``
@@ -42,6 +42,8 @@ def main(argv=None) -> int:
     p.add_argument('--growth-from', type=float, default=60.0,
                    help='RSS growth is judged from the first sample at or after this time, s (default 60)')
     p.add_argument('--max-growth-mb', type=float, default=5.0, help='RSS growth limit per process, MB')
+    p.add_argument('--kp', type=float, nargs='+', default=soak.KP, help='computed torque K_p, 1/s^2')
+    p.add_argument('--kd', type=float, nargs='+', default=soak.KD, help='computed torque K_d, 1/s')
     p.add_argument('--json', default=str(HERE / 'results' / 'soak.json'))
     p.add_argument('--png', default=str(HERE / 'results' / 'soak.png'))
     p.add_argument('--keep-bag', metavar='DIR', help='keep the bag and node logs in DIR')
@@ -56,7 +58,8 @@ def main(argv=None) -> int:
     print(f'soak: {a.duration:g} s, a sample every {a.interval:g} s, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}',
           flush=True)
     result = soak.run_soak(duration=a.duration, interval=a.interval, out_dir=a.keep_bag,
-                           keep_bag=bool(a.keep_bag), log=lambda line: print(line, flush=True))
+                           keep_bag=bool(a.keep_bag), log=lambda line: print(line, flush=True),
+                           kp=a.kp, kd=a.kd)
     v = soak.verdicts(result, a.growth_from, a.max_growth_mb * 2**20)
     result['verdict'] = v
     result['growth_from_s'] = a.growth_from

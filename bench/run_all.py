@@ -1,6 +1,8 @@
 """Run every benchmark in bench/ (bench_*.py) one after the other; each prints its table and
 writes bench/results/<name>.json. Extra arguments (e.g. --quick, where a bench has it) are not
 passed on: run a single bench directly for its own options (`python bench/bench_X.py --help`).
+bench_soak.py is the 10-minute soak of the real-time loop and the recorder (issue 16; its 60 s
+version is test/integration/test_soak.py); it alone takes ~11 minutes of the run.
 
 Benchmarks measure this machine: run them on a quiet machine, and read every max and p99 as a
 property of the VM (see ../shared/notes/performance-anchors.md)."""

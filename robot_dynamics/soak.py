@@ -32,7 +32,11 @@ import numpy as np
 MODEL = 'ur5e'
 DT = 0.001
 DEPTH = 1000
-KP, KD = [400.0], [40.0]           # computed torque: w = 20 rad/s, critically damped (1/s^2, 1/s)
+# computed torque, w = 10 rad/s, critically damped (1/s^2, 1/s). Not the 20 rad/s of the demo: in
+# real time on a loaded VM the plant's command_timeout (0.1 s) lets the arm fall under zero torque
+# now and then, and the 20 rad/s recovery from such a drop whips the wrist joints to 60-100 rad/s,
+# past the plant's velocity bound (fault) once commands are also late (doc/soak.md).
+KP, KD = [100.0], [20.0]
 RECORDED = ['joint_states', 'effort_commands', 'controller_state', '/diagnostics']
 SINGLE_PUBLISHER = ['/joint_states', '/effort_commands', '/controller_state']
 PROCESSES = ['simulated_plant', 'torque_controller', 'setpoint_generator', 'mcap_recorder']
@@ -219,13 +223,13 @@ def diagnostics_per_sample(samples, diags) -> list:
 
 # --- the run --------------------------------------------------------------------------------------
 
-def node_params():
+def node_params(kp=KP, kd=KD):
     from robot_dynamics.paths import config_path
     start = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]          # the tour's start (and end)
     return {
         PLANT: {'model': MODEL, 'mode': 'realtime', 'dt': DT, 'initial_positions': start,
                 'qos_depth': DEPTH, 'publish_clock': False},
-        CONTROLLER: {'model': MODEL, 'control_law': 'computed_torque', 'kp': KP, 'kd': KD,
+        CONTROLLER: {'model': MODEL, 'control_law': 'computed_torque', 'kp': list(kp), 'kd': list(kd),
                      'publish_terms': False, 'command_qos_depth': DEPTH, 'output_qos_depth': DEPTH},
         'setpoint_generator': {'model': MODEL, 'loop': True,
                                'trajectory_file': str(config_path('trajectories', 'ur5e_tour.yaml'))},
@@ -233,7 +237,7 @@ def node_params():
 
 
 def run_soak(duration=600.0, interval=30.0, out_dir=None, keep_bag=False, log=print,
-             start_timeout=90.0) -> dict:
+             start_timeout=90.0, kp=KP, kd=KD) -> dict:
     """Run the loop and the recorder for ``duration`` s after all four are up, sample every
     ``interval`` s, stop them, read the bag. Returns a JSON-able dict (see ``bench/bench_soak.py``).
     The processes inherit this process's environment (call :func:`robot_dynamics.testing.isolate_ros`
@@ -244,12 +248,13 @@ def run_soak(duration=600.0, interval=30.0, out_dir=None, keep_bag=False, log=pr
     bag = work / 'soak_bag'
     if bag.exists():
         shutil.rmtree(bag)
-    params = node_params()
+    params = node_params(kp, kd)
     t_launch = time.monotonic()
     load_before = loadavg()
     procs = {}
     samples = []
     result = {'duration_s': duration, 'interval_s': interval, 'model': MODEL, 'dt': DT, 'qos_depth': DEPTH,
+              'kp': list(kp), 'kd': list(kd),
               'load_before': load_before, 'log_dir': str(work), 'cpu_count': os.cpu_count()}
     try:
         procs['mcap_recorder'] = NodeProcess('mcap_recorder', log_dir=work,
