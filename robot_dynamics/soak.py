@@ -33,9 +33,10 @@ MODEL = 'ur5e'
 DT = 0.001
 DEPTH = 1000
 # computed torque, w = 10 rad/s, critically damped (1/s^2, 1/s). Not the 20 rad/s of the demo: in
-# real time on a loaded VM the plant's command_timeout (0.1 s) lets the arm fall under zero torque
-# now and then, and the 20 rad/s recovery from such a drop whips the wrist joints to 60-100 rad/s,
-# past the plant's velocity bound (fault) once commands are also late (doc/soak.md).
+# real time on a loaded VM the plant's command_timeout (0.1 s) fires now and then; with zero torque
+# as the timeout action (on_command_timeout:=zero_torque, the only one before the brake default)
+# the arm falls, and the 20 rad/s recovery whipped the wrist joints past the plant's velocity bound
+# (fault) in both runs; 10 rad/s did not (doc/soak.md). Not re-measured at 20 rad/s with brakes.
 KP, KD = [100.0], [20.0]
 RECORDED = ['joint_states', 'effort_commands', 'controller_state', '/diagnostics']
 SINGLE_PUBLISHER = ['/joint_states', '/effort_commands', '/controller_state']
