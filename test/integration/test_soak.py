@@ -12,8 +12,9 @@ each, the controller takes each and publishes two messages, the recorder takes t
 anything kept per cycle -- one Python float is 24 B, a list of six 56 + 6 x 32 B, a message
 object several hundred -- grows a process by at least 125 B x 1000/s x 40 s = 5 MB (the recorder
 by 3 x that per kept item). After 20 s the allocator has warmed up: in the runs here no process
-grew more than 1.5 MB from its 10 s sample on (the recorder; the nodes < 0.7 MB in 10 minutes). No timing is asserted: the on-time share, jitter
-and compute times are printed (the shared VM's, not the code's)."""
+grew more than 1.7 MB from its 10 s sample on (the recorder; the nodes < 0.7 MB in 10 minutes).
+No timing is asserted: the on-time share, jitter and compute times are printed (the shared VM's,
+not the code's)."""
 from robot_dynamics import soak
 
 GROWTH_FROM, MAX_GROWTH = 20.0, 5 * 2**20
