@@ -59,8 +59,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
-from robot_dynamics.testing import NodeProcess, isolate_ros   # noqa: E402
-from robot_dynamics.paths import example_robot_urdf   # noqa: E402
+from robot_dynamics.paths import example_robot_urdf  # noqa: E402
+from robot_dynamics.testing import NodeProcess, isolate_ros  # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3

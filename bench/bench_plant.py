@@ -45,7 +45,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
 import numpy as np  # noqa: E402
-from robot_dynamics.paths import example_robot_urdf   # noqa: E402
+
+from robot_dynamics.paths import example_robot_urdf  # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 HOME = {'ur5e': [0.0, -1.57, 1.57, -1.57, -1.57, 0.0], 'panda': [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.7]}

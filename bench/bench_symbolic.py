@@ -65,6 +65,7 @@ def child(path: str, simplify: bool, fmt: str = 'json') -> dict:
     t0 = time.perf_counter()
     import numpy as np
     import sympy as sp
+
     import robot_dynamics as rd
     from robot_dynamics.symbolic import derive, to_json
     from robot_dynamics.symbolic.printers import FORMATS

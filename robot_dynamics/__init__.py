@@ -3,8 +3,13 @@
 ``load_model(source)`` gives a :class:`RobotModel` with the terms of
 τ = D(q) q̈ + C(q, q̇) q̇ + g(q). Importing this package does not import rclpy.
 """
-from robot_dynamics.exceptions import (InvalidDHTable, JointMismatch, ModelLoadError,
-                                       RobotDynamicsError, UnknownLink)
+from robot_dynamics.exceptions import (
+                                       InvalidDHTable,
+                                       JointMismatch,
+                                       ModelLoadError,
+                                       RobotDynamicsError,
+                                       UnknownLink,
+)
 from robot_dynamics.model import JointLimits, RobotModel, bundled_models, load_model
 
 __version__ = '0.1.0'

@@ -110,9 +110,9 @@ class Monitor:
 
     def __init__(self, domain_id, name='demo_monitor'):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        from diagnostic_msgs.msg import DiagnosticArray
         from trajectory_msgs.msg import JointTrajectory
 
         from robot_dynamics.nodes.setpoint_generator import PLAN_QOS
@@ -543,7 +543,7 @@ class Demo:
                          f'{r.wall_s:.1f} s wall ({self.o.duration / r.sim_s:.2f}× real time while running), '
                          f'node logs `logs/{r.law}/`')
         pngs = sorted(p.name for p in comparison.parent.glob('compare_*.png'))
-        lines += ['', f'Side-by-side tables and plots: [report/comparison.md](report/comparison.md).', '']
+        lines += ['', 'Side-by-side tables and plots: [report/comparison.md](report/comparison.md).', '']
         lines += [f'![{Path(p).stem}](report/{p})' for p in pngs]
         path = self.out / 'report.md'
         path.write_text('\n'.join(lines) + '\n', encoding='utf-8')

@@ -33,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_dynamics.bag import cdr, msgdefs, qos as qosmod
+from robot_dynamics.bag import cdr, msgdefs
+from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError, UnknownMessageType
-from robot_dynamics.bag.reader import (FOOTER_LEN, MAGIC, MSG_HEADER, Bag, _gather, open_bag)
+from robot_dynamics.bag.reader import FOOTER_LEN, MAGIC, MSG_HEADER, Bag, _gather, open_bag
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_text
 
 _REQUIRED = [  # (key, min version, type)

@@ -4,8 +4,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 from robot_dynamics.bag.errors import BagError
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 
 
 def _parser():

@@ -32,7 +32,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Header, Metadata, MetadataIndex, Schema, Statistics
 
-from robot_dynamics.bag import cdr, qos as qosmod
+from robot_dynamics.bag import cdr
+from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError, MissingTopicsError, NotABagError, UnknownMessageType
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 

@@ -34,7 +34,8 @@ from pathlib import Path
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
 
-from robot_dynamics.bag import cdr, msgdefs, qos as qosmod
+from robot_dynamics.bag import cdr, msgdefs
+from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError
 
 METADATA_VERSION = 9
@@ -204,8 +205,9 @@ class BagWriter:
                               index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
                               use_chunking=True, use_statistics=True, use_summary_offsets=True,
                               enable_crcs=True, enable_data_crcs=True)
-        from robot_dynamics import __version__
         import mcap
+
+        from robot_dynamics import __version__
         self._writer.start(profile='ros2', library=library or
                            f'robot_dynamics {__version__}; mcap python {mcap.__version__}')
         self.compression = compression

@@ -14,9 +14,19 @@ Never imports rclpy.
 from robot_dynamics.control.controller import Output, TorqueControllerCore
 from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains, per_joint
 from robot_dynamics.control.joint_map import InputRejected, JointMap
-from robot_dynamics.control.laws import (LAWS, TERMS, Command, ComputedTorque, ControlLaw,
-                                         GravityCompensation, PD, PDGravity, Setpoint, State,
-                                         make_law)
+from robot_dynamics.control.laws import (
+                                         LAWS,
+                                         PD,
+                                         TERMS,
+                                         Command,
+                                         ComputedTorque,
+                                         ControlLaw,
+                                         GravityCompensation,
+                                         PDGravity,
+                                         Setpoint,
+                                         State,
+                                         make_law,
+)
 from robot_dynamics.control.reference import ReferenceAcceleration
 
 __all__ = ['LAWS', 'TERMS', 'Command', 'ComputedTorque', 'ControlConfigError', 'ControlLaw',

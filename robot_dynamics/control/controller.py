@@ -51,10 +51,11 @@ from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, detail, quote_names,
 from robot_dynamics.control.gains import ControlConfigError, bandwidth_gains
 from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap
 from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
-from robot_dynamics.control.reference import MODES as REFERENCE_MODES, ReferenceAcceleration
+from robot_dynamics.control.reference import MODES as REFERENCE_MODES
+from robot_dynamics.control.reference import ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
-from robot_dynamics.trajectory.joint_trajectory import (CAUSES as TRAJECTORY_CAUSES, TrajectoryRejected,
-                                                        check_trajectory)
+from robot_dynamics.trajectory.joint_trajectory import CAUSES as TRAJECTORY_CAUSES
+from robot_dynamics.trajectory.joint_trajectory import TrajectoryRejected, check_trajectory
 
 WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
 
@@ -569,7 +570,7 @@ class TorqueControllerCore:
 def _base_frames(model) -> dict:
     """frame name -> rotation into base axes (True: identity) for every frame fixed to the base;
     '' means base axes."""
-    import pinocchio as pin   # the model layer is Pinocchio; only needed for frame placements
+    import pinocchio as pin  # the model layer is Pinocchio; only needed for frame placements
     frames = {'': True}
     data = model.model.createData()
     pin.framesForwardKinematics(model.model, data, np.zeros(model.model.nq))

@@ -36,8 +36,15 @@ import math
 
 import numpy as np
 
-from robot_dynamics.bounds import (EFFORT_BOUND, NON_FINITE, POSITION_BOUND, VELOCITY_BOUND, detail,
-                                   quote_names, verdict)
+from robot_dynamics.bounds import (
+    EFFORT_BOUND,
+    NON_FINITE,
+    POSITION_BOUND,
+    VELOCITY_BOUND,
+    detail,
+    quote_names,
+    verdict,
+)
 from robot_dynamics.exceptions import JointMismatch
 
 CAUSES = ('non_finite', 'out_of_range', 'length_mismatch', 'missing_position', 'missing_velocity',

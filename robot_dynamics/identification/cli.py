@@ -64,8 +64,12 @@ def run_identify(bag, model_source, out_dir, options, validate=None, plots=True,
     from robot_dynamics.identification.bagdata import read_joint_states
     from robot_dynamics.identification.identify import identify_run
     from robot_dynamics.identification.model_io import write_identified
-    from robot_dynamics.identification.report import (plot_torques, summary_dict, validation_figures,
-                                                      write_report)
+    from robot_dynamics.identification.report import (
+        plot_torques,
+        summary_dict,
+        validation_figures,
+        write_report,
+    )
     seconds = {}
     t0 = time.perf_counter()
     model = load_model(model_source) if isinstance(model_source, (str, Path)) else model_source

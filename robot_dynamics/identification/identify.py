@@ -21,10 +21,16 @@ import numpy as np
 
 from robot_dynamics.identification import estimate as est
 from robot_dynamics.identification.feasible import DEFAULT_REGULARISATION, feasible_parameters
-from robot_dynamics.identification.parameters import (DEFAULT_QR_TOLERANCE, FRICTION_KINDS,
-                                                      IdentificationError,
-                                                      Regressor, base_parameters, layout_of, model_parameters,
-                                                      with_parameters)
+from robot_dynamics.identification.parameters import (
+    DEFAULT_QR_TOLERANCE,
+    FRICTION_KINDS,
+    IdentificationError,
+    Regressor,
+    base_parameters,
+    layout_of,
+    model_parameters,
+    with_parameters,
+)
 
 LAGS = (0, 1, 2, 3)
 SHIFT_ROWS = 50_000           # rows that decide the q̈ timing (the whole run decides the parameters)

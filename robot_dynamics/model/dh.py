@@ -212,8 +212,12 @@ class DHParser:
     def named_parameters(self, raw) -> dict:
         """The top-level ``parameters:`` map: identifier -> nominal value (a number, or a
         constant expression such as "pi/2")."""
-        from robot_dynamics.symbolic.expressions import ExpressionError, check_parameter_name, \
-            nominal_value, parse_expression
+        from robot_dynamics.symbolic.expressions import (
+            ExpressionError,
+            check_parameter_name,
+            nominal_value,
+            parse_expression,
+        )
         if raw is None:
             return {}
         if not isinstance(raw, dict):

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_dynamics.model import dh as dhmod
-from robot_dynamics.model.lagrange import _axis_motion   # the joint's own motion (Rodrigues)
+from robot_dynamics.model.lagrange import _axis_motion  # the joint's own motion (Rodrigues)
 
 
 @dataclass(frozen=True)
@@ -108,6 +108,7 @@ def chain_frames(model) -> tuple:
     frames otherwise. Masses and inertias come from the Pinocchio model (so ``scaled`` copies
     are honoured), re-expressed in the link frame."""
     import pinocchio as pin
+
     from robot_dynamics.model.lagrange import TextbookDynamics
 
     pm = model.model
@@ -257,7 +258,7 @@ def format_joint_loads(loads: JointLoads, title: str | None = None) -> str:
     if title:
         lines.append(title)
     lines += [
-        f'joint loads (Newton-Euler): f_i, n_i = force and moment that link i-1 exerts on link i,',
+        'joint loads (Newton-Euler): f_i, n_i = force and moment that link i-1 exerts on link i,',
         f'in link frame i; n_i {_POINT[loads.convention]}.',
         f'q = {np.array2string(loads.q, precision=4)}, qd = {np.array2string(loads.qd, precision=4)}, '
         f'qdd = {np.array2string(loads.qdd, precision=4)}',

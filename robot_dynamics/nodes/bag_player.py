@@ -81,7 +81,8 @@ class Player:
     def __init__(self, node, params: dict, out=sys.stderr):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from robot_dynamics.bag import msgdefs, qos as qosmod
+        from robot_dynamics.bag import msgdefs
+        from robot_dynamics.bag import qos as qosmod
         from robot_dynamics.bag.errors import UnknownMessageType
         from robot_dynamics.bag.reader import open_bag
         from robot_dynamics.ros.params import ParameterError
@@ -325,7 +326,6 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from robot_dynamics.exceptions import RobotDynamicsError
-
     from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
     from robot_dynamics.ros.params import report_unused_overrides
     error = ros_args_error([NAME] + ros)

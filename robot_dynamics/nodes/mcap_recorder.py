@@ -36,7 +36,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from robot_dynamics.bag import msgdefs, qos as qosmod
+from robot_dynamics.bag import msgdefs
+from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError, UnknownMessageType
 from robot_dynamics.bag.writer import BagWriter, model_record
 from robot_dynamics.cli.errors import ArgumentParser

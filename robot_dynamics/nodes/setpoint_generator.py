@@ -41,10 +41,27 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.node_main import run_node
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
-                                       declare, depth, finite_list, help_text, one_of, seconds)
-from robot_dynamics.trajectory import (FLAT_TYPES, TrajectoryError, build_trajectory, load_trajectory,
-                                       spec_from_parameters)
+from robot_dynamics.ros.params import (
+    MAX_SECONDS,
+    ParameterError,
+    ParameterTable,
+    ParamSpec,
+    Range,
+    Type,
+    declare,
+    depth,
+    finite_list,
+    help_text,
+    one_of,
+    seconds,
+)
+from robot_dynamics.trajectory import (
+    FLAT_TYPES,
+    TrajectoryError,
+    build_trajectory,
+    load_trajectory,
+    spec_from_parameters,
+)
 
 NAME = 'setpoint_generator'
 

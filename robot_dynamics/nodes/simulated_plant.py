@@ -44,11 +44,24 @@ from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.node_main import run_node
+from robot_dynamics.ros.params import (
+    MAX_SECONDS,
+    ParameterError,
+    ParameterTable,
+    ParamSpec,
+    Range,
+    Type,
+    declare,
+    depth,
+    finite_list,
+    help_text,
+    in_range,
+    model_from_parameters,
+    one_of,
+    seconds,
+)
 from robot_dynamics.ros.raw import SerializedTemplate
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterError, ParameterTable, ParamSpec, Range, Type,
-                                       declare, depth, finite_list, help_text, in_range,
-                                       model_from_parameters, one_of, seconds)
-from robot_dynamics.sim import (DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator)
+from robot_dynamics.sim import DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator
 from robot_dynamics.sim.command import ON_TIMEOUT, ON_TIMEOUT_TEXT, TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
 from robot_dynamics.sim.stats import LoopStats

@@ -17,7 +17,6 @@ import sys
 import time
 
 import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -28,18 +27,38 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_dynamics.bounds import clip, quote_names
-from robot_dynamics.control.controller import (DEFAULTS, HOLDING, STOPPED, TIMEOUT_MAX, TIMEOUT_MIN, TRACKING,
-                                               WAITING, TorqueControllerCore)
+from robot_dynamics.control.controller import (
+    DEFAULTS,
+    HOLDING,
+    STOPPED,
+    TIMEOUT_MAX,
+    TIMEOUT_MIN,
+    TRACKING,
+    WAITING,
+    TorqueControllerCore,
+)
 from robot_dynamics.control.joint_map import InputRejected
 from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.description import wait_for_robot_description
+from robot_dynamics.ros.params import (
+    MAX_SECONDS,
+    ParameterTable,
+    ParamSpec,
+    Range,
+    Type,
+    declare,
+    depth,
+    finite_list,
+    help_text,
+    in_range,
+    model_from_parameters,
+    one_of,
+    seconds,
+)
 from robot_dynamics.ros.raw import SerializedTemplate
-from robot_dynamics.ros.params import (MAX_SECONDS, ParameterTable, ParamSpec, Range, Type, declare, depth,
-                                       finite_list, help_text, in_range, model_from_parameters, one_of,
-                                       seconds)
 
 NAME = 'torque_controller'
 JOINT_TRAJECTORY = '~/joint_trajectory'     # the name joint_trajectory_controller uses

@@ -26,6 +26,10 @@ import ast
 import keyword
 import math
 import re
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # SymPy is imported where an expression is parsed, not here
+    import sympy
 
 FUNCTIONS = ('sin', 'cos', 'tan', 'asin', 'acos', 'atan', 'atan2', 'sqrt', 'exp', 'log')
 CONSTANTS = ('pi',)

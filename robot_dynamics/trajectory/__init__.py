@@ -8,9 +8,17 @@ moves between waypoints and Fourier series (excitation), checked against joint l
 1.5
 """
 from robot_dynamics.trajectory.fourier import Fourier, FourierSeries
-from robot_dynamics.trajectory.plan import (FLAT_TYPES, SEGMENT_TYPES, JointBounds, Trajectory, TrajectoryError,
-                                            Waypoint, build_trajectory, load_trajectory,
-                                            spec_from_parameters)
+from robot_dynamics.trajectory.plan import (
+                                            FLAT_TYPES,
+                                            SEGMENT_TYPES,
+                                            JointBounds,
+                                            Trajectory,
+                                            TrajectoryError,
+                                            Waypoint,
+                                            build_trajectory,
+                                            load_trajectory,
+                                            spec_from_parameters,
+)
 from robot_dynamics.trajectory.profiles import LSPB, ProfileError, Quintic
 from robot_dynamics.trajectory.segments import Hold, Move, Segment, Sine, Step
 

@@ -303,7 +303,8 @@ DOUBLES = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, -1.0, -0.0, 
 
 @st.composite
 def parameter_value(draw):
-    from rcl_interfaces.msg import ParameterType as T, ParameterValue
+    from rcl_interfaces.msg import ParameterType as T
+    from rcl_interfaces.msg import ParameterValue
     kind = draw(st.sampled_from(['double', 'integer', 'string', 'bool', 'double_array', 'integer_array',
                                  'string_array', 'bool_array', 'not_set']))
     v = ParameterValue()

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pytest
 from rclpy.serialization import serialize_message
-
 from sensor_msgs.msg import JointState
 
 from robot_dynamics.bag.writer import BagWriter

@@ -13,10 +13,9 @@ import time
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import WrenchStamped
 from mcap.reader import make_reader
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 

@@ -227,9 +227,10 @@ def test_messages_for_bags_that_cannot_be_analysed(tmp_path, capsys):
     write_run_bag(tmp_path / 'only_cs', joints=JOINTS, stamp_ns=np.arange(10) * DT_NS, q=q)
     src = tmp_path / 'only_cs'
     # a bag without joint_states: rename the topic in a copy written by hand
-    from robot_dynamics.bag.writer import BagWriter
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.bag.writer import BagWriter
     with BagWriter(tmp_path / 'no_js') as w:
         w.add_topic('/effort_commands', 'std_msgs/msg/Float64MultiArray')
         w.write('/effort_commands', serialize_message(Float64MultiArray(data=[1.0])), EPOCH)

@@ -3,7 +3,6 @@ decodes exactly like serialize_message of the same message."""
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 

@@ -3,11 +3,11 @@ package holds (JointState with every mix of empty and filled arrays, Float64Mult
 nested types), and its grouping of messages by layout."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-from rclpy.serialization import deserialize_message, serialize_message
-
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import WrenchStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint

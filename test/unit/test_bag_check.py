@@ -7,7 +7,6 @@ import pytest
 import yaml
 from mcap.writer import IndexType, Writer
 from rclpy.serialization import serialize_message
-
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -78,9 +77,9 @@ def test_corrupt_chunk_is_found(good, tmp_path):
 
 def test_chunk_that_does_not_decompress_is_a_finding_not_a_crash(good, tmp_path, capsys):
     """64 flipped bytes in a zstd chunk: zstd itself refuses the data (not only the CRC)."""
-    from robot_dynamics.analysis.cli import main as analyze_main
     import zstandard
 
+    from robot_dynamics.analysis.cli import main as analyze_main
     from robot_dynamics.bag.errors import BagError
     bad = copy(good, tmp_path, 'zbad')
     with open_bag(bad) as b:

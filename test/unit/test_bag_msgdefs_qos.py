@@ -2,7 +2,7 @@
 import pytest
 import yaml
 from rclpy.duration import Duration
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
 from robot_dynamics.bag import msgdefs, qos
 from robot_dynamics.bag.errors import UnknownMessageType

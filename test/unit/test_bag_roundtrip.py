@@ -11,12 +11,11 @@ import math
 import numpy as np
 import pytest
 import yaml
+from geometry_msgs.msg import WrenchStamped
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
-
-from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 

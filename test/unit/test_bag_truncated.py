@@ -5,7 +5,6 @@ import shutil
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
-
 from sensor_msgs.msg import JointState
 
 from robot_dynamics.bag.check import check_bag

@@ -3,13 +3,21 @@ against the physics they promise: computed torque on a perfect model gives ë + 
 plain PD settles where K_p e_ss = g(q_ss), PD + gravity at q_d. No ROS."""
 import math
 
+import erd_models
 import numpy as np
 import pytest
 
-import erd_models
 import robot_dynamics as rd
-from robot_dynamics.control import (LAWS, TERMS, ControlConfigError, EffortLimits, Gains, Setpoint,
-                                    State, make_law)
+from robot_dynamics.control import (
+    LAWS,
+    TERMS,
+    ControlConfigError,
+    EffortLimits,
+    Gains,
+    Setpoint,
+    State,
+    make_law,
+)
 from robot_dynamics.control.laws import ComputedTorque, PDGravity
 
 G = 9.81

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import math
 
+import erd_models
 import numpy as np
 import pytest
 
-import erd_models
 import robot_dynamics as rd
 
 G = 9.81

@@ -19,8 +19,13 @@ import yaml
 
 import robot_dynamics as rd
 from robot_dynamics.control import TorqueControllerCore
-from robot_dynamics.control.gains import (CONTROL_PERIOD, MAX_RATE_STEP, ControlConfigError, bandwidth_gains,
-                                          coupling_factor)
+from robot_dynamics.control.gains import (
+    CONTROL_PERIOD,
+    MAX_RATE_STEP,
+    ControlConfigError,
+    bandwidth_gains,
+    coupling_factor,
+)
 from robot_dynamics.sim import Simulator
 
 REPO = Path(__file__).resolve().parents[2]

@@ -276,8 +276,12 @@ def test_regressor_times_parameters_is_the_models_inverse_dynamics():
 
 
 def test_pseudo_inertia_is_the_physical_test_and_no_physical_set_gives_the_nearest():
-    from robot_dynamics.identification.feasible import (all_physical, feasible_parameters,
-                                                        from_pseudo_inertia, pseudo_inertia)
+    from robot_dynamics.identification.feasible import (
+        all_physical,
+        feasible_parameters,
+        from_pseudo_inertia,
+        pseudo_inertia,
+    )
     from robot_dynamics.identification.parameters import base_parameters
     nominal = rd.load_model(THREE_JOINT)
     layout = layout_of(nominal)

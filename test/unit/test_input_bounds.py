@@ -9,8 +9,15 @@ import numpy as np
 import pytest
 
 import robot_dynamics as rd
-from robot_dynamics.bounds import (EFFORT_BOUND, LINE_CHARS, POSITION_BOUND, VELOCITY_BOUND, clip,
-                                   quote_names, verdict)
+from robot_dynamics.bounds import (
+    EFFORT_BOUND,
+    LINE_CHARS,
+    POSITION_BOUND,
+    VELOCITY_BOUND,
+    clip,
+    quote_names,
+    verdict,
+)
 from robot_dynamics.control import InputRejected, TorqueControllerCore
 from robot_dynamics.control.controller import counter_names
 from robot_dynamics.control.joint_map import JointMap

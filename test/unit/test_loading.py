@@ -5,11 +5,11 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import erd_models
 import numpy as np
 import pytest
 import yaml
 
-import erd_models
 import robot_dynamics as rd
 from robot_dynamics import ModelLoadError
 from robot_dynamics.exceptions import GripperJointsWarning

@@ -3,11 +3,11 @@ defaults, a scalar q for one joint, validated ``rows=``, the Jacobian frames and
 and the batch machinery shared with the analysis."""
 from __future__ import annotations
 
+import erd_models
 import numpy as np
 import pinocchio as pin
 import pytest
 
-import erd_models
 import robot_dynamics as rd
 from robot_dynamics.analysis.dynamics import InverseDynamicsBatch
 

@@ -8,8 +8,13 @@ import pytest
 
 from robot_dynamics.control.controller import TIMEOUTS, TorqueControllerCore
 from robot_dynamics.control.gains import ControlConfigError
-from robot_dynamics.nodes import (bag_player, mcap_recorder, setpoint_generator, simulated_plant,
-                                  torque_controller)
+from robot_dynamics.nodes import (
+    bag_player,
+    mcap_recorder,
+    setpoint_generator,
+    simulated_plant,
+    torque_controller,
+)
 from robot_dynamics.ros.params import Range, Type, _node_pattern, plain
 
 TABLES = {'torque_controller': torque_controller.SPECS, 'simulated_plant': simulated_plant.SPECS,

@@ -24,13 +24,13 @@ import functools
 import math
 from pathlib import Path
 
+import erd_models
 import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-import erd_models
 import robot_dynamics as rd
 
 PROPS = settings(derandomize=True, database=None, deadline=None, max_examples=25,

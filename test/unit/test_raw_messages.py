@@ -9,8 +9,13 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout  # noqa: E402
 
-from robot_dynamics.ros.raw import (LayoutDecoder, NotColumnar, SerializedTemplate, UnreadableMessage,  # noqa: E402
-                                    raw_decoder)
+from robot_dynamics.ros.raw import (  # noqa: E402
+    LayoutDecoder,
+    NotColumnar,
+    SerializedTemplate,
+    UnreadableMessage,
+    raw_decoder,
+)
 
 FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'name', 'position', 'velocity', 'effort')
 

@@ -6,7 +6,6 @@ import pytest
 
 import robot_dynamics as rd
 from robot_dynamics.sim import Simulator
-
 from test.unit.test_sim_physics import pendulum
 
 

@@ -10,8 +10,15 @@ from collections import deque
 import pytest
 
 from robot_dynamics.sim.command import FRESH, NEVER, TIMED_OUT, CommandInput
-from robot_dynamics.sim.lockstep import (AWAITING_ANSWER, DRAINING, HALTED, REPUBLISH, WAITING_FOR_PEERS,
-                                         Advance, LockstepSync)
+from robot_dynamics.sim.lockstep import (
+    AWAITING_ANSWER,
+    DRAINING,
+    HALTED,
+    REPUBLISH,
+    WAITING_FOR_PEERS,
+    Advance,
+    LockstepSync,
+)
 from robot_dynamics.sim.stats import LoopStats
 
 

@@ -8,7 +8,6 @@ import yaml
 import robot_dynamics as rd
 from robot_dynamics.paths import robots_dir
 from robot_dynamics.sim import DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, Simulator
-
 from test.unit.erd_models import load_panda
 from test.unit.test_sim_physics import pendulum
 

@@ -8,8 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robot_dynamics import load_model
-from robot_dynamics.trajectory import (JointBounds, TrajectoryError, build_trajectory,
-                                       load_trajectory, spec_from_parameters)
+from robot_dynamics.trajectory import (
+    JointBounds,
+    TrajectoryError,
+    build_trajectory,
+    load_trajectory,
+    spec_from_parameters,
+)
 
 J3 = ['a', 'b', 'c']
 

@@ -2,8 +2,13 @@
 import numpy as np
 import pytest
 
-from robot_dynamics.trajectory.joint_trajectory import (CUBIC, LINEAR, QUINTIC, TrajectoryRejected,
-                                                        check_trajectory)
+from robot_dynamics.trajectory.joint_trajectory import (
+    CUBIC,
+    LINEAR,
+    QUINTIC,
+    TrajectoryRejected,
+    check_trajectory,
+)
 
 J = ('a', 'b')
 S = 1_000_000_000

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import warnings
 
+import erd_models
 import numpy as np
 import pinocchio as pin
 import pytest
 
-import erd_models
 import robot_dynamics as rd
 from robot_dynamics.exceptions import GripperJointsWarning, ModelLoadError
 
