@@ -32,7 +32,6 @@ import sys
 import threading
 import time
 
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -40,7 +39,7 @@ from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError, UnknownMessageType
 from robot_dynamics.bag.writer import BagWriter, model_record
-from robot_dynamics.cli.errors import ArgumentParser
+from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros import qos as topics_mod
 from robot_dynamics.ros.params import ParameterError, declare
@@ -50,6 +49,7 @@ DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFOR
                   topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
 HIDDEN = {'/rosout', '/parameter_events'}
 METADATA_RECORD = 'robot_dynamics'
+DRAIN = 256          # most messages taken from one ready subscription per wake-up
 WRITER_POLL = 0.005   # s the writer thread sleeps when its queue is empty
 _ADD = object()
 
@@ -93,9 +93,8 @@ TOPICS_HELP = ['<topics> (in, any type): recorded as they are published']
 
 
 class _Record:
-    """Callback of one recorded topic, ``(bytes, MessageInfo)``: the log time is the middleware's
-    ``received_timestamp`` of that message (with ``use_sim_time``, the node clock when the
-    callback runs), never the moment the executor got to it."""
+    """Callback of one recorded topic; ``drain`` takes what else waits on the subscription
+    (rclpy's ``Subscription.handle.take_message``, as its executor does)."""
 
     __slots__ = ('name', 'put', 'clock')
 
@@ -108,11 +107,19 @@ class _Record:
         self.put((self.name, data, log, info.get('source_timestamp') or 0,
                   info.get('publication_sequence_number') or 0))
 
+    def drain(self, sub):
+        handle = sub.handle
+        take = handle.take_message
+        for _ in range(DRAIN):
+            with handle:
+                got = take(sub.msg_type, True)
+            if got is None:
+                return
+            self(*got)
+
 
 class McapRecorder(Node):
     """Records topics into a rosbag2 MCAP bag (see the module docstring)."""
-
-    MESSAGE_INFO = True     # its subscriptions (created as topics appear) take the MessageInfo
 
     def __init__(self, *, node_name=NAME, context=None, parameter_overrides=None, namespace=None):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
@@ -141,10 +148,6 @@ class McapRecorder(Node):
         self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
         self._thread.start()
         self._discover()
-        steady = Clock(clock_type=ClockType.STEADY_TIME)     # also with use_sim_time
-        self.create_timer(min(p['discovery_period'], 0.1), self._discover, clock=steady)
-        if p['max_duration'] > 0:       # counted from the node's creation
-            self._max_timer = self.create_timer(p['max_duration'], self._time_up, clock=steady)
         self.get_logger().info(f'recording to {self.writer.path} '
                                f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
 
@@ -194,22 +197,72 @@ class McapRecorder(Node):
                                f'{req["reliability"]})')
 
     def _callback(self, name):
-        """The subscription callback: queue (topic, bytes, log time, publish time, sequence)."""
+        """The subscription callback: queue (topic, bytes, log time, publish time, sequence).
+        ``drain(sub)`` takes every message already waiting on the subscription."""
         return _Record(name, self._queue.put, self.get_clock() if self.use_sim_time else None)
 
     def _time_up(self):
-        self.destroy_timer(self._max_timer)
         self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
         self.context.try_shutdown()
 
-    # --- serving -----------------------------------------------------------------------
+    # --- the receive loop -----------------------------------------------------------
 
     def spin(self, stop=None):
-        """Serve the node until the context shuts down (or ``stop``, a threading.Event, is set):
-        :func:`robot_dynamics.ros.spin.spin` (rclpy's SingleThreadedExecutor here: the callbacks
-        take the MessageInfo). The graph checks and ``max_duration`` are timers."""
-        from robot_dynamics.ros.spin import spin
-        spin(self, stop)
+        """Receive until the context shuts down (or ``stop``, a threading.Event, is set).
+
+        rclpy's executor costs ~100 µs of CPU per message here (it rebuilds its wait set
+        around every callback): at three 1 kHz topics that is a third of a core, and a
+        starved recorder loses what the publishers' keep-last queues drop meanwhile. This
+        loop waits on the subscriptions only, with one wait set, and takes every waiting
+        message of a ready subscription at once (~30 µs a message). The parameter and type
+        services, and the graph checks, are served between waits (at most every 0.1 s).
+        Falls back to rclpy's executor if rclpy's wait-set API is not there.
+        """
+        from rclpy.executors import SingleThreadedExecutor
+        helper = SingleThreadedExecutor(context=self.context)
+        helper.add_node(self)
+        try:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+            wait_set_type = _rclpy.WaitSet
+        except (ImportError, AttributeError):
+            wait_set_type = None
+        period = self.params['discovery_period']
+        end = self._started + self.params['max_duration'] if self.params['max_duration'] > 0 else None
+        next_chores = time.monotonic()
+        ws, ws_subs = None, None
+        try:
+            while self.context.ok() and not (stop is not None and stop.is_set()):
+                now = time.monotonic()
+                if end is not None and now >= end:
+                    self._time_up()
+                    break
+                if now >= next_chores:
+                    self._discover()
+                    helper.spin_once(timeout_sec=0)       # services, parameter events
+                    next_chores = now + min(period, 0.1)
+                if wait_set_type is None:
+                    helper.spin_once(timeout_sec=0.05)
+                    continue
+                subs = self._recorded
+                if ws is None or ws_subs != len(subs):
+                    ws = wait_set_type(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+                    ws_subs = len(subs)
+                if not subs:
+                    time.sleep(0.02)
+                    continue
+                ws.clear_entities()
+                for sub, _cb in subs:
+                    ws.add_subscription(sub.handle)
+                ws.wait(int(max(0.001, min(0.05, next_chores - time.monotonic())) * 1e9))
+                ready = ws.get_ready_entities('subscription')
+                for sub, cb in subs:
+                    if sub.handle.pointer in ready:
+                        cb.drain(sub)
+        except Exception:
+            if self.context.ok():
+                raise
+        finally:
+            helper.shutdown()
 
     # --- writing --------------------------------------------------------------------
 
@@ -431,11 +484,34 @@ def main(argv=None) -> int:
     if args.overwrite:
         overrides['overwrite'] = True
 
+    # run_node's contract (one-line error and status 1 on a bad configuration, close() on the way
+    # out), with the recorder's own receive loop instead of rclpy.spin
+    import rclpy
     from rclpy.parameter import Parameter
 
-    from robot_dynamics.ros.node_main import run_node
-    return run_node(lambda: make_recorder_node(
-        parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]), [NAME] + ros, None, NAME)
+    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
+    from robot_dynamics.ros.params import report_unused_overrides
+    error = ros_args_error([NAME] + ros)
+    if error:
+        print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
+        return USAGE_ERROR
+    rclpy.init(args=[NAME] + ros)
+    report_unused_overrides([NAME] + ros)
+    node = None
+    try:
+        node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        node.spin()
+    except KeyboardInterrupt:
+        pass
+    except RobotDynamicsError as exc:
+        print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if node is not None and node.failed else 0
 
 
 if __name__ == '__main__':
