@@ -237,7 +237,7 @@ def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_TH
     # power
     lag_info = effort_lag(series) if effort_lag_samples is None else (int(effort_lag_samples), None)
     lag = lag_info[0] or 0
-    tau_app = _shift(series.tau, lag)
+    tau_app = metrics.shifted(series.tau, lag)
     if not np.isnan(series.qd).all() and not np.isnan(tau_app).all():
         pe = metrics.power_energy(t, tau_app, series.qd)
         fig['power'] = {'energy_J': _per_joint(J, pe['energy']), 'positive_work_J': _per_joint(J, pe['positive_work']),
@@ -274,15 +274,6 @@ def _model_order(model, joints, values):
     where = {j: i for i, j in enumerate(model.joint_names)}
     v = np.asarray(values, float)
     return np.array([v[where[j]] if j in where else np.inf for j in joints])
-
-
-def _shift(a, lag):
-    """a[k + lag] at row k (NaN past the end)."""
-    if not lag:
-        return a
-    out = np.full_like(a, np.nan)
-    out[:a.shape[0] - lag] = a[lag:]
-    return out
 
 
 def _latency(series: RunSeries):

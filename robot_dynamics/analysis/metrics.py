@@ -393,3 +393,12 @@ def residual_stats(tau, tau_model, tau_friction=None, r=None) -> dict:
     acc = ResidualStats(tau.shape[1], rows=tau.shape[0])
     acc.add(r, tau, tau_model, tau_friction)
     return acc.result()
+
+
+def shifted(a, lag):
+    """a[k + lag] at row k (NaN past the end): a torque lined up with the state it acted on."""
+    if not lag:
+        return a
+    out = np.full_like(a, np.nan)
+    out[:a.shape[0] - lag] = a[lag:]
+    return out

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from robot_dynamics.analysis.metrics import shifted  # noqa: F401  (re-exported: est.shifted)
 from robot_dynamics.identification.parameters import IdentificationError, Regressor
 
 BLOCK = 4096                     # states per regressor block
@@ -38,13 +39,6 @@ class Normal:
     lags: tuple
 
 
-def shifted(tau, lag):
-    """tau[k + lag] at row k (NaN past the end)."""
-    if not lag:
-        return tau
-    out = np.full_like(tau, np.nan)
-    out[:tau.shape[0] - lag] = tau[lag:]
-    return out
 
 
 def accumulate(regressor: Regressor, base, q, qd, qdd, taus: dict, block=BLOCK) -> Normal:
