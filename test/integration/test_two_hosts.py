@@ -245,12 +245,12 @@ class RealtimeLoop:
             'command_timeout': 0.1, 'diagnostics_period': 0.25})
         return self
 
-    def wait_until(self, predicate, timeout=40):
+    def wait_until(self, predicate, timeout=40, period=0.1):
         deadline = time.monotonic() + timeout
         while not predicate():
             assert time.monotonic() < deadline and all(p.returncode is None for p in self.procs), \
                 self.logs_tail()
-            time.sleep(0.1)
+            time.sleep(period)
 
     def stop(self):
         self.plant.stop()
@@ -261,6 +261,19 @@ class RealtimeLoop:
     def kill_all(self):
         for p in self.procs:
             p.stop()
+
+    def moving_under_command(self):
+        """How many states on disk so far show the arm moving under a command (effort and velocity
+        not zero) from 0.1 s after the first controller_state on: what phase 1 checks. Under CPU
+        load the recorder matches the controller later and stalls brake the arm, so a count of
+        joint_states alone does not say how many of them there are."""
+        try:
+            _commands, states, _diags, _sent, first_sent = self.read()
+        except BagError:
+            return 0
+        if first_sent is None:
+            return 0
+        return sum(1 for t, e, _q, v in states if any(e) and any(v) and t > first_sent + 100_000_000)
 
     def read(self):
         """(commands {data: [receive times]} of effort_commands, [(receive time, effort, position,
@@ -335,7 +348,7 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     def on_disk(key):
         return max((int(d[key]) for d in plant_diagnostics_on_disk(loop.bag)), default=0)
     try:
-        loop.start().wait_until(lambda: joint_states_on_disk(loop.bag) >= 1500)
+        loop.start().wait_until(lambda: loop.moving_under_command() >= 800, timeout=90, period=0.5)
         lost = dropped(hosts)
         timeouts_before = on_disk('commands_timeouts')
         t_cut = time.time_ns()        # the recorder's receive times are this clock too
