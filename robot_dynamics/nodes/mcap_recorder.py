@@ -43,13 +43,13 @@ from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros import qos as topics_mod
 from robot_dynamics.ros.params import ParameterError, declare
+from robot_dynamics.ros.spin import spin, with_message_info
 
 NAME = 'mcap_recorder'
 DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFORT_COMMANDS,
                   topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
 HIDDEN = {'/rosout', '/parameter_events'}
 METADATA_RECORD = 'robot_dynamics'
-DRAIN = 256          # most messages taken from one ready subscription per wake-up
 WRITER_POLL = 0.005   # s the writer thread sleeps when its queue is empty
 _ADD = object()
 
@@ -93,8 +93,9 @@ TOPICS_HELP = ['<topics> (in, any type): recorded as they are published']
 
 
 class _Record:
-    """Callback of one recorded topic; ``drain`` takes what else waits on the subscription
-    (rclpy's ``Subscription.handle.take_message``, as its executor does)."""
+    """Callback of one recorded topic (raw subscription): queue (topic, bytes, log time, publish
+    time, sequence). The times and the sequence come from rclpy's ``MessageInfo``; wrapped by
+    :func:`robot_dynamics.ros.spin.with_message_info`, so the EventsExecutor can call it."""
 
     __slots__ = ('name', 'put', 'clock')
 
@@ -106,16 +107,6 @@ class _Record:
                                                                             or time.time_ns())
         self.put((self.name, data, log, info.get('source_timestamp') or 0,
                   info.get('publication_sequence_number') or 0))
-
-    def drain(self, sub):
-        handle = sub.handle
-        take = handle.take_message
-        for _ in range(DRAIN):
-            with handle:
-                got = take(sub.msg_type, True)
-            if got is None:
-                return
-            self(*got)
 
 
 class McapRecorder(Node):
@@ -141,13 +132,15 @@ class McapRecorder(Node):
         self.gaps = {}                  # topic -> publication sequence numbers never received
         self._single_publisher = set()
         self._queue = queue.SimpleQueue()
-        self._recorded = []        # (subscription, _Record)
         self._error = None
         self._closed = False
         self._started = time.monotonic()
         self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
         self._thread.start()
         self._discover()
+        self.create_timer(p['discovery_period'], self._discover)
+        if p['max_duration'] > 0:
+            self._end = self.create_timer(p['max_duration'], self._time_up)
         self.get_logger().info(f'recording to {self.writer.path} '
                                f'({"all topics" if self.wanted is None else ", ".join(self.wanted)})')
 
@@ -189,80 +182,29 @@ class McapRecorder(Node):
         self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
         if len(infos) == 1:
             self._single_publisher.add(name)
-        cb = self._callback(name)
-        sub = self.create_subscription(cls, name, cb, qos, raw=True)
-        self._recorded.append((sub, cb))
+        self.create_subscription(cls, name, self._callback(name), qos, raw=True)
         self.subscribed[name] = type_name
         self.get_logger().info(f'recording {name} ({type_name}, {len(infos)} publisher(s), '
                                f'{req["reliability"]})')
 
     def _callback(self, name):
-        """The subscription callback: queue (topic, bytes, log time, publish time, sequence).
-        ``drain(sub)`` takes every message already waiting on the subscription."""
-        return _Record(name, self._queue.put, self.get_clock() if self.use_sim_time else None)
+        """The subscription callback: queue (topic, bytes, log time, publish time, sequence)."""
+        return with_message_info(_Record(name, self._queue.put,
+                                         self.get_clock() if self.use_sim_time else None))
 
     def _time_up(self):
+        self._end.cancel()
         self.get_logger().info(f'max_duration {self.params["max_duration"]} s reached')
         self.context.try_shutdown()
 
     # --- the receive loop -----------------------------------------------------------
 
     def spin(self, stop=None):
-        """Receive until the context shuts down (or ``stop``, a threading.Event, is set).
-
-        rclpy's executor costs ~100 µs of CPU per message here (it rebuilds its wait set
-        around every callback): at three 1 kHz topics that is a third of a core, and a
-        starved recorder loses what the publishers' keep-last queues drop meanwhile. This
-        loop waits on the subscriptions only, with one wait set, and takes every waiting
-        message of a ready subscription at once (~30 µs a message). The parameter and type
-        services, and the graph checks, are served between waits (at most every 0.1 s).
-        Falls back to rclpy's executor if rclpy's wait-set API is not there.
-        """
-        from rclpy.executors import SingleThreadedExecutor
-        helper = SingleThreadedExecutor(context=self.context)
-        helper.add_node(self)
-        try:
-            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-            wait_set_type = _rclpy.WaitSet
-        except (ImportError, AttributeError):
-            wait_set_type = None
-        period = self.params['discovery_period']
-        end = self._started + self.params['max_duration'] if self.params['max_duration'] > 0 else None
-        next_chores = time.monotonic()
-        ws, ws_subs = None, None
-        try:
-            while self.context.ok() and not (stop is not None and stop.is_set()):
-                now = time.monotonic()
-                if end is not None and now >= end:
-                    self._time_up()
-                    break
-                if now >= next_chores:
-                    self._discover()
-                    helper.spin_once(timeout_sec=0)       # services, parameter events
-                    next_chores = now + min(period, 0.1)
-                if wait_set_type is None:
-                    helper.spin_once(timeout_sec=0.05)
-                    continue
-                subs = self._recorded
-                if ws is None or ws_subs != len(subs):
-                    ws = wait_set_type(len(subs), 0, 0, 0, 0, 0, self.context.handle)
-                    ws_subs = len(subs)
-                if not subs:
-                    time.sleep(0.02)
-                    continue
-                ws.clear_entities()
-                for sub, _cb in subs:
-                    ws.add_subscription(sub.handle)
-                ws.wait(int(max(0.001, min(0.05, next_chores - time.monotonic())) * 1e9))
-                ready = ws.get_ready_entities('subscription')
-                for sub, cb in subs:
-                    if sub.handle.pointer in ready:
-                        cb.drain(sub)
-        except Exception:
-            if self.context.ok():
-                raise
-        finally:
-            helper.shutdown()
+        """Receive until the context shuts down (or ``stop``, a threading.Event, is set): the
+        executor every node runs on (:func:`robot_dynamics.ros.spin.spin`, rclpy's
+        EventsExecutor), which serves the subscriptions, the graph timer, ``max_duration`` and
+        the parameter services."""
+        spin(self, stop)
 
     # --- writing --------------------------------------------------------------------
 
@@ -485,8 +427,9 @@ def main(argv=None) -> int:
         overrides['overwrite'] = True
 
     # run_node's contract (one-line error and status 1 on a bad configuration, close() on the way
-    # out), with the recorder's own receive loop instead of rclpy.spin
+    # out), with the recorder's own options before --ros-args
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
 
     from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
@@ -501,7 +444,7 @@ def main(argv=None) -> int:
     try:
         node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         node.spin()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RobotDynamicsError as exc:
         print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)

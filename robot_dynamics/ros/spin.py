@@ -13,14 +13,17 @@ does not return when the context is shut down (``rclpy.shutdown()``, which SIGIN
 so a node spun that way cannot be stopped; and a second context's executor in another thread of
 the same process stopped answering while ``spin()`` ran (``spin_once`` served both).
 
-One more defect of that EventsExecutor decides the executor of some nodes: a subscription whose
-callback takes the ``MessageInfo`` (``callback(msg, info)``) makes ``spin_once`` raise
-``SystemError: null argument to internal routine`` and the message is lost. A node with such a
-subscription (the recorder, which takes each message's ``received_timestamp`` from it) is
-therefore served by rclpy's ``SingleThreadedExecutor`` (the executor of ``rclpy.spin``), same
-loop; so is every node where ``rclpy.experimental`` is missing. :func:`make_executor` decides
-from the node's subscriptions when ``spin`` starts; a node that creates such subscriptions later
-(the recorder, as topics appear) says so with a class attribute ``MESSAGE_INFO = True``.
+One more defect of that EventsExecutor: for a subscription whose callback takes the
+``MessageInfo`` (``callback(msg, info)``), rclpy 7.1.6 calls ``callback((msg, info))``, one
+tuple (``events_executor.cpp``, ``HandleSubscriptionReady``), so a two-parameter callback raises
+and ``spin_once`` reports ``SystemError: null argument to internal routine``; the message is lost.
+:func:`with_message_info` wraps such a callback so that it takes either form (the one tuple, or
+``msg, info`` as rclpy's other executors and later releases pass them): the recorder's callbacks,
+which take each message's ``received_timestamp`` and ``source_timestamp`` from the info, are
+wrapped so. A node with an unwrapped ``(msg, info)`` callback is served by rclpy's
+``SingleThreadedExecutor`` (the executor of ``rclpy.spin``), same loop; so is every node where
+``rclpy.experimental`` is missing. :func:`make_executor` decides from the node's subscriptions
+when ``spin`` starts.
 
 Every entity of the node is served as rclpy serves it: subscriptions (a callback with two
 parameters gets the ``MessageInfo``), timers, services and clients (parameter services
@@ -35,8 +38,36 @@ import inspect
 WAIT_MAX_S = 0.1
 
 
+_INFO_SIGNATURE = inspect.Signature([
+    inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
+    inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+
+class with_message_info:  # noqa: N801 (used like a decorator)
+    """A subscription callback ``fn(msg, info)`` that any executor of rclpy 7 can call.
+
+    Its signature says ``(msg, info)``, so rclpy's ``Subscription`` asks for the
+    ``MessageInfo``; it is called as ``cb(msg, info)`` (rclpy's Python executors) or as
+    ``cb((msg, info))`` (the EventsExecutor of rclpy 7.1.6, see the module docstring) and passes
+    ``msg, info`` on to ``fn`` either way."""
+
+    __slots__ = ('fn',)
+    __signature__ = _INFO_SIGNATURE
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def __call__(self, *args):
+        if len(args) == 1:
+            args = args[0]
+        return self.fn(*args)
+
+
 def takes_info(callback) -> bool:
-    """The subscription callback takes ``(msg, info)`` (two positional parameters)."""
+    """The subscription callback takes ``(msg, info)`` (two positional parameters) and is not
+    wrapped by :func:`with_message_info`."""
+    if isinstance(callback, with_message_info):
+        return False
     try:
         params = inspect.signature(callback).parameters.values()
     except (TypeError, ValueError):
@@ -47,11 +78,11 @@ def takes_info(callback) -> bool:
 
 def make_executor(node):
     """The executor for ``node`` on its context: an ``EventsExecutor``, or rclpy's
-    ``SingleThreadedExecutor`` when a subscription's callback takes the ``MessageInfo`` (or the
-    node's ``MESSAGE_INFO`` says it will) or this
-    rclpy has no ``rclpy.experimental`` (see the module docstring)."""
+    ``SingleThreadedExecutor`` when a subscription's callback takes the ``MessageInfo`` without
+    :func:`with_message_info`, or this rclpy has no ``rclpy.experimental`` (see the module
+    docstring)."""
     from rclpy.executors import SingleThreadedExecutor
-    if getattr(node, 'MESSAGE_INFO', False) or any(takes_info(s.callback) for s in node.subscriptions):
+    if any(takes_info(s.callback) for s in node.subscriptions):
         return SingleThreadedExecutor(context=node.context)
     try:
         from rclpy.experimental import EventsExecutor

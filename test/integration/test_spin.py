@@ -15,13 +15,13 @@ from rclpy.context import Context  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from robot_dynamics.ros.spin import make_executor, spin  # noqa: E402
+from robot_dynamics.ros.spin import make_executor, spin, with_message_info  # noqa: E402
 
 
 class Served:
     """A node with one of each entity kind, spun by ``spin`` in a thread."""
 
-    def __init__(self, info=True):
+    def __init__(self, info='wrapped'):
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = node = rclpy.create_node('spin_under_test', context=self.context)
@@ -29,8 +29,12 @@ class Served:
         self.echo = node.create_publisher(Float64MultiArray, 'answer', 10)
         self.messages, self.infos, self.ticks = [], [], []
         node.create_subscription(Float64MultiArray, 'ask', self._on_ask, 10)
-        if info:      # served by the SingleThreadedExecutor (EventsExecutor 7.1.5 fails on these)
-            node.create_subscription(String, 'note', lambda m, info: self.infos.append((m.data, info)), 10)
+        def on_note(m, info):
+            self.infos.append((m.data, info))
+        if info == 'plain':      # served by the SingleThreadedExecutor (EventsExecutor 7.1.6 fails on it)
+            node.create_subscription(String, 'note', on_note, 10)
+        elif info == 'wrapped':  # the EventsExecutor passes (msg, info) as one tuple: unpacked
+            node.create_subscription(String, 'note', with_message_info(on_note), 10)
         self.executor_kind = type(make_executor(node)).__name__
         node.create_timer(0.01, lambda: self.ticks.append(time.monotonic()))
         node.create_service(Trigger, '~/poke', self._on_poke)
@@ -56,7 +60,8 @@ class Served:
         rclpy.try_shutdown(context=self.context)
 
 
-@pytest.fixture(params=[True, False], ids=['with-info-subscription', 'events-executor'])
+@pytest.fixture(params=['plain', 'wrapped', None],
+                ids=['plain-info-callback', 'wrapped-info-callback', 'no-info-callback'])
 def served(request):
     s = Served(info=request.param)
     try:
@@ -70,7 +75,9 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
     ask = probe.publisher(Float64MultiArray, '/ask')
     note = probe.publisher(String, '/note')
     with_info = bool(served.node.get_subscriptions_info_by_topic('/note'))
-    expected = 'SingleThreadedExecutor' if with_info else 'EventsExecutor'
+    plain = with_info and not isinstance(list(served.node.subscriptions)[-1].callback,
+                                            with_message_info)
+    expected = 'SingleThreadedExecutor' if plain else 'EventsExecutor'
     assert served.executor_kind == expected
     assert probe.wait_for_subscribers(ask) and (not with_info or probe.wait_for_subscribers(note))
     assert probe.wait_for_publishers('/answer')
@@ -85,7 +92,9 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
         note.publish(String(data='hello'))
         assert probe.wait_until(lambda: served.infos, 5)
         text, info = served.infos[0]
-        assert text == 'hello' and info['source_timestamp'] > 0 and info['received_timestamp'] > 0
+        assert text == 'hello' and info['source_timestamp'] > 0
+        assert info['received_timestamp'] >= info['source_timestamp']
+        assert info['publication_sequence_number'] == 1
     # timer at 100 Hz keeps ticking
     n0 = len(served.ticks)
     probe.spin_for(0.3)
@@ -104,7 +113,8 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
 
 
 def test_spin_returns_on_stop_and_on_shutdown():
-    for how, info in (('stop', True), ('shutdown', True), ('stop', False), ('shutdown', False)):
+    for how, info in (('stop', 'plain'), ('shutdown', 'plain'), ('stop', 'wrapped'), ('shutdown', 'wrapped'),
+                      ('stop', None), ('shutdown', None)):
         s = Served(info)
         try:
             time.sleep(0.05)       # let it enter its wait (nothing to wait for otherwise)
