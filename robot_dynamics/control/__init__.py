@@ -1,7 +1,10 @@
 """Joint-space torque control without ROS: laws, gains and limits, name matching, timeouts.
 
 * :mod:`~robot_dynamics.control.laws`: ``gravity``, ``pd``, ``pd_gravity``, ``computed_torque``,
-  each a class with ``compute(state, setpoint) -> Command`` (terms and saturation reported);
+  ``cartesian_impedance``, each a class with ``compute(state, setpoint) -> Command`` (terms and
+  saturation reported);
+* :mod:`~robot_dynamics.control.cartesian`: the task-space impedance law
+  (:class:`CartesianImpedance`: Jᵀ(K_x e_x + D_x ė_x) + g + N τ_null) and its parts;
 * :mod:`~robot_dynamics.control.gains`: per-joint gains and effort limits (scalar broadcast);
 * :mod:`~robot_dynamics.control.joint_map`: (names, values) from messages into model order;
 * :mod:`~robot_dynamics.control.reference`: the reference acceleration from velocity setpoints;
@@ -11,6 +14,12 @@
 
 Never imports rclpy.
 """
+from robot_dynamics.control.cartesian import (
+                                              CartesianImpedance,
+                                              make_cartesian_impedance,
+                                              orientation_error,
+                                              pose_error,
+)
 from robot_dynamics.control.controller import Output, TorqueControllerCore
 from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains, per_joint
 from robot_dynamics.control.joint_map import InputRejected, JointMap
@@ -29,7 +38,7 @@ from robot_dynamics.control.laws import (
 )
 from robot_dynamics.control.reference import ReferenceAcceleration
 
-__all__ = ['LAWS', 'TERMS', 'Command', 'ComputedTorque', 'ControlConfigError', 'ControlLaw',
+__all__ = ['LAWS', 'TERMS', 'CartesianImpedance', 'Command', 'ComputedTorque', 'ControlConfigError', 'ControlLaw',
            'EffortLimits', 'Gains', 'GravityCompensation', 'InputRejected', 'JointMap', 'Output',
            'PD', 'PDGravity', 'ReferenceAcceleration', 'Setpoint', 'State', 'TorqueControllerCore',
-           'make_law', 'per_joint']
+           'make_cartesian_impedance', 'make_law', 'orientation_error', 'per_joint', 'pose_error']

@@ -47,10 +47,19 @@ from typing import Optional
 
 import numpy as np
 
-from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, detail, quote_names, verdict
+from robot_dynamics.bounds import (
+    EFFORT_BOUND,
+    NON_FINITE,
+    POSITION_BOUND,
+    VELOCITY_BOUND,
+    detail,
+    quote_names,
+    verdict,
+)
+from robot_dynamics.control import cartesian
 from robot_dynamics.control.gains import ControlConfigError, bandwidth_gains
 from robot_dynamics.control.joint_map import CAUSES, InputRejected, JointMap
-from robot_dynamics.control.laws import LAWS, TERMS, Setpoint, State, make_law
+from robot_dynamics.control.laws import LAWS, TERMS, CartesianImpedance, Setpoint, State, make_law
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.reference import ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
@@ -60,6 +69,10 @@ from robot_dynamics.trajectory.joint_trajectory import TrajectoryRejected, check
 WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking', 'stopped_stale_state'
 
 WRENCH_CAUSES = ('non_finite', 'out_of_range', 'unknown_frame', 'malformed')
+POSE_CAUSES = ('non_finite', 'out_of_range', 'unknown_frame', 'bad_quaternion', 'malformed')
+TWIST_CAUSES = WRENCH_CAUSES
+QUATERNION_TOLERANCE = 0.1    # |‖q‖ − 1| up to this: normalised; beyond (zero included): refused
+CARTESIAN = CartesianImpedance.name
 
 # settings (the node's runtime parameters of the same names) and their defaults
 DEFAULTS = {
@@ -75,6 +88,9 @@ DEFAULTS = {
     'setpoint_timeout': 0.0,
     'wrench_timeout': 0.0,
     'setpoint_hold_ahead': 0.1,
+    'cartesian_stiffness': list(cartesian.DEFAULT_STIFFNESS),   # cartesian_impedance: K_x (6)
+    'cartesian_damping_ratio': cartesian.DEFAULT_DAMPING_RATIO,
+    'nullspace_stiffness': cartesian.DEFAULT_NULLSPACE_STIFFNESS,
 }
 
 # the timeouts and setpoint_hold_ahead: 0 = off, else in [TIMEOUT_MIN, TIMEOUT_MAX] s (1 us, 11.6 days)
@@ -120,6 +136,10 @@ def counter_names() -> list:
     keys += [f'setpoint.rejected.{c}' for c in CAUSES if c != 'missing_velocity']
     keys += ['setpoint.rejected.malformed']
     keys += ['wrench.received', 'wrench.accepted'] + [f'wrench.rejected.{c}' for c in WRENCH_CAUSES]
+    keys += ['pose_setpoint.received', 'pose_setpoint.accepted', 'pose_setpoint.normalised']
+    keys += [f'pose_setpoint.rejected.{c}' for c in POSE_CAUSES]
+    keys += ['twist_setpoint.received', 'twist_setpoint.accepted']
+    keys += [f'twist_setpoint.rejected.{c}' for c in TWIST_CAUSES]
     keys += ['joint_trajectory.received', 'joint_trajectory.accepted', 'joint_trajectory.started']
     keys += [f'joint_trajectory.rejected.{c}' for c in TRAJECTORY_CAUSES + ('malformed',)]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
@@ -166,7 +186,7 @@ class TorqueControllerCore:
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False
         self._model_gravity = model.gravity
-        self._base_frames = _base_frames(model)
+        self._base_frames, self._base_placements = _base_frames(model)
 
         self.counters = dict.fromkeys(counter_names(), 0)
         self.saturated_count = np.zeros(self.n, dtype=np.int64)   # commands with joint saturated
@@ -180,6 +200,11 @@ class TorqueControllerCore:
         self._state_ns = None
         self._wrench = None
         self._wrench_ns = None
+        self._pose = None               # the pose setpoint in force (4 × 4, base frame), or None
+        self._twist = None              # the twist setpoint (6,), base axes, or None
+        self.pose_source = 'joint_reference'   # or 'pose_setpoint': what cartesian_impedance tracks
+        self.manipulability = math.nan  # cartesian_impedance: of the latest command
+        self.manipulability_min = math.inf   # ... and the smallest since take_manipulability_min()
         self._held = []                 # (stamp_ns, q, qd_received, qd, ff, outside), by stamp
         self._trajectory = None         # the JointTrajectory in force (reference_source 'joint_trajectory')
         self._pending = None            # an accepted one whose start time has not come yet
@@ -242,7 +267,11 @@ class TorqueControllerCore:
         else:
             gravity = g
         kp, kd, info = self._gains(s)
-        law = make_law(s['control_law'], self.model, kp, kd, self._to_model_order(s['effort_limits']))
+        options = {'stiffness': s['cartesian_stiffness'], 'damping_ratio': s['cartesian_damping_ratio'],
+                   'nullspace_stiffness': s['nullspace_stiffness']}
+        CartesianImpedance(self.model, **options)       # checked whatever the law (all-or-nothing)
+        law = make_law(s['control_law'], self.model, kp, kd, self._to_model_order(s['effort_limits']),
+                       **(options if s['control_law'] == CARTESIAN else {}))
         if s['reference_acceleration'] not in REFERENCE_MODES:
             raise ControlConfigError(f'reference_acceleration: must be one of {", ".join(REFERENCE_MODES)}, '
                                      f'got {s["reference_acceleration"]!r}')
@@ -486,6 +515,96 @@ class TorqueControllerCore:
         self._wrench = w if np.any(w) else None
         self._wrench_ns = now_ns
 
+    def on_pose(self, frame_id: str, position, orientation, now_ns: int) -> Optional[str]:
+        """A pose setpoint of the tool frame for ``cartesian_impedance``: ``position`` (x, y, z, m)
+        and ``orientation`` (a quaternion x, y, z, w) in ``frame_id`` (``''`` = the base frame, or
+        a frame fixed to the base: transformed into the base frame). A quaternion whose norm is
+        within :data:`QUATERNION_TOLERANCE` of 1 is normalised (counted; the returned note says
+        so, else None); a zero or farther one is refused. Held until replaced; with another law
+        it is kept and used once ``cartesian_impedance`` is selected. Raises InputRejected
+        (counted)."""
+        c = self.counters
+        c['pose_setpoint.received'] += 1
+        values = list(position) + list(orientation)
+        if len(values) != 7:
+            c['pose_setpoint.rejected.malformed'] += 1
+            raise InputRejected('malformed', f'pose: expected 3 position and 4 quaternion values, got {len(values)}')
+        bad = verdict(values, POSITION_BOUND)
+        if bad is not None:
+            c['pose_setpoint.rejected.' + bad] += 1
+            what = 'non-finite pose value(s): ' if bad == NON_FINITE else 'pose value(s) out of range: '
+            raise InputRejected(bad, what + detail(bad, ('x', 'y', 'z', 'qx', 'qy', 'qz', 'qw'), position=values))
+        T_frame = self._base_placements.get(frame_id)
+        if T_frame is None:
+            c['pose_setpoint.rejected.unknown_frame'] += 1
+            raise InputRejected('unknown_frame', self._frame_text('pose_setpoint', frame_id))
+        quat = np.asarray(values[3:], dtype=float)
+        norm = float(np.sqrt(quat @ quat))
+        if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+            c['pose_setpoint.rejected.bad_quaternion'] += 1
+            raise InputRejected('bad_quaternion', f'pose orientation: quaternion (x, y, z, w) = {_fmt(quat)} has '
+                                f'norm {norm:.4g}, not 1 (within {QUATERNION_TOLERANCE:g}); send a unit '
+                                'quaternion (identity: w = 1)')
+        note = None
+        if abs(norm - 1.0) > 1e-9:
+            c['pose_setpoint.normalised'] += 1
+            note = f'pose orientation: quaternion of norm {norm:.6g} normalised'
+        T = np.eye(4)
+        T[:3, :3] = _rotation(quat / norm)
+        T[:3, 3] = values[:3]
+        if T_frame is not True:
+            T = T_frame @ T
+        c['pose_setpoint.accepted'] += 1
+        self._pose = T
+        self.pose_source = 'pose_setpoint'
+        return note
+
+    def on_twist(self, frame_id: str, twist, now_ns: int):
+        """A twist setpoint ẋ_d = [vx, vy, vz, wx, wy, wz] (m/s, rad/s) of the tool frame origin for
+        ``cartesian_impedance``, in the axes of ``frame_id`` (``''`` or a frame fixed to the base),
+        rotated into base axes. Held until replaced; all zeros clears it. Raises InputRejected
+        (counted)."""
+        c = self.counters
+        c['twist_setpoint.received'] += 1
+        v = list(twist)
+        if len(v) != 6:
+            c['twist_setpoint.rejected.malformed'] += 1
+            raise InputRejected('malformed', f'twist: expected 6 values, got {len(v)}')
+        bad = verdict(v, VELOCITY_BOUND)
+        if bad is not None:
+            c['twist_setpoint.rejected.' + bad] += 1
+            what = 'non-finite twist value(s): ' if bad == NON_FINITE else 'twist value(s) out of range: '
+            raise InputRejected(bad, what + detail(bad, ('vx', 'vy', 'vz', 'wx', 'wy', 'wz'), velocity=v))
+        R = self._base_frames.get(frame_id)
+        if R is None:
+            c['twist_setpoint.rejected.unknown_frame'] += 1
+            raise InputRejected('unknown_frame', self._frame_text('twist_setpoint', frame_id))
+        c['twist_setpoint.accepted'] += 1
+        w = np.asarray(v, dtype=float)
+        if R is not True:
+            w = np.concatenate([R @ w[:3], R @ w[3:]])
+        self._twist = w if np.any(w) else None
+
+    def _frame_text(self, topic, frame_id):
+        known = quote_names(sorted(k for k in self._base_frames if k))
+        return (f'{topic} frame_id {quote_names([frame_id])[1:-1]} is not the base frame or a frame fixed to it; '
+                f'use "" (the base frame) or one of {known}')
+
+    def take_manipulability_min(self) -> float:
+        """The smallest manipulability of the ``cartesian_impedance`` commands since the last call
+        (inf when there was none); resets it."""
+        w, self.manipulability_min = self.manipulability_min, math.inf
+        return w
+
+    @property
+    def pose_target(self) -> Optional[np.ndarray]:
+        """The tool pose the task-space law tracks now (4 × 4, base frame): the pose setpoint, or
+        the tool pose at the joint reference q (None before the first state)."""
+        if self._pose is not None:
+            return self._pose
+        sp = self.reference_setpoint
+        return None if sp is None else self.model.link_pose(sp.q)
+
     def watchdog(self, now_ns: int) -> bool:
         """Call periodically: True exactly once when the measured state went stale (no accepted
         state for ``state_timeout``); the caller then publishes zero effort and stops."""
@@ -534,7 +653,10 @@ class TorqueControllerCore:
     def _command(self, event) -> Output:
         sp = self._setpoint if self.mode == TRACKING else self._hold
         sp.wrench = self._wrench
+        cart = self.law.name == CARTESIAN
         try:
+            if cart:
+                sp = self._task_setpoint(sp)
             cmd = self.law.compute(self.state, sp)
             # the torque before saturation: saturation would clip an infinite torque to a finite
             # command while its terms (feedback, saturation) stayed infinite
@@ -549,10 +671,23 @@ class TorqueControllerCore:
         self.counters['commands'] += 1
         mask = cmd.saturated
         self.saturated_count += mask
+        if cart:
+            w = self.manipulability = self.law.manipulability
+            if w < self.manipulability_min:
+                self.manipulability_min = w
+            # controller_state shows the measured q, q̇: the law tracks a pose, not a joint reference
+            sp = Setpoint(self.state.q, self.state.qd, self._zero)
         if self._out_identity:
             return Output(cmd.effort, sp.q, sp.qd, mask, cmd, None, event, sp.qdd)
         i = self.out_index
         return Output(cmd.effort[i], sp.q[i], sp.qd[i], mask[i], cmd, i, event, sp.qdd[i])
+
+    def _task_setpoint(self, sp) -> Setpoint:
+        """The setpoint of the task-space law: the pose setpoint in force, else None (the law then
+        tracks the tool pose at the joint reference q: while holding, the pose at the position
+        measured when the hold began), the twist, and the joint reference q as the null-space
+        posture."""
+        return Setpoint(sp.q, self._zero, self._zero, sp.effort, sp.wrench, self._pose, self._twist)
 
     def zero_output(self) -> Output:
         """Zero effort (what the node publishes once when the state goes stale)."""
@@ -567,18 +702,28 @@ class TorqueControllerCore:
         return self.saturated_count[self.out_index] / total
 
 
-def _base_frames(model) -> dict:
-    """frame name -> rotation into base axes (True: identity) for every frame fixed to the base;
-    '' means base axes."""
+def _base_frames(model):
+    """({frame name -> rotation into base axes (True: identity)}, {frame name -> 4 × 4 placement in
+    the base frame (True: identity)}) for every frame fixed to the base; '' means the base frame."""
     import pinocchio as pin  # the model layer is Pinocchio; only needed for frame placements
-    frames = {'': True}
+    frames, placements = {'': True}, {'': True}
     data = model.model.createData()
     pin.framesForwardKinematics(model.model, data, np.zeros(model.model.nq))
     for k, f in enumerate(model.model.frames):
         if f.parentJoint == 0:
-            R = data.oMf[k].rotation.copy()
+            T = data.oMf[k].homogeneous.copy()
+            R = T[:3, :3]
             frames[f.name] = True if np.allclose(R, np.eye(3), atol=1e-15, rtol=0) else R
-    return frames
+            placements[f.name] = True if np.allclose(T, np.eye(4), atol=1e-15, rtol=0) else T
+    return frames, placements
+
+
+def _rotation(quat) -> np.ndarray:
+    """The rotation matrix of the unit quaternion (x, y, z, w)."""
+    x, y, z, w = quat
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _fmt(v) -> str:

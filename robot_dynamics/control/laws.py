@@ -39,123 +39,25 @@ each thread its own (``model.copy()``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Optional
-
 import numpy as np
 
+from robot_dynamics.control.base import (  # noqa: F401  (re-exported: the laws' public names)
+    CORIOLIS,
+    FEEDBACK,
+    FEEDFORWARD,
+    FRICTION,
+    GRAVITY,
+    INERTIAL,
+    SATURATION,
+    TERMS,
+    WRENCH,
+    Command,
+    ControlLaw,
+    Setpoint,
+    State,
+)
+from robot_dynamics.control.cartesian import CartesianImpedance
 from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains
-
-TERMS = ('feedback', 'gravity', 'coriolis', 'inertial', 'friction', 'feedforward', 'wrench', 'saturation')
-FEEDBACK, GRAVITY, CORIOLIS, INERTIAL, FRICTION, FEEDFORWARD, WRENCH, SATURATION = range(len(TERMS))
-
-
-@dataclass(slots=True)
-class State:
-    """The measured state, (n,) each, model joint order: q (rad or m), qd (rad/s or m/s)."""
-    q: np.ndarray
-    qd: np.ndarray
-
-
-@dataclass(slots=True)
-class Setpoint:
-    """The reference, model joint order: q, qd, qdd (rad, rad/s, rad/s²), optional feed-forward
-    torque ``effort`` (N m, (n,)) and tool ``wrench`` [fx, fy, fz, mx, my, mz] (N, N m, base
-    axes, exerted by the tool on the environment)."""
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    effort: Optional[np.ndarray] = None
-    wrench: Optional[np.ndarray] = None
-
-
-class Command:
-    """The output of a law. ``effort`` = commanded (saturated) torque (n,); ``unsaturated`` the
-    torque before saturation; ``saturated`` a bool mask (n,); ``terms`` (len(TERMS), n), rows
-    in :data:`TERMS` order, summing to ``effort``.
-
-    ``terms`` is evaluated on first access (the reporting terms of computed torque cost a
-    mass matrix, g(q) and C q̇ more than the command itself), so a caller can publish the
-    command first and the terms after. It uses the model as it is at that moment: read it
-    before the next ``compute`` or a change of the model's gravity.
-    """
-
-    __slots__ = ('effort', 'unsaturated', 'saturated', '_law', '_state', '_setpoint', '_parts',
-                 '_wrench', '_terms')
-
-    def __init__(self, effort, unsaturated, saturated, law, state, setpoint, parts, wrench):
-        self.effort = effort
-        self.unsaturated = unsaturated
-        self.saturated = saturated
-        self._law = law
-        self._state = state
-        self._setpoint = setpoint
-        self._parts = parts
-        self._wrench = wrench
-        self._terms = None
-
-    @property
-    def terms(self) -> np.ndarray:
-        if self._terms is None:
-            terms = np.zeros((len(TERMS), self._law.n))
-            self._law._fill_terms(self._state, self._setpoint, self._parts, terms)
-            if self._setpoint.effort is not None:
-                terms[FEEDFORWARD] = self._setpoint.effort
-            if self._wrench is not None:
-                terms[WRENCH] = self._wrench
-            terms[SATURATION] = self.effort - self.unsaturated
-            self._terms = terms
-        return self._terms
-
-    def term(self, name: str) -> np.ndarray:
-        return self.terms[TERMS.index(name)]
-
-    def __repr__(self):
-        return (f'Command(effort={self.effort.tolist()}, unsaturated={self.unsaturated.tolist()}, '
-                f'saturated={self.saturated.tolist()})')
-
-
-class ControlLaw:
-    """Base class: subclasses implement :meth:`_law` (the law's own torque and the partial
-    results its terms reuse) and :meth:`_fill_terms` (its rows of the terms array);
-    :meth:`compute` adds feed-forward and wrench torques and saturates."""
-
-    name = ''
-    uses_gains = True
-
-    def __init__(self, model, gains: Gains, limits: Optional[EffortLimits] = None):
-        n = model.dof
-        if gains.kp.shape != (n,) or gains.kd.shape != (n,):
-            raise ControlConfigError(f'{self.name}: gains for {gains.kp.size} joints, the model has {n}')
-        self.model = model
-        self.gains = gains
-        self.limits = limits if limits is not None else EffortLimits.from_model(model)
-        if self.limits.limit.shape != (n,):
-            raise ControlConfigError(f'{self.name}: effort limits for {self.limits.limit.size} joints, '
-                                     f'the model has {n}')
-        self.n = n
-
-    def _law(self, state: State, sp: Setpoint):
-        """(τ_law, parts): the law's torque (n,) and what :meth:`_fill_terms` reuses."""
-        raise NotImplementedError
-
-    def _fill_terms(self, state: State, sp: Setpoint, parts, terms: np.ndarray) -> None:
-        raise NotImplementedError
-
-    def compute(self, state: State, setpoint: Setpoint) -> Command:
-        """τ = saturate(law(state, setpoint) + τ_ff + Jᵀ W); see the module docstring."""
-        tau, parts = self._law(state, setpoint)
-        if setpoint.effort is not None:
-            tau = tau + setpoint.effort
-        w = None
-        if setpoint.wrench is not None:
-            w = self.model.static_torques(state.q, setpoint.wrench)
-            tau = tau + w
-        sat, mask = self.limits.apply(tau)
-        return Command(sat, tau, mask, self, state, setpoint, parts, w)
-
-    def __repr__(self):
-        return f'{type(self).__name__}({self.gains!r}, {self.limits!r})'
 
 
 class GravityCompensation(ControlLaw):
@@ -242,12 +144,16 @@ class ComputedTorque(ControlLaw):
             terms[FEEDBACK] = tau - h - terms[FRICTION]
 
 
-LAWS = {cls.name: cls for cls in (GravityCompensation, PD, PDGravity, ComputedTorque)}
+LAWS = {cls.name: cls for cls in (GravityCompensation, PD, PDGravity, ComputedTorque, CartesianImpedance)}
+CARTESIAN_OPTIONS = ('stiffness', 'damping_ratio', 'nullspace_stiffness')
 
 
-def make_law(name: str, model, kp=0.0, kd=0.0, effort_limits=None) -> ControlLaw:
+def make_law(name: str, model, kp=0.0, kd=0.0, effort_limits=None, **options) -> ControlLaw:
     """The law called ``name`` (one of :data:`LAWS`) for ``model`` with gains K_p, K_d (scalar or
     per joint) and effort limits (None or empty: the model's; scalar or per joint, +inf = none).
+    ``cartesian_impedance`` ignores the gains and takes ``options`` (:data:`CARTESIAN_OPTIONS`:
+    ``stiffness``, ``damping_ratio``, ``nullspace_stiffness``, see
+    :class:`~robot_dynamics.control.cartesian.CartesianImpedance`); the other laws take none.
 
     Raises:
         ControlConfigError: unknown law, bad gains or limits (the message says which and why).
@@ -256,6 +162,11 @@ def make_law(name: str, model, kp=0.0, kd=0.0, effort_limits=None) -> ControlLaw
         cls = LAWS[name]
     except (KeyError, TypeError):
         raise ControlConfigError(f'control_law: unknown law {name!r}; choose one of {", ".join(LAWS)}') from None
-    gains = Gains(kp, kd, model.dof)
     limits = EffortLimits.from_model(model, effort_limits)
+    unknown = sorted(set(options) - set(CARTESIAN_OPTIONS if cls is CartesianImpedance else ()))
+    if unknown:
+        raise ControlConfigError(f'{name}: unknown option(s) {unknown}')
+    if cls is CartesianImpedance:
+        return cls(model, limits=limits, **options)
+    gains = Gains(kp, kd, model.dof)
     return cls(model, gains, limits)
