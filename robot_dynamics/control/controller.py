@@ -186,7 +186,7 @@ class TorqueControllerCore:
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False
         self._model_gravity = model.gravity
-        self._base_frames, self._base_placements = _base_frames(model)
+        self._base_frames, self._base_placements = base_frames(model)
 
         self.counters = dict.fromkeys(counter_names(), 0)
         self.saturated_count = np.zeros(self.n, dtype=np.int64)   # commands with joint saturated
@@ -702,7 +702,7 @@ class TorqueControllerCore:
         return self.saturated_count[self.out_index] / total
 
 
-def _base_frames(model):
+def base_frames(model):
     """({frame name -> rotation into base axes (True: identity)}, {frame name -> 4 × 4 placement in
     the base frame (True: identity)}) for every frame fixed to the base; '' means the base frame."""
     import pinocchio as pin  # the model layer is Pinocchio; only needed for frame placements

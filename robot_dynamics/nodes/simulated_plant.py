@@ -20,6 +20,10 @@ Modes (``mode``):
   after ``lockstep_timeout``, draining of duplicate answers) is
   :mod:`robot_dynamics.sim.lockstep`. ``command_timeout`` counts simulated time here.
 
+``external_wrench`` (geometry_msgs/WrenchStamped) is the wrench the environment exerts on the
+tool frame (``tool_frame``; base axes, moment about its origin): τ_ext = Jᵀ W_ext is added to the
+dynamics every step, in both modes, held until replaced; all zeros clear it.
+
 The physics, the checks and the protocol are in :mod:`robot_dynamics.sim` (no rclpy); this
 module declares the parameters and wires the topics.
 """
@@ -31,6 +35,7 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -40,6 +45,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, clip, detail, quote_names, verdict
+from robot_dynamics.control.controller import base_frames
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.description import wait_for_robot_description
@@ -91,6 +98,9 @@ SPECS = [
               "joint order of effort_commands and joint_states; empty: the model's order. For a URDF, "
               'joints not listed are locked at zero (e.g. Panda fingers); for a DH model, list every '
               'joint once', read_only=True),
+    ParamSpec('tool_frame', Type.STRING, '',
+              "frame external_wrench acts on (and payload_com is given in); empty: the model's tool frame "
+              '(the default of torque_controller too)', read_only=True),
     ParamSpec('dt', Type.DOUBLE, 0.001, 'integration step, s (rounded to whole ns); realtime: the timer '
               'period', read_only=True, validate=_dt),
     ParamSpec('integrator', Type.STRING, 'semi_implicit_euler', f'one of {", ".join(INTEGRATORS)}',
@@ -157,6 +167,9 @@ SPECS = [
 
 TOPICS = [
     f'{topics.EFFORT_COMMANDS} (in, std_msgs/Float64MultiArray): torque per joint, joints order',
+    f'{topics.EXTERNAL_WRENCH} (in, geometry_msgs/WrenchStamped): the wrench the environment exerts on the '
+    'tool frame (base axes, or a frame fixed to the base; moment about the tool origin), tau_ext = J^T W; '
+    'held until replaced, zeros clear it',
     'robot_description (in, std_msgs/String, transient local): the URDF, waited for when neither model '
     'nor robot_description is set',
     f'{topics.JOINT_STATES} (out, sensor_msgs/JointState): position, velocity, effort = applied torque; '
@@ -174,7 +187,7 @@ def build_model(values):
     each `joints` entry in the model. Raises RobotDynamicsError naming the problem."""
     joints = list(values['joints'])
     model = model_from_parameters(values, 'set `model` (bundled name or path) or `robot_description` (URDF XML)',
-                                  joints=joints)
+                                  joints=joints, tool_frame=values['tool_frame'] or None)
     gravity = list(values['gravity'])
     if gravity:
         model.gravity = gravity
@@ -262,6 +275,11 @@ class SimulatedPlant(Node):
         # deserializing take would drop them silently)
         self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
                                                     self._on_command_raw, qos, raw=True)
+        self._base_frames = base_frames(self.model)[0]
+        self.external_counters = {'received': 0, 'accepted': 0, 'rejected_non_finite': 0,
+                                  'rejected_out_of_range': 0, 'rejected_unknown_frame': 0, 'rejected_malformed': 0}
+        self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self._on_external_wrench_raw, qos,
+                                 raw=True)
         self.reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
         # joint_states serialized once, numbers patched per step (SerializedTemplate: rclpy's
         # per-publish serialization of the names is the larger part of a publish)
@@ -397,6 +415,43 @@ class SimulatedPlant(Node):
                 self._started = True
                 self.get_logger().info('first command: the plant is running')
 
+    def _on_external_wrench_raw(self, buf):
+        c = self.external_counters
+        c['received'] += 1
+        try:
+            msg = deserialize_message(buf, WrenchStamped)
+        except Exception as exc:       # not CDR of this type at all
+            self._external_refused('malformed', f'not a readable WrenchStamped ({clip(str(exc), 300)})')
+            return
+        f, m = msg.wrench.force, msg.wrench.torque
+        w = [f.x, f.y, f.z, m.x, m.y, m.z]
+        bad = verdict(w, EFFORT_BOUND)
+        if bad is not None:
+            what = 'non-finite value(s): ' if bad == NON_FINITE else 'value(s) out of range: '
+            self._external_refused(bad, what + detail(bad, ('fx', 'fy', 'fz', 'mx', 'my', 'mz'), wrench=w))
+            return
+        R = self._base_frames.get(msg.header.frame_id)
+        if R is None:
+            known = quote_names(sorted(k for k in self._base_frames if k))
+            self._external_refused('unknown_frame', f'frame_id {quote_names([msg.header.frame_id])[1:-1]} is not '
+                                   f'a frame fixed to the base; use "" (base axes) or one of {known}')
+            return
+        W = np.asarray(w, dtype=float)
+        if R is not True:
+            W = np.concatenate([R @ W[:3], R @ W[3:]])
+        c['accepted'] += 1
+        was = self.sim.external_wrench
+        self.sim.set_external_wrench(W)
+        if (was is None) != (self.sim.external_wrench is None):
+            self.get_logger().info(f'{topics.EXTERNAL_WRENCH}: ' + (
+                f'applying {W.tolist()} (N, N m, base axes) on {self.model.tool_frame}'
+                if self.sim.external_wrench is not None else 'cleared'))
+
+    def _external_refused(self, cause, text):
+        self.external_counters[f'rejected_{cause}'] += 1
+        self.get_logger().warn(f'{topics.EXTERNAL_WRENCH} rejected: {text}: message dropped',
+                               throttle_duration_sec=1.0)
+
     def _on_reset(self, request, response):
         if self.lockstep and (self.sim.fault is not None or self.sync.phase in (WAITING_FOR_PEERS, HALTED)):
             # no exchange under way: reset now (and restart the exchange if it had stopped)
@@ -520,6 +575,9 @@ class SimulatedPlant(Node):
         d.update({f'commands_{k}': c for k, c in self.commands.counters.items()})
         d.update({f'timeouts_{k}': c for k, c in self.commands.engaged_counts.items()})
         d.update(self.sim.counters)
+        d.update({f'external_wrench_{k}': c for k, c in self.external_counters.items()})
+        ew = self.sim.external_wrench
+        d['external_wrench'] = '' if ew is None else ', '.join(f'{x:.6g}' for x in ew)
         if self.lockstep:
             d['lockstep_phase'] = self.sync.phase
             d.update({f'lockstep_{k}': c for k, c in self.sync.counters.items()})

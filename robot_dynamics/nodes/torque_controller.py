@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_dynamics.bounds import clip, quote_names
+from robot_dynamics.control.cartesian import CartesianImpedance
 from robot_dynamics.control.controller import (
     DEFAULTS,
     HOLDING,
@@ -73,6 +74,13 @@ def _limits_check(value):
     return None
 
 
+def _stiffness_check(value):
+    v = list(value)
+    if len(v) != 6 or not all(math.isfinite(x) and 0.0 < x <= 1e9 for x in v):
+        return f'must be 6 numbers in (0, 1e9] (N/m x3, N m/rad x3), got {v}'
+    return None
+
+
 def _gravity_check(value):
     v = list(value)
     if len(v) not in (0, 3) or not all(math.isfinite(x) for x in v):
@@ -97,10 +105,12 @@ SPECS = [
               'Default []: the model joint order. For a URDF model, joints not listed are locked at zero '
               '(e.g. Panda: the 7 arm joints). For a DH model: a permutation of its joints.', read_only=True),
     ParamSpec('tool_frame', Type.STRING, '',
-              'Frame of the tool (wrench input, Jacobian in diagnostics); default: the model\'s.', read_only=True),
+              'Frame of the tool (wrench input, Jacobian in diagnostics, the frame cartesian_impedance '
+              'controls); default: the model\'s.', read_only=True),
     ParamSpec('control_law', Type.STRING, DEFAULTS['control_law'],
               f'Control law: {", ".join(LAWS)} (e = q_d - q): gravity: tau = g(q); pd: Kp e + Kd de; '
-              'pd_gravity: Kp e + Kd de + g(q); computed_torque: D(q)(qdd_d + Kp e + Kd de) + C qd + g.',
+              'pd_gravity: Kp e + Kd de + g(q); computed_torque: D(q)(qdd_d + Kp e + Kd de) + C qd + g; '
+              'cartesian_impedance: J^T (Kx e_x + Dx (xd_d - J qd)) + g + N tau_null, tracking pose_setpoint.',
               validate=one_of(*LAWS)),
     ParamSpec('kp', Type.DOUBLE_ARRAY, DEFAULTS['kp'],
               'Proportional gain per joint (one value = all joints), >= 0. pd/pd_gravity: N m/rad; '
@@ -141,6 +151,19 @@ SPECS = [
     ParamSpec('wrench_timeout', Type.DOUBLE, DEFAULTS['wrench_timeout'],
               'Seconds (node clock) after which the last wrench is dropped; 0 = it holds until replaced.',
               validate=_TIMEOUT),
+    ParamSpec('cartesian_stiffness', Type.DOUBLE_ARRAY, DEFAULTS['cartesian_stiffness'],
+              'cartesian_impedance: Kx, 6 values > 0 along/about the base axes x, y, z: N/m x3, N m/rad x3.',
+              validate=_stiffness_check),
+    ParamSpec('cartesian_damping_ratio', Type.DOUBLE, DEFAULTS['cartesian_damping_ratio'],
+              'cartesian_impedance: damping ratio zeta of Dx = 2 zeta (Lambda # Kx), Lambda the task-space '
+              'inertia (every task-space mode gets zeta).', validate=in_range(0.0, 100.0, lo_open=True)),
+    ParamSpec('nullspace_stiffness', Type.DOUBLE, DEFAULTS['nullspace_stiffness'],
+              'cartesian_impedance: N m/rad of the joint PD toward the posture (the joint setpoint, else '
+              'the first measured configuration), projected into the null space of the task.',
+              validate=in_range(0.0, 1e6, 'N m/rad')),
+    ParamSpec('manipulability_threshold', Type.DOUBLE, 0.01,
+              'cartesian_impedance: diagnostics WARN when the manipulability sqrt(det(J J^T)) of a command '
+              'in the last period was below this.', validate=in_range(0.0, 1000.0)),
     ParamSpec('rate_hz', Type.DOUBLE, 0.0,
               'Also publish the command on a timer at this rate (node clock), from the latest state; '
               '0 = only in the joint_states callback.', read_only=True,
@@ -159,9 +182,10 @@ SPECS = [
     ParamSpec('state_qos_depth', Type.INTEGER, 10, 'QoS depth (keep last) of the joint_states subscription.',
               read_only=True, validate=_depth_check),
     ParamSpec('setpoint_qos_reliability', Type.STRING, 'reliable',
-              'QoS reliability of the setpoint and wrench subscriptions: reliable or best_effort.',
-              read_only=True, validate=_RELIABILITY),
-    ParamSpec('setpoint_qos_depth', Type.INTEGER, 10, 'QoS depth of the setpoint and wrench subscriptions.',
+              'QoS reliability of the setpoint, wrench, pose_setpoint and twist_setpoint subscriptions: '
+              'reliable or best_effort.', read_only=True, validate=_RELIABILITY),
+    ParamSpec('setpoint_qos_depth', Type.INTEGER, 10,
+              'QoS depth of the setpoint, wrench, pose_setpoint and twist_setpoint subscriptions.',
               read_only=True, validate=_depth_check),
     ParamSpec('command_qos_reliability', Type.STRING, 'reliable',
               'QoS reliability of the effort_commands publisher (reliable also serves best_effort '
@@ -178,6 +202,10 @@ TOPICS = [
     f'subscribes {topics.JOINT_STATES} (sensor_msgs/JointState): measured q, qd by joint name',
     f'subscribes {topics.SETPOINT} (sensor_msgs/JointState): q_d; qd_d, feed-forward effort optional',
     f'subscribes {topics.WRENCH} (geometry_msgs/WrenchStamped): wrench the tool exerts, tau += J^T W',
+    f'subscribes {topics.POSE_SETPOINT} (geometry_msgs/PoseStamped): tool pose for cartesian_impedance, '
+    'frame "" or the base frame (or a frame fixed to it)',
+    f'subscribes {topics.TWIST_SETPOINT} (geometry_msgs/TwistStamped): tool twist xd_d for cartesian_impedance, '
+    'base axes, linear first; zeros clear it',
     f'subscribes {JOINT_TRAJECTORY} (trajectory_msgs/JointTrajectory): a trajectory, sampled as JTC does '
     '(linear / cubic / quintic splines); it or setpoint, whichever arrived last, is in force',
     'subscribes robot_description (std_msgs/String, transient local) when neither model nor '
@@ -190,8 +218,9 @@ TOPICS = [
 ]
 
 DESCRIPTION = """
-Joint-space torque controller: gravity, pd, pd_gravity or computed_torque, with feed-forward
-torque, a tool wrench (tau += J^T W) and per-joint saturation. The command is computed in the
+Torque controller: gravity, pd, pd_gravity or computed_torque in joint space, or
+cartesian_impedance in task space (pose_setpoint), with feed-forward torque, a tool wrench
+(tau += J^T W) and per-joint saturation. The command is computed in the
 joint_states callback: one effort_commands message per accepted joint_states message. Until
 the first setpoint the controller holds the first measured position. Bad input is dropped with
 a throttled warning and counted in /diagnostics; nothing non-finite is ever published.
@@ -266,6 +295,7 @@ class TorqueController(Node):
         self._last_stamp = None
         self._publish_terms = bool(values['publish_terms'])
         self._singular_threshold = float(values['singularity_threshold'])
+        self._manip_threshold = float(values['manipulability_threshold'])
 
         # loop statistics (hot path: one store each)
         self._compute_us = Window()
@@ -291,6 +321,8 @@ class TorqueController(Node):
         self._sp_sub = self.create_subscription(JointState, topics.SETPOINT, self._on_setpoint_raw, qos_sp,
                                                 raw=True)
         self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
+        self.create_subscription(PoseStamped, topics.POSE_SETPOINT, self._on_pose_raw, qos_sp, raw=True)
+        self.create_subscription(TwistStamped, topics.TWIST_SETPOINT, self._on_twist_raw, qos_sp, raw=True)
         self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_trajectory, qos_sp)
 
         self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
@@ -327,6 +359,7 @@ class TorqueController(Node):
         self.values = candidate
         self._publish_terms = bool(candidate['publish_terms'])
         self._singular_threshold = float(candidate['singularity_threshold'])
+        self._manip_threshold = float(candidate['manipulability_threshold'])
         if 'state_timeout' in changed:
             self._make_watchdog()
         text = 'parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed)
@@ -467,6 +500,35 @@ class TorqueController(Node):
         except InputRejected as exc:
             self._reject('wrench', exc)
 
+    def _on_pose_raw(self, buf):
+        msg = self._read(buf, PoseStamped, 'pose_setpoint')
+        if msg is None:
+            return
+        p, o = msg.pose.position, msg.pose.orientation
+        try:
+            note = self.core.on_pose(msg.header.frame_id, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w),
+                                     self._clock.now().nanoseconds)
+        except InputRejected as exc:
+            self._reject('pose_setpoint', exc)
+            return
+        if note is not None:
+            self._throttle(('pose_setpoint', 'normalised'), self._log.warning, f'pose_setpoint: {note}')
+        if self.core.counters['pose_setpoint.accepted'] == 1:
+            law = self.core.law.name
+            self._log.info('pose_setpoint received: tracking it' if law == CartesianImpedance.name else
+                           f'pose_setpoint received: kept, but control_law is {law} (it is tracked with '
+                           'cartesian_impedance)')
+
+    def _on_twist_raw(self, buf):
+        msg = self._read(buf, TwistStamped, 'twist_setpoint')
+        if msg is None:
+            return
+        v, w = msg.twist.linear, msg.twist.angular
+        try:
+            self.core.on_twist(msg.header.frame_id, (v.x, v.y, v.z, w.x, w.y, w.z), self._clock.now().nanoseconds)
+        except InputRejected as exc:
+            self._reject('twist_setpoint', exc)
+
     def _on_trajectory(self, msg):
         points = [(p.positions, p.velocities, p.accelerations,
                    p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec) for p in msg.points]
@@ -590,6 +652,14 @@ class TorqueController(Node):
                 level, message = DS.OK, f'smallest singular value {smin:.3g}'
         elif core.state is None:
             level, message = DS.STALE, 'no joint_states yet'
+        if core.law.name == CartesianImpedance.name:
+            w_min = core.take_manipulability_min()
+            kin += [kv('pose_source', core.pose_source), kv('manipulability_min_in_window', w_min),
+                    kv('manipulability_threshold', self._manip_threshold)]
+            if w_min < self._manip_threshold and level != DS.ERROR:
+                level, message = DS.WARN, (f'cartesian_impedance near a singularity: manipulability {w_min:.3g} < '
+                                           f'manipulability_threshold {self._manip_threshold:g} in the last '
+                                           'period (task inertia damped)')
         s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
 
         arr = self._DiagnosticArray()

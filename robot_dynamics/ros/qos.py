@@ -10,6 +10,9 @@ CONTROLLER_STATE = 'controller_state'  # sensor_msgs/JointState: q_d, qd_d, tau;
 CONTROLLER_TERMS = 'controller_terms'  # sensor_msgs/JointState: name "<term>/<joint>", effort = value
 TRAJECTORY = 'trajectory'              # trajectory_msgs/JointTrajectory, the whole plan, once
 WRENCH = 'wrench'                      # geometry_msgs/WrenchStamped, tool wrench to exert
+POSE_SETPOINT = 'pose_setpoint'        # geometry_msgs/PoseStamped, tool pose (cartesian_impedance)
+TWIST_SETPOINT = 'twist_setpoint'      # geometry_msgs/TwistStamped, tool twist (cartesian_impedance)
+EXTERNAL_WRENCH = 'external_wrench'    # geometry_msgs/WrenchStamped, environment on the tool (plant)
 DIAGNOSTICS = '/diagnostics'           # diagnostic_msgs/DiagnosticArray
 CLOCK = '/clock'                       # rosgraph_msgs/Clock
 

@@ -22,6 +22,12 @@ viscous damping, Coulomb friction and armature from the model file). Around it:
   g(q) (the inverse dynamics at rest; the motors apply nothing, and the brakes are not bound by
   the motors' effort limits). The next ``step(tau)`` releases them and starts from (q, 0);
   ``counters['brake_steps']`` counts the braked steps;
+* **external wrench** (:meth:`Simulator.set_external_wrench`): W_ext = [f; m], the wrench the
+  **environment exerts on the tool frame** (base axes, moment about the tool frame origin; the
+  opposite of the controller's ``wrench``, which is what the tool exerts), enters the dynamics as
+  the joint torque τ_ext = J_tool(q)ᵀ W_ext, J evaluated at the start of each step and held over
+  it (like the command). It is not an actuator torque: not limited, not in
+  :attr:`Simulator.applied_torque`; held until replaced, zeros clear it;
 * **faults**: a state that turns non-finite or a joint speed above ``velocity_bound`` stops the
   simulator; it keeps the last good state and :attr:`Simulator.fault` says why.
 
@@ -157,6 +163,7 @@ class Simulator:
         self._has_friction = len(self._fj) > 0
         self._p_friction = None          # warm start of the stick–slip impulses
         self._pin_model, self._pin_data = model.model, model.data
+        self.external_wrench = None      # W_ext (6,), base axes, environment on the tool; or None
         self._x = np.zeros(2 * n)        # the state, one buffer: q = x[:n], qd = x[n:]
         self._view = self._x.view()
         self._view.flags.writeable = False
@@ -270,6 +277,8 @@ class Simulator:
         n = self.n
         x = self._x
         q, v = x[:n], x[n:]
+        if self.external_wrench is not None:
+            tau = tau + self.external_torque()
         try:
             if self._rk4_on:
                 new, a0 = self._rk4(q, v, tau)
@@ -314,6 +323,8 @@ class Simulator:
             self._braked = True
             self._x[n:] = 0.0
             self.applied_torque = self.model.gravity_torque(self._x[:n].copy())
+            if self.external_wrench is not None:     # the brakes also hold against W_ext
+                self.applied_torque = self.applied_torque - self.external_torque()
             self.stop_torque = np.zeros(n)
             self._stop_active = False
             self._stop_budget = 0.0
@@ -321,6 +332,28 @@ class Simulator:
         self.counters['brake_steps'] += 1
         self.steps += 1
         return True
+
+    def set_external_wrench(self, wrench):
+        """W_ext = [fx, fy, fz, mx, my, mz] (N, N m): the wrench the environment exerts on the tool
+        frame, base axes, moment about the tool frame origin; None or all zeros clears it.
+        Raises ValueError unless 6 finite numbers."""
+        if wrench is None:
+            self.external_wrench = None
+            return
+        try:
+            w = np.array(wrench, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            w = np.full(1, np.nan)
+        if w.shape != (6,) or not np.isfinite(w).all():
+            raise ValueError(f'external wrench: expected 6 finite numbers [fx, fy, fz, mx, my, mz] (N, N m, '
+                             f'base axes), got {wrench!r}')
+        self.external_wrench = w if np.any(w) else None
+
+    def external_torque(self) -> np.ndarray:
+        """τ_ext = J_tool(q)ᵀ W_ext at the current state (zeros without an external wrench)."""
+        if self.external_wrench is None:
+            return np.zeros(self.n)
+        return self.model.jacobian(self._x[:self.n].copy()).T @ self.external_wrench
 
     def acceleration(self, q, qd, tau) -> np.ndarray:
         """q̈ of the plant's law at (q, q̇, τ): :meth:`RobotModel.forward_dynamics` (no limits,
