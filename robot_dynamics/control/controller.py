@@ -305,6 +305,11 @@ class TorqueControllerCore:
     def gains_text(self) -> str:
         """One line on where the gains come from, in ``joints`` order (for the node's log)."""
         info, g = self.gain_info, self.law.gains
+        if self.law.name == CARTESIAN:
+            s = self.settings
+            return (f'cartesian_stiffness={_fmt(s["cartesian_stiffness"])}, cartesian_damping_ratio='
+                    f'{s["cartesian_damping_ratio"]:g}, nullspace_stiffness={s["nullspace_stiffness"]:g} '
+                    f'(tool frame {self.model.tool_frame!r})')
         kp, kd = _fmt(g.kp[self.out_index]), _fmt(g.kd[self.out_index])
         if not info['auto'] or self.law.name not in ('pd', 'pd_gravity', 'computed_torque'):
             return f'gains kp={kp}, kd={kd}'

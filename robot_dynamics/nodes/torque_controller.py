@@ -363,7 +363,8 @@ class TorqueController(Node):
         if 'state_timeout' in changed:
             self._make_watchdog()
         text = 'parameters changed: ' + ', '.join(f'{k}={candidate[k]!r}' for k in changed)
-        if set(changed) & {'control_law', 'kp', 'kd', 'bandwidth', 'damping_ratio'}:
+        if set(changed) & {'control_law', 'kp', 'kd', 'bandwidth', 'damping_ratio', 'cartesian_stiffness',
+                           'cartesian_damping_ratio', 'nullspace_stiffness'}:
             text += '; ' + self.core.gains_text()
         self._log.info(text)
 
@@ -615,6 +616,11 @@ class TorqueController(Node):
             level, message = DS.WARN, f'{core.mode}; saturating (worst {worst}: {share_w.max():.0%} of commands)'
         else:
             level, message = DS.OK, core.mode
+        if core.law.name == CartesianImpedance.name:
+            loop.append(kv('pose_source', core.pose_source))
+            if level == DS.OK:
+                message += ('; cartesian_impedance tracks the pose_setpoint' if core.pose_source == 'pose_setpoint'
+                            else '; cartesian_impedance holds the tool pose at the joint reference')
         s_loop = DS(level=level, name=f'{fq}: control loop', message=message, hardware_id=hw, values=loop)
 
         # inputs
@@ -654,12 +660,12 @@ class TorqueController(Node):
             level, message = DS.STALE, 'no joint_states yet'
         if core.law.name == CartesianImpedance.name:
             w_min = core.take_manipulability_min()
-            kin += [kv('pose_source', core.pose_source), kv('manipulability_min_in_window', w_min),
+            kin += [kv('manipulability_min_in_window', w_min),
                     kv('manipulability_threshold', self._manip_threshold)]
             if w_min < self._manip_threshold and level != DS.ERROR:
                 level, message = DS.WARN, (f'cartesian_impedance near a singularity: manipulability {w_min:.3g} < '
                                            f'manipulability_threshold {self._manip_threshold:g} in the last '
-                                           'period (task inertia damped)')
+                                           'period')
         s_kin = DS(level=level, name=f'{fq}: kinematics', message=message, hardware_id=hw, values=kin)
 
         arr = self._DiagnosticArray()
