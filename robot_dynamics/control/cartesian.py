@@ -86,14 +86,15 @@ def damped_task_inertia(Lambda_inv, epsilon: float = SINGULAR_EPSILON) -> np.nda
     L = 0.5 * (Lambda_inv + Lambda_inv.T)
     a_lin = max(float(L[0, 0] + L[1, 1] + L[2, 2]) / 3.0, 1e-300)
     a_ang = max(float(L[3, 3] + L[4, 4] + L[5, 5]) / 3.0, 1e-300)
-    s = np.array([a_lin] * 3 + [a_ang] * 3) ** -0.5
-    ss = s[:, None] * s[None, :]
+    b, c = a_lin ** -0.5, a_ang ** -0.5
+    s = np.array([b, b, b, c, c, c])
+    ss = np.outer(s, s)
     sig, V = np.linalg.eigh(L * ss)
     sig = np.maximum(sig, 0.0)
-    smin = sig[0]
+    smin = float(sig[0])
+    # λ² > 0 whenever some σ < ε, so σ² + λ² > 0 below: no division by zero at any rank
     lam2 = 0.0 if smin >= epsilon else epsilon * epsilon * (1.0 - (smin / epsilon) ** 2)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        d = np.where(sig > 0.0, sig / (sig * sig + lam2), 0.0)
+    d = sig / (sig * sig + lam2)
     return ((V * d) @ V.T) * ss
 
 
