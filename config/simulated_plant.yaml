@@ -8,6 +8,7 @@ simulated_plant:
     model: planar_2r                 # bundled name, DH YAML or URDF path, or URDF XML
     # robot_description: ""          # URDF XML, used when model is empty
     # joints: [joint1, joint2]       # order of effort_commands / joint_states; default: the model's
+    tool_frame: ""                   # frame external_wrench acts on; "" = the model's tool frame
     mode: realtime                   # realtime (wall timer) | lockstep (step on each answer, /clock)
     integrator: semi_implicit_euler  # semi_implicit_euler | rk4
     dt: 0.001                        # s; realtime: the timer period

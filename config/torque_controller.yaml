@@ -11,7 +11,7 @@ torque_controller:
     # robot_description: ""          # URDF XML, used when model is empty
     # joints: [joint1, joint2]       # default: the model's joint order
     # tool_frame: ""                 # default: the model's tool frame
-    control_law: pd_gravity          # gravity | pd | pd_gravity | computed_torque
+    control_law: pd_gravity          # gravity | pd | pd_gravity | computed_torque | cartesian_impedance
     kp: [100.0]                      # one value: every joint
     kd: [20.0]
     # effort_limits: [80.0, 40.0]    # default: the model's effort limits (.inf = none)
@@ -23,6 +23,11 @@ torque_controller:
     rate_hz: 0.0                     # also command on a timer at this rate (0 = only per joint_states)
     publish_terms: true
     singularity_threshold: 0.01      # diagnostics WARN below this smallest singular value
+    # cartesian_impedance (task space, tracks pose_setpoint):
+    cartesian_stiffness: [1000.0, 1000.0, 1000.0, 10.0, 10.0, 10.0]   # N/m x3, N m/rad x3
+    cartesian_damping_ratio: 1.0     # zeta of Dx = 2 zeta (Lambda # Kx)
+    nullspace_stiffness: 10.0        # N m/rad, posture PD in the null space
+    manipulability_threshold: 0.01   # diagnostics WARN below this sqrt(det(J J^T))
     diagnostics_period: 1.0
     state_qos_reliability: reliable  # reliable | best_effort
     state_qos_depth: 10
