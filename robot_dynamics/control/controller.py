@@ -23,6 +23,12 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   (``on_state(..., stamp_ns=)``); any other is in force at once.
 * **Wrench** (:meth:`~TorqueControllerCore.on_wrench`): W = [f; m] the tool should exert, in the
   axes of a frame fixed to the base (``''`` = base axes), rotated into base axes; all zeros clears it.
+* **Pose and twist** (:meth:`~TorqueControllerCore.on_pose`, :meth:`~TorqueControllerCore.on_twist`,
+  for ``control_law: cartesian_impedance``): the tool pose (position, unit quaternion) in the base
+  frame or a frame fixed to it, and the tool twist, each held until replaced. Without a pose the
+  task-space law tracks the tool pose at the joint reference (the held position, or the joint
+  setpoint's q), which is also its null-space posture; its :class:`Output` carries the measured
+  q, q̇ as ``q_d``, ``qd_d``.
 * **Timeouts** (node-clock times): a setpoint older than ``setpoint_timeout`` (time since it was
   received) is dropped at the next state and the controller holds the position measured then;
   no accepted state for ``state_timeout`` → :meth:`~TorqueControllerCore.watchdog` returns True
