@@ -608,6 +608,11 @@ class TorqueControllerCore:
         return w
 
     @property
+    def twist_target(self) -> Optional[np.ndarray]:
+        """The twist setpoint in force (6,), base axes, or None (ẋ_d = 0)."""
+        return self._twist
+
+    @property
     def pose_target(self) -> Optional[np.ndarray]:
         """The tool pose the task-space law tracks now (4 × 4, base frame): the pose setpoint, or
         the tool pose at the joint reference q (None before the first state)."""

@@ -208,9 +208,9 @@ def test_core_refuses_a_bad_pose_with_a_reason_and_counts_it(ur5e, frame, pos, q
 def test_core_twist_setpoint_in_base_axes_and_refusals(ur5e):
     core = TorqueControllerCore(ur5e, control_law='cartesian_impedance')
     core.on_twist('', [0.1, 0, 0, 0, 0, 0.2], 0)
-    np.testing.assert_array_equal(core._twist, [0.1, 0, 0, 0, 0, 0.2])
+    np.testing.assert_array_equal(core.twist_target, [0.1, 0, 0, 0, 0, 0.2])
     core.on_twist('base', Z6, 1)                                    # zeros clear it
-    assert core._twist is None
+    assert core.twist_target is None
     for frame, v, cause in (('tool', [0.1] * 6, 'unknown_frame'), ('', [math.nan] + [0] * 5, 'non_finite'),
                             ('', [1e7] * 6, 'out_of_range'), ('', [0.0] * 5, 'malformed')):
         with pytest.raises(InputRejected) as exc:
