@@ -228,3 +228,16 @@ def test_core_refuses_bad_cartesian_settings_all_or_nothing(ur5e):
     assert core.law.name == 'pd_gravity'
     core.configure(control_law='cartesian_impedance', cartesian_stiffness=[500.0] * 3 + [5.0] * 3)
     assert core.law.stiffness.tolist() == [500.0] * 3 + [5.0] * 3
+
+
+def test_core_transforms_a_pose_and_twist_given_in_a_frame_fixed_to_the_base():
+    """ur_description's `base` frame is turned by pi about z from the root link `base_link`."""
+    ur5 = erd_models.load_ur5()
+    core = TorqueControllerCore(ur5, control_law='cartesian_impedance')
+    core.on_pose('base', [0.3, 0.1, 0.4], [0.0, 0.0, 0.0, 1.0], 0)
+    np.testing.assert_allclose(core.pose_target[:3, 3], [-0.3, -0.1, 0.4], atol=1e-12)
+    np.testing.assert_allclose(core.pose_target[:3, :3], rot(2, math.pi), atol=1e-12)
+    core.on_pose('base_link', [0.3, 0.1, 0.4], [0.0, 0.0, 0.0, 1.0], 1)
+    np.testing.assert_allclose(core.pose_target[:3, 3], [0.3, 0.1, 0.4], atol=1e-12)
+    core.on_twist('base', [1.0, 0.0, 0.0, 0.0, 0.5, 1.0], 2)
+    np.testing.assert_allclose(core.twist_target, [-1.0, 0.0, 0.0, 0.0, -0.5, 1.0], atol=1e-12)
