@@ -45,7 +45,11 @@ def test_defaults_are_valid_and_shared_with_the_core():
                                          ('damping_ratio', -1.0), ('bandwidth', float('inf')),
                                          ('effort_limits', [0.0]), ('gravity', [0.0, 1.0]),
                                          ('control_law', 'pid'), ('state_timeout', -0.1),
-                                         ('state_qos_reliability', 'fast'), ('state_qos_depth', 0)])
+                                         ('state_qos_reliability', 'fast'), ('state_qos_depth', 0),
+                                         ('cartesian_stiffness', [1000.0] * 5),
+                                         ('cartesian_stiffness', [1000.0, 1000.0, 0.0, 10.0, 10.0, 10.0]),
+                                         ('cartesian_damping_ratio', 0.0), ('nullspace_stiffness', -1.0),
+                                         ('manipulability_threshold', float('nan'))])
 def test_validators_refuse_with_a_reason(name, value):
     reason = spec(name).validate(value)
     assert isinstance(reason, str) and reason
