@@ -20,7 +20,7 @@ import robot_dynamics as rd
 from robot_dynamics.control import pose_error
 from robot_dynamics.control.cartesian import DEFAULT_STIFFNESS
 from test.integration.test_closed_loop import CONTROLLER, DEEP, controller_counter
-from test.integration.test_simulated_plant import PLANT, stamp_ns, wait
+from test.integration.test_simulated_plant import PLANT, latest_diagnostics, stamp_ns, wait
 
 MODEL = rd.load_model('ur5e')
 Q0 = [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]           # a regular configuration
@@ -56,7 +56,8 @@ def start(launch, probe, q0, T_d, **params):
     probe.node.create_subscription(Float64MultiArray, 'effort_commands',
                                    lambda m: commands.append(np.array(m.data)), DEEP)
     plant = launch(PLANT, params={'mode': 'lockstep', 'model': 'ur5e', 'initial_positions': q0,
-                                  'qos_depth': DEEP, 'lockstep_subscribers': 2})   # controller + this probe
+                                  'qos_depth': DEEP, 'lockstep_subscribers': 2,   # controller + this probe
+                                  'diagnostics_period': 0.2})
     return ctl, plant, states, commands, diags
 
 
@@ -67,7 +68,7 @@ def error(T_d, q):
 def test_a_pose_10_cm_away_is_reached_then_an_external_wrench_displaces_it_by_k_inverse_w(launch, probe):
     T_d = MODEL.link_pose(np.array(Q0))
     T_d[:3, 3] += [0.1, 0.0, 0.0]
-    ctl, plant, states, commands, _ = start(launch, probe, Q0, T_d)
+    ctl, plant, states, commands, diags = start(launch, probe, Q0, T_d)
     wait(probe, plant, lambda: states and states[-1][0] >= 1500 * MS, 120)     # 1.5 s of sim time
     e = error(T_d, states[-1][1])
     assert np.linalg.norm(e[:3]) < 1e-3 and np.linalg.norm(e[3:]) < 0.01, e
@@ -77,12 +78,24 @@ def test_a_pose_10_cm_away_is_reached_then_an_external_wrench_displaces_it_by_k_
     W = np.array([10.0, -6.0, 15.0, 0.15, 0.0, -0.1])                    # N, N m (base axes)
     pub = probe.publisher(WrenchStamped, 'external_wrench')
     wait(probe, plant, lambda: pub.get_subscription_count() >= 1, 30)
-    msg = WrenchStamped()
-    f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, m.x, m.y, m.z = W.tolist()
+
+    def wrench(values, frame=''):
+        msg = WrenchStamped()
+        msg.header.frame_id = frame
+        f, m = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in values)
+        return msg
+
+    pub.publish(wrench([math.nan, 0, 0, 0, 0, 0]))               # refused: not finite
+    pub.publish(wrench(W, frame='tool'))                          # refused: moves with the arm
+    pub.publish(wrench(W, frame='base'))
+    # in force by the time the plant's diagnostics say so (the lock-step loop runs on meanwhile)
+    wait(probe, plant, lambda: (latest_diagnostics(diags) or {}).get('external_wrench_accepted') == '1', 30)
     t_applied = states[-1][0]
-    pub.publish(msg)
     wait(probe, plant, lambda: states[-1][0] >= t_applied + 1500 * MS, 120)
+    d = latest_diagnostics(diags)
+    assert d['external_wrench_rejected_non_finite'] == d['external_wrench_rejected_unknown_frame'] == '1', d
+    np.testing.assert_allclose([float(x) for x in d['external_wrench'].split(',')], W)
     plant.stop()
     ctl.stop()
     displacement = -error(T_d, states[-1][1])          # [p − p_d; log(R R_dᵀ)]
