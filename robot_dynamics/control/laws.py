@@ -1,4 +1,4 @@
-r"""Joint-space torque control laws: τ = law(state, setpoint), then saturation.
+r"""Torque control laws: τ = law(state, setpoint), then saturation.
 
 With the tracking error e = q_d − q and ė = q̇_d − q̇ (joint order of the model, SI units):
 
@@ -12,6 +12,8 @@ With the tracking error e = q_d − q and ė = q̇_d − q̇ (joint order of the
                    (``model.inverse_dynamics``): on a perfect model the closed loop is
                    ë + K_d ė + K_p e = 0. τ_f = damping · q̇ + friction · sign(q̇) is the joint
                    friction the model knows (zero for most models).
+``cartesian_impedance`` τ = Jᵀ(K_x e_x + D_x(ẋ_d − J q̇)) + g(q) + N τ_null: the task-space
+                   law, :mod:`robot_dynamics.control.cartesian` (``Setpoint.pose``, ``twist``).
 ================== ===========================================================================
 
 Every law then adds the setpoint's feed-forward torque τ_ff (``Setpoint.effort``) and, when a
@@ -24,8 +26,9 @@ joints and the **terms**: an array (len(TERMS), n) whose rows, in :data:`TERMS` 
 the commanded torque (to rounding):
 
 =============== ===============================================================================
-``feedback``    K_p e + K_d ė (pd, pd_gravity); D(q)(K_p e + K_d ė) (computed_torque); 0 (gravity)
-``gravity``     g(q) (gravity, pd_gravity, computed_torque); 0 (pd)
+``feedback``    K_p e + K_d ė (pd, pd_gravity); D(q)(K_p e + K_d ė) (computed_torque);
+                Jᵀ(K_x e_x + D_x ė_x) + N τ_null (cartesian_impedance); 0 (gravity)
+``gravity``     g(q) (gravity, pd_gravity, computed_torque, cartesian_impedance); 0 (pd)
 ``coriolis``    C(q, q̇) q̇ (computed_torque); 0 otherwise
 ``inertial``    D(q) q̈_d (computed_torque); 0 otherwise
 ``friction``    damping · q̇ + friction · sign(q̇) (computed_torque); 0 otherwise
