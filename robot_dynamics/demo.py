@@ -555,11 +555,12 @@ def reference_alignment(bag_path, tolerance=1e-9) -> dict:
     state it answers) against the recorded plan (``trajectory``) sampled at that stamp, and one
     step before/after. Returns {'states', 'own', 'previous', 'next', 'other'} (counts)."""
     from robot_dynamics.bag.reader import open_bag
+    from robot_dynamics.ros.serialization import decoded
     from robot_dynamics.trajectory.sampled import PlanSampler
 
     plan, rows = None, []
     with open_bag(bag_path) as bag:
-        for m, msg in bag.decoded(['/trajectory', '/controller_state']):
+        for m, msg in decoded(bag, ['/trajectory', '/controller_state']):
             if m.topic == '/trajectory':
                 plan = PlanSampler.from_message(msg)
             else:

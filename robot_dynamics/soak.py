@@ -158,6 +158,7 @@ def _num(d, key):
 def read_bag(path) -> dict:
     """Losses, non-finite values and the /diagnostics series (receive time ns, values) of a soak's bag."""
     from robot_dynamics.bag.reader import open_bag
+    from robot_dynamics.ros.serialization import decoded
     with open_bag(path) as bag:
         present = [t for t in SINGLE_PUBLISHER if bag.topic(t) is not None]
         cols = bag.read_columns(present)
@@ -171,7 +172,7 @@ def read_bag(path) -> dict:
                 nonfinite[t] = None
         diags = {PLANT: [], CONTROLLER: []}
         if bag.topic('/diagnostics') is not None:
-            for m, msg in bag.decoded(['/diagnostics']):
+            for m, msg in decoded(bag, ['/diagnostics']):
                 for st in msg.status:
                     if st.name.startswith(f'{PLANT}:'):
                         diags[PLANT].append((m.log_time, _diag_values(st)))

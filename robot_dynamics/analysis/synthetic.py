@@ -10,7 +10,8 @@ record), and :func:`robot_dynamics.analysis.analyze_bag` reads it the same way.
 * ``effort_commands`` (if ``tau_cmd``): Float64MultiArray of τ_cmd, received with controller_state;
 * ``setpoint`` (optional): its own stamps, q and q̇.
 
-Times in ns. ``log_ns`` (receive times) default to the stamps.
+Times in ns. ``log_ns`` (receive times) default to the stamps. Pure: the messages are encoded from the
+installed ``.msg`` definitions (:meth:`robot_dynamics.bag.batch.MessageBatch.of`), without rclpy.
 """
 from __future__ import annotations
 
@@ -26,15 +27,13 @@ RELIABLE = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'dur
 
 
 def _joint_state_rows(joints, stamp_ns, position, velocity, effort, names=None):
-    from sensor_msgs.msg import JointState
     n = len(joints)
-    m = JointState()
-    m.name = list(names or joints)
-    k = len(m.name)
-    m.position = [0.0] * (k if position is not None else 0)
-    m.velocity = [0.0] * (k if velocity is not None else 0)
-    m.effort = [0.0] * (k if effort is not None else 0)
-    batch = MessageBatch(m)
+    name = list(names or joints)
+    k = len(name)
+    batch = MessageBatch.of('sensor_msgs/msg/JointState', name=name,
+                            position=[0.0] * (k if position is not None else 0),
+                            velocity=[0.0] * (k if velocity is not None else 0),
+                            effort=[0.0] * (k if effort is not None else 0))
     vals = stamp_fields(stamp_ns)
     for f, a in (('position', position), ('velocity', velocity), ('effort', effort)):
         if a is not None:
@@ -75,8 +74,7 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
                                           None if qd_d is None else np.asarray(qd_d, float)[ans], cmd),
                         None if cs_pub_ns is None else np.asarray(cs_pub_ns, np.int64)[ans]))
         if cmd is not None and effort_commands:
-            from std_msgs.msg import Float64MultiArray
-            b = MessageBatch(Float64MultiArray(data=[0.0] * len(joints)))
+            b = MessageBatch.of('std_msgs/msg/Float64MultiArray', data=[0.0] * len(joints))
             streams.append(('/effort_commands', 'std_msgs/msg/Float64MultiArray', np.maximum(cs_log - 1000, 0),
                             b.rows(int(ans.sum()), data=cmd), None))
         if terms:

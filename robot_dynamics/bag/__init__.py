@@ -2,10 +2,11 @@
 
 * :class:`BagWriter` writes ``NAME/NAME_0.mcap`` + ``metadata.yaml`` as ``ros2 bag record -s mcap``;
 * :func:`open_bag` reads a folder or a bare ``.mcap`` (closed or not: a killed recording opens,
-  every complete chunk is read), raw, decoded, or as numpy columns;
+  every complete chunk is read), raw, decoded from the bag's schema, or as numpy columns;
 * :func:`check_bag` lists what rosbag2's reader would miss, one line per finding.
 
-No rclpy import here (rclpy's serialiser is imported on demand by the calls that need it).
+Bags of CDR bytes: no rclpy import, at import or at call time. rclpy's (de)serialiser for message
+objects is on the ROS side, :mod:`robot_dynamics.ros.serialization`.
 """
 from robot_dynamics.bag.errors import BagError, MissingTopicsError, NotABagError, UnknownMessageType
 from robot_dynamics.bag.reader import Bag, BagMessage, TopicColumns, open_bag

@@ -1,11 +1,15 @@
-"""Serialise many messages of one layout at once: rclpy serialises a template message, numpy
-writes each message's numbers into copies of those bytes (the offsets come from
+"""Serialise many messages of one layout at once: a template message (CDR bytes), numpy writes each
+message's numbers into copies of those bytes (the offsets come from
 :func:`robot_dynamics.bag.cdr.layout_of`). For offline-generated bags (simulated runs, tests,
 benchmarks): 600 000 JointState in well under a second instead of ~10 s of ``serialize_message``.
 
 The strings and the array lengths are the template's; only numeric fields change. The result
 decodes with rclpy exactly like ``serialize_message`` of the same message (pinned by a test), and
 has the length ``publish(msg)`` sends (no slack bytes after empty arrays).
+
+Pure: :meth:`MessageBatch.of` encodes the template from field values (:func:`robot_dynamics.bag.cdr.encode`);
+a template that is an rclpy message object goes through
+:func:`robot_dynamics.ros.serialization.message_batch` (the ROS side).
 """
 from __future__ import annotations
 
@@ -15,13 +19,19 @@ from robot_dynamics.bag import cdr, msgdefs
 
 
 class MessageBatch:
-    """Rows of CDR bytes for messages like ``template`` (an rclpy message object)."""
+    """Rows of CDR bytes for messages like ``template`` (the CDR bytes of one ``type_name`` message,
+    as ``publish(msg)`` sends them)."""
 
-    def __init__(self, template):
-        self.type = msgdefs.type_name_of(template)
-        # as publish(msg) sends it: serialize_message's slack after empty arrays cut off
-        self.raw = np.frombuffer(cdr.serialize(template), np.uint8).copy()
+    def __init__(self, type_name: str, template: bytes):
+        self.type = msgdefs.normalize_type(type_name)
+        self.raw = np.frombuffer(template, np.uint8).copy()
         self.layout = cdr.layout_of(cdr.types_of(self.type), self.type, self.raw)
+
+    @classmethod
+    def of(cls, type_name: str, **values) -> MessageBatch:
+        """A batch whose template is ``type_name`` with these field values (nested dicts for
+        nested messages), encoded without rclpy."""
+        return cls(type_name, cdr.encode(type_name, values))
 
     @property
     def fields(self) -> dict:

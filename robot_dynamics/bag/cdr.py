@@ -19,7 +19,8 @@ CDR as ROS 2 Jazzy's Fast DDS writes it (XCDR1, plain CDR):
   that ``rclpy.serialization.serialize_message()`` returns is sized by an estimate and can be
   longer when a ``float64[]`` is empty (the alignment its elements would have needed): 4 or 8
   unused bytes at the end of the buffer, measured with these wheels. Strict readers (``rosbags``)
-  refuse those bytes ("CDR message size mismatch"); :func:`serialize` cuts them, :func:`message_end` says where the fields end.
+  refuse those bytes ("CDR message size mismatch"); :func:`message_end` says where the fields end
+  (:func:`robot_dynamics.ros.serialization.serialize` cuts them; :func:`encode` writes none).
 
 Only the length prefixes, string bytes and the encapsulation id define a layout; padding and numbers
 do not. ``wstring`` fields and other encapsulations are not handled here (:class:`NotColumnar`).
@@ -28,11 +29,12 @@ from __future__ import annotations
 
 import functools
 import re
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from robot_dynamics.bag.msgdefs import DELIMITER, message_definition, split_type, type_name_of
+from robot_dynamics.bag.msgdefs import DELIMITER, message_definition, split_type
 
 SIZES = {'bool': 1, 'byte': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2, 'uint16': 2, 'int32': 4,
          'uint32': 4, 'float32': 4, 'int64': 8, 'uint64': 8, 'float64': 8}
@@ -44,7 +46,7 @@ _FIELD = re.compile(r'^\s*([A-Za-z][A-Za-z0-9_/]*)(<=\d+)?(\[(<=)?(\d*)\])?\s+([
 
 
 class NotColumnar(ValueError):
-    """A message or schema this decoder does not handle (the caller falls back to rclpy)."""
+    """A message or schema this decoder does not handle (the caller falls back to a per-message decoder)."""
 
 
 @dataclass(frozen=True)
@@ -239,14 +241,63 @@ def types_of(type_name: str) -> dict:
     return parse_schema(message_definition(type_name), '/'.join(split_type(type_name)))
 
 
-def serialize(msg) -> bytes:
-    """A message object serialised by rclpy and cut to the end of its last field: the bytes
-    ``publish(msg)`` sends (``serialize_message`` alone may leave slack after empty sequences).
-    Imports rclpy when called."""
-    from rclpy.serialization import serialize_message
-    raw = serialize_message(msg)
-    name = '/'.join(split_type(type_name_of(msg)))
-    return raw[:message_end(types_of(name), name, raw)]
+_PACK = {'bool': '?', 'byte': 'B', 'char': 'B', 'int8': 'b', 'uint8': 'B', 'int16': 'h', 'uint16': 'H',
+         'int32': 'i', 'uint32': 'I', 'float32': 'f', 'int64': 'q', 'uint64': 'Q', 'float64': 'd'}
+
+
+def encode(type_name: str, values: dict | None = None) -> bytes:
+    """One message of ``pkg/msg/Type`` as little-endian plain CDR, from its installed definition
+    and ``values`` (a nested dict by field name; a missing field is 0, ``''`` or empty): the bytes
+    ``publish(msg)`` sends for the same message, without rclpy (padding bytes are zero).
+
+    For templates of offline-written bags (:class:`robot_dynamics.bag.batch.MessageBatch`).
+    Raises KeyError for a field the type does not have, :class:`NotColumnar` for ``wstring``.
+    """
+    name = '/'.join(split_type(type_name))
+    types = types_of(name)
+    out = bytearray(b'\x00\x01\x00\x00')
+
+    def put(fmt: str, size: int, v) -> None:
+        r = (len(out) - 4) % size
+        if r:
+            out.extend(bytes(size - r))
+        out.extend(struct.pack('<' + fmt, v))
+
+    def one(f: Field, v, path: str) -> None:
+        if f.primitive:
+            put(_PACK[f.type], SIZES[f.type], 0 if v is None else v)
+        elif f.type == 'string':
+            raw = (v or '').encode('utf-8') + b'\x00'
+            put('I', 4, len(raw))
+            out.extend(raw)
+        elif f.type == 'wstring':
+            raise NotColumnar(f'{path}: wstring fields are not supported by the CDR encoder')
+        else:
+            walk(f.type, v or {}, path + '.')
+
+    def walk(type_: str, vals: dict, prefix: str) -> None:
+        known = {f.name for f in types[type_]}
+        unknown = sorted(set(vals) - known)
+        if unknown:
+            raise KeyError(f'{type_} has no field {prefix}{unknown[0]} (fields: {", ".join(sorted(known))})')
+        for f in types[type_]:
+            v = vals.get(f.name)
+            path = prefix + f.name
+            if not f.array:
+                one(f, v, path)
+                continue
+            items = [] if v is None else list(v)
+            if f.array == 'fixed':
+                items = items or [None] * f.length
+                if len(items) != f.length:
+                    raise ValueError(f'{path}: {len(items)} values for a fixed array of {f.length}')
+            else:
+                put('I', 4, len(items))
+            for item in items:
+                one(f, item, path)
+
+    walk(name, dict(values or {}), '')
+    return bytes(out)
 
 
 def values(layout: Layout, buf) -> dict:

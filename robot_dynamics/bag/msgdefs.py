@@ -1,4 +1,4 @@
-"""Message definitions, type hashes and message classes, found the way rosbag2 finds them.
+"""Message definitions and type hashes, found the way rosbag2 finds them.
 
 A bag stores, for every message type, the *complete* ``ros2msg`` definition (rosbag2's
 ``LocalMessageDefinitionSource``): the type's own ``.msg`` text first, then every type it uses,
@@ -13,7 +13,6 @@ ament prefix). No rclpy here.
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import os
 import re
@@ -134,14 +133,11 @@ def type_hash(type_name: str) -> str:
 
 
 def message_class(type_name: str):
-    """The Python class of a message type (``sensor_msgs.msg.JointState``), imported on demand."""
-    pkg, ns, name = split_type(type_name)
-    try:
-        module = importlib.import_module(f'{pkg}.{ns}')
-        return getattr(module, name)
-    except (ImportError, AttributeError) as exc:
-        raise UnknownMessageType(f'{type_name}: cannot import {pkg}.{ns}.{name} ({exc}); is the '
-                                 f'package installed in this Python?') from exc
+    """Kept for ``robot_dynamics.nodes.mcap_recorder`` until it imports
+    :func:`robot_dynamics.ros.serialization.message_class` (the ROS side, where it lives now):
+    the pure bag layer itself never imports a message package."""
+    from robot_dynamics.ros.serialization import message_class as ros_message_class
+    return ros_message_class(type_name)
 
 
 def type_name_of(msg_or_class) -> str:

@@ -10,12 +10,13 @@ against it.
 Three ways to get the messages:
 
 * :meth:`Bag.messages` - raw :class:`BagMessage` (CDR bytes), in log-time or file order;
-* :meth:`Bag.decoded` - ``(BagMessage, message object)`` via rclpy's ``deserialize_message``
-  (or ``mcap-ros2-support`` from the bag's schema when the type is not installed);
+* :meth:`Bag.decoded` - ``(BagMessage, message object)`` decoded from the bag's schema with
+  ``mcap-ros2-support``; :func:`robot_dynamics.ros.serialization.decoded` gives rclpy's message
+  objects instead (the ROS side);
 * :meth:`Bag.read_columns` - numpy columns per topic (:mod:`robot_dynamics.bag.cdr`), the fast path
   for analysis: about 1.8 M JointState-sized messages in a few seconds.
 
-No rclpy import at module level.
+No rclpy import, at import or at call time.
 """
 from __future__ import annotations
 
@@ -352,25 +353,23 @@ class Bag:
                 heapq.heapify(heap)
             yield heapq.heappop(heap)[2]
 
-    def decoded(self, topics=None, order: str = 'log_time'):
-        """``(BagMessage, message object)`` pairs: rclpy ``deserialize_message`` when the type is
-        installed, else ``mcap-ros2-support`` decoding from the bag's schema."""
+    def decoded(self, topics=None, order: str = 'log_time', decoder_for=None):
+        """``(BagMessage, message object)`` pairs.
+
+        ``decoder_for(topic_info)`` returns a function bytes -> message object for a topic, or
+        None to decode it from the bag's schema with ``mcap-ros2-support`` (the default for every
+        topic; no rclpy). rclpy's message classes come from the ROS side:
+        :func:`robot_dynamics.ros.serialization.decoded`."""
         decoders = {}
         for m in self.messages(topics, order):
             dec = decoders.get(m.topic)
             if dec is None:
-                dec = decoders[m.topic] = self._decoder(self.topic(m.topic))
+                info = self.topic(m.topic)
+                dec = decoder_for(info) if decoder_for is not None else None
+                dec = decoders[m.topic] = dec or self._schema_decoder(info)
             yield m, dec(m.data)
 
-    def _decoder(self, t: TopicInfo):
-        try:
-            from rclpy.serialization import deserialize_message
-
-            from robot_dynamics.bag.msgdefs import message_class
-            cls = message_class(t.type)
-            return lambda data: deserialize_message(data, cls)
-        except (ImportError, UnknownMessageType):
-            pass
+    def _schema_decoder(self, t: TopicInfo):
         if t.schema_encoding != 'ros2msg' or not t.definition:
             raise UnknownMessageType(f'{self.path}: {t.name}: type {t.type} is not installed and the bag '
                                      f'has no ros2msg schema for it')

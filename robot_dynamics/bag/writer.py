@@ -21,7 +21,8 @@ would otherwise try to undo).
 
 Every record the MCAP writer emits goes straight to the kernel (no user-space buffer): if the
 process is killed, every complete chunk is on disk and readable (see :mod:`robot_dynamics.bag.reader`).
-No rclpy here (serialising a message object imports ``rclpy.serialization`` on demand).
+No rclpy here: it writes CDR bytes. A message *object* is serialised on the ROS side
+(:func:`robot_dynamics.ros.serialization.write_message`).
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from pathlib import Path
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
 
-from robot_dynamics.bag import cdr, msgdefs
+from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError
 
@@ -296,15 +297,6 @@ class BagWriter:
             self._chunk_first = None
         elif self._chunk_first is None:
             self._chunk_first = log_time
-
-    def write_message(self, topic, msg, log_time: int, publish_time=None, sequence: int = 0):
-        """Serialise a message object with rclpy, as ``publish(msg)`` sends it (no slack bytes,
-        :func:`robot_dynamics.bag.cdr.serialize`), and :meth:`write` it (the topic is added with no
-        QoS offers if it is new)."""
-        name = absolute_topic(topic)
-        if name not in self.topics:
-            self.add_topic(name, msgdefs.type_name_of(msg))
-        self.write(name, cdr.serialize(msg), log_time, publish_time, sequence)
 
     def flush(self):
         """Close the chunk in progress (if any) and hand it to the kernel."""

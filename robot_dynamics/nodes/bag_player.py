@@ -81,11 +81,11 @@ class Player:
     def __init__(self, node, params: dict, out=sys.stderr):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from robot_dynamics.bag import msgdefs
         from robot_dynamics.bag import qos as qosmod
         from robot_dynamics.bag.errors import UnknownMessageType
         from robot_dynamics.bag.reader import open_bag
         from robot_dynamics.ros.params import ParameterError
+        from robot_dynamics.ros.serialization import message_class
 
         self.node, self.params, self.out = node, params, out
         if not params['bag']:
@@ -106,7 +106,7 @@ class Player:
         for name in self.topics:
             info = self.bag.topic(name)
             try:
-                cls = msgdefs.message_class(info.type)
+                cls = message_class(info.type)
             except UnknownMessageType as exc:
                 raise ParameterError(f'cannot play {name}: {exc}') from exc
             req = qosmod.adapted_request(info.qos_profiles)

@@ -9,8 +9,7 @@ keeps where every field sits and which bytes define that layout, and reads the n
 that share it with ``np.frombuffer`` at the known offsets. A message with another layout is
 walked again; one the walker cannot read falls back to rclpy's deserializer.
 
-No rclpy import at module level (only :class:`SerializedTemplate` uses rclpy's serializer, when
-one is built, through :func:`robot_dynamics.bag.cdr.serialize`).
+rclpy's serializer through :mod:`robot_dynamics.ros.serialization`.
 """
 from __future__ import annotations
 
@@ -20,7 +19,8 @@ import numpy as np
 
 from robot_dynamics.bag.cdr import NotColumnar, layout_of, parse_schema
 from robot_dynamics.bag.errors import UnknownMessageType
-from robot_dynamics.bag.msgdefs import message_class, message_definition, normalize_type
+from robot_dynamics.bag.msgdefs import message_definition, normalize_type
+from robot_dynamics.ros.serialization import message_class, serialize
 
 __all__ = ['LayoutDecoder', 'NotColumnar', 'SerializedTemplate', 'UnreadableMessage', 'raw_decoder']
 
@@ -132,7 +132,7 @@ class SerializedTemplate:
     rclpy serialises a message in Python-wrapped C code on every ``publish`` (14 µs for the
     56-name controller_terms here); the names never change, only the stamp and the float64
     arrays. The template is serialised by rclpy itself with sentinel values in those fields and
-    cut to the end of its last field (:func:`robot_dynamics.bag.cdr.serialize`):
+    cut to the end of its last field (:func:`robot_dynamics.ros.serialization.serialize`):
     ``serialize_message`` leaves slack bytes after an empty ``float64[]`` (controller_terms'
     position and velocity) that ``publish(msg)`` does not send and strict readers refuse, so the
     template holds exactly the bytes ``publish(msg)`` would send. The sentinels' byte offsets are
@@ -149,10 +149,6 @@ class SerializedTemplate:
     _SEC, _NSEC = 1_234_567_891, 987_654_321
 
     def __init__(self, msg, arrays: dict, stamp: bool = True):
-        import struct
-
-        from robot_dynamics.bag.cdr import serialize
-
         self._struct = struct
         for k, (field, n) in enumerate(arrays.items()):
             setattr(msg, field, [self._sentinel(k, i) for i in range(n)])

@@ -492,6 +492,7 @@ def test_the_shipped_ur5e_loop_runs_and_records(tmp_path):
     """launch/ur5e_loop.launch.yaml end to end, found the ros2 launch way (PACKAGE FILE): plant,
     relaying generator, controller, recorder."""
     from robot_dynamics.bag.reader import open_bag
+    from robot_dynamics.ros.serialization import decoded
     bag = tmp_path / 'loop_bag'
     out = subprocess.run([executable('robot-dynamics'), 'launch', 'robot_dynamics', 'ur5e_loop.launch.yaml',
                           '--duration', '10', f'bag:={bag}', '--log-dir', str(tmp_path / 'logs')],
@@ -501,9 +502,9 @@ def test_the_shipped_ur5e_loop_runs_and_records(tmp_path):
         counts = {t.name: t.message_count for t in b.topics.values()}
         assert b.closed
         states = {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                  for _, m in b.decoded(['/joint_states'])}
+                  for _, m in decoded(b, ['/joint_states'])}
         answered = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                    for _, m in b.decoded(['/controller_state'])]
+                    for _, m in decoded(b, ['/controller_state'])]
     for topic in ('/joint_states', '/setpoint', '/effort_commands', '/controller_state'):
         assert counts.get(topic, 0) > 100, counts
     assert counts['/trajectory'] == 1

@@ -12,6 +12,7 @@ from std_msgs.msg import Float64MultiArray
 
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.ros.serialization import decoded
 
 T0 = 1_700_000_000_000_000_000
 DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
@@ -159,5 +160,5 @@ def test_replay_into_the_recorder_gives_the_same_messages(launch, probe, bag, tm
     assert probe.wait_until(lambda: recorded() == 600, 30), (recorded(), rec.output())
     assert rec.stop(20) == 0
     with open_bag(out) as b:
-        assert [m for _x, m in b.decoded('joint_states')] == sent['/joint_states']
-        assert [m for _x, m in b.decoded('effort_commands')] == sent['/effort_commands']
+        assert [m for _x, m in decoded(b, 'joint_states')] == sent['/joint_states']
+        assert [m for _x, m in decoded(b, 'effort_commands')] == sent['/effort_commands']

@@ -22,6 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from robot_dynamics.bag.check import check_bag
 from robot_dynamics.bag.errors import BagError
 from robot_dynamics.bag.reader import open_bag
+from robot_dynamics.ros.serialization import decoded
 
 JOINTS = [f'j{i}' for i in range(1, 8)]
 # deep publisher queues: a burst must not overwrite samples the recorder has not acknowledged yet
@@ -107,7 +108,7 @@ def test_recorded_messages_read_back_equal(launch, probe, tmp_path):
     with open_bag(out) as bag:
         assert bag.closed
         got = {t: [] for t in sent}
-        for m, msg in bag.decoded():
+        for m, msg in decoded(bag):
             got[m.topic].append(msg)
         assert {t: i.type for t, i in bag.topics.items()} == {
             '/joint_states': 'sensor_msgs/msg/JointState', '/effort_commands': 'std_msgs/msg/Float64MultiArray',
@@ -151,7 +152,7 @@ def test_sigterm_closes_the_bag(launch, probe, tmp_path):
     assert rec.proc.wait(20) == 0
     assert check_bag(out) == []
     with open_bag(out) as bag:
-        assert [msg for _m, msg in bag.decoded()] == sent['/joint_states']
+        assert [msg for _m, msg in decoded(bag)] == sent['/joint_states']
 
 
 def test_sigkill_loses_at_most_the_unfinished_chunk(launch, probe, tmp_path):
@@ -172,7 +173,7 @@ def test_sigkill_loses_at_most_the_unfinished_chunk(launch, probe, tmp_path):
     with open_bag(out) as bag:
         assert not bag.closed
         assert any('not closed' in p for p in bag.problems)
-        got = [msg for _m, msg in bag.decoded()]
+        got = [msg for _m, msg in decoded(bag)]
         chunks = bag.files[0].chunks
     assert len(chunks) >= 5
     assert got == sent['/joint_states'][:len(got)]          # a prefix, every message intact
@@ -196,7 +197,7 @@ def test_in_process_recorder(probe, tmp_path):
     assert rec.written.message_count == 100
     assert check_bag(out) == []
     with open_bag(out) as bag:
-        assert [msg for _m, msg in bag.decoded()] == sent
+        assert [msg for _m, msg in decoded(bag)] == sent
         assert bag.metadata_record('robot_dynamics')['model'] == 'planar_2r'
 
 
@@ -256,7 +257,7 @@ def test_disk_full_stops_with_one_line_and_a_readable_bag(launch, probe, small_d
 
     assert (out / 'metadata.yaml').exists()
     with open_bag(out) as bag:
-        got = [msg for _m, msg in bag.decoded()]
+        got = [msg for _m, msg in decoded(bag)]
         assert bag.metadata['message_count'] == len(got) == bag.message_count
         assert len(bag.files[0].chunks) >= 5
     assert 0 < len(got) < len(sent)

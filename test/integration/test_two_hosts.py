@@ -27,6 +27,7 @@ import robot_dynamics as rd
 from robot_dynamics.bag.errors import BagError
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.dds_profile import fastdds_profile_xml, host_environment
+from robot_dynamics.ros.serialization import decoded
 from robot_dynamics.testing import NodeProcess
 
 ADDR_A, ADDR_B = '10.231.0.1', '10.231.0.2'
@@ -159,7 +160,7 @@ def round_trips_ms(bag):
     host B with the command): plant -> generator -> controller -> back to host A."""
     sent, answered = {}, {}
     with open_bag(bag) as b:
-        for m, msg in b.decoded(['/joint_states_plant', '/controller_state']):
+        for m, msg in decoded(b, ['/joint_states_plant', '/controller_state']):
             stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             (sent if m.topic == '/joint_states_plant' else answered).setdefault(stamp, m.log_time)
     both = sorted(set(sent) & set(answered))
@@ -282,7 +283,7 @@ class RealtimeLoop:
         commands, states, diags, sent, first_sent = {}, [], [], set(), None
         with open_bag(self.bag) as b:
             topics = ['/effort_commands', '/joint_states', '/controller_state', '/diagnostics']
-            for m, msg in b.decoded(topics):
+            for m, msg in decoded(b, topics):
                 if m.topic == '/effort_commands':
                     commands.setdefault(tuple(msg.data), []).append(m.log_time)
                 elif m.topic == '/joint_states':
@@ -299,7 +300,7 @@ class RealtimeLoop:
 def plant_diagnostics_on_disk(bag):
     try:
         with open_bag(bag) as b:
-            return [{kv.key: kv.value for kv in st.values} for _m, msg in b.decoded(['/diagnostics'])
+            return [{kv.key: kv.value for kv in st.values} for _m, msg in decoded(b, ['/diagnostics'])
                     for st in msg.status if st.name.endswith('simulated plant')]
     except BagError:
         return []

@@ -33,7 +33,9 @@ def test_type_hash_and_names():
     assert msgdefs.HASH_PATTERN.match(msgdefs.type_hash('std_msgs/msg/Float64MultiArray'))
     assert msgdefs.normalize_type('std_msgs/Header') == 'std_msgs/msg/Header'
     from sensor_msgs.msg import JointState
-    assert msgdefs.message_class('sensor_msgs/msg/JointState') is JointState
+
+    from robot_dynamics.ros.serialization import message_class
+    assert message_class('sensor_msgs/msg/JointState') is JointState
     assert msgdefs.type_name_of(JointState()) == 'sensor_msgs/msg/JointState'
     with pytest.raises(UnknownMessageType, match='not a ROS message type'):
         msgdefs.split_type('JointState')

@@ -24,6 +24,7 @@ from robot_dynamics.bag.check import check_bag
 from robot_dynamics.bag.cli import main as bag_main
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.ros.serialization import decoded, write_message
 
 T0 = 1_750_000_000_000_000_000
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
@@ -154,7 +155,7 @@ def test_own_reader_returns_every_message_equal(bag):
         assert b.closed and not b.problems
         assert {t: b.topic(t).message_count for t in sent} == {t: len(v) for t, v in sent.items()}
         got = {t: [] for t in sent}
-        for m, msg in b.decoded():
+        for m, msg in decoded(b):
             got[m.topic].append((m.log_time, msg))
     for topic in sent:
         assert [t for t, _ in got[topic]] == [t for t, _ in sent[topic]]
@@ -218,7 +219,7 @@ def test_other_compressions_round_trip(tmp_path, compression):
     assert check_bag(tmp_path / 'b') == []
     with open_bag(tmp_path / 'b') as b:
         assert {c.compression for f in b.files for c in f.chunks} == {'' if compression == 'none' else 'lz4'}
-        got = [msg for m, msg in b.decoded('/joint_states')]
+        got = [msg for m, msg in decoded(b, '/joint_states')]
     assert got == [m for _, m in sent['/joint_states']]
 
 
@@ -270,9 +271,9 @@ def test_empty_arrays_from_write_message_and_write_run_bag_decode_with_rosbags(t
     path = tmp_path / 'empty'
     with BagWriter(path) as w:
         for k in range(5):
-            w.write_message('/joint_states', JointState(name=['a', 'b'], position=[float(k), 1.0]), T0 + k)
-            w.write_message('/empty', JointState(), T0 + k)
-            w.write_message('/effort_commands', Float64MultiArray(), T0 + k)
+            write_message(w, '/joint_states', JointState(name=['a', 'b'], position=[float(k), 1.0]), T0 + k)
+            write_message(w, '/empty', JointState(), T0 + k)
+            write_message(w, '/effort_commands', Float64MultiArray(), T0 + k)
     got = _rosbags_messages(path)
     assert [list(m.position) for m in got['/joint_states']] == [[float(k), 1.0] for k in range(5)]
     assert all(m.velocity.size == 0 and m.effort.size == 0 for m in got['/joint_states'])

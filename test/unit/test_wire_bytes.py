@@ -20,6 +20,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from robot_dynamics.bag import cdr, msgdefs  # noqa: E402
 from robot_dynamics.control.laws import TERMS  # noqa: E402
 from robot_dynamics.ros.raw import SerializedTemplate  # noqa: E402
+from robot_dynamics.ros.serialization import serialize  # noqa: E402
 from robot_dynamics.testing import RosProbe  # noqa: E402
 
 JS, F64 = 'sensor_msgs/msg/JointState', 'std_msgs/msg/Float64MultiArray'
@@ -114,15 +115,15 @@ def test_template_bytes_are_what_publish_sends(wire, label, make, n):
 
 
 def test_serialize_cuts_rclpy_slack_and_keeps_exact_messages():
-    """cdr.serialize: serialize_message's bytes up to the end of the last field (the shapes where
+    """ros.serialization.serialize: serialize_message's bytes up to the end of the last field (the shapes where
     serialize_message has slack, and where it has none)."""
     for msg in (JointState(name=['a', 'b'], position=[1.0, 2.0]), JointState(), Float64MultiArray(),
                 JointState(name=['a'], position=[1.0], velocity=[2.0], effort=[3.0]),
                 Float64MultiArray(data=[1.0, 2.0, 3.0])):
         raw = serialize_message(msg)
-        exact = cdr.serialize(msg)
+        exact = serialize(msg)
         t = msgdefs.type_name_of(msg)
         assert raw[:len(exact)] == exact and cdr.message_end(cdr.types_of(t), t, exact) == len(exact)
     # the slack case: 2 empty float64[] after the names and positions (68 bytes of fields, 76 given)
     assert len(serialize_message(JointState(name=['a', 'b'], position=[1.0, 2.0]))) > \
-        len(cdr.serialize(JointState(name=['a', 'b'], position=[1.0, 2.0])))
+        len(serialize(JointState(name=['a', 'b'], position=[1.0, 2.0])))
