@@ -11,7 +11,7 @@ from robot_dynamics.exceptions import (
                                        UnknownLink,
 )
 from robot_dynamics.model import JointLimits, RobotModel, bundled_models, load_model
+from robot_dynamics.version import __version__
 
-__version__ = '0.1.0'
 __all__ = ['InvalidDHTable', 'JointLimits', 'JointMismatch', 'ModelLoadError', 'RobotDynamicsError',
            'RobotModel', 'UnknownLink', 'bundled_models', 'load_model', '__version__']

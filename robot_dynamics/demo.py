@@ -38,7 +38,6 @@ import yaml
 
 from robot_dynamics.cli.errors import ArgumentParser, runtime_error
 from robot_dynamics.exceptions import RobotDynamicsError
-from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 DEFAULT_LAWS = ('pd_gravity', 'computed_torque')
 KNOWN_LAWS = ('gravity', 'pd', 'pd_gravity', 'computed_torque')
@@ -56,32 +55,6 @@ class DemoError(RobotDynamicsError):
 
 
 # --- choices that do not need ROS -------------------------------------------------------------
-
-def resolve_model(source: str):
-    """(RobotModel, the source string to hand to the nodes): a bundled name stays a name, a file
-    becomes an absolute path."""
-    from robot_dynamics import load_model
-    path = Path(source).expanduser()
-    if path.exists():
-        source = str(path.resolve())
-    return load_model(source), source
-
-
-def choose_trajectory(model, trajectory_file=None):
-    """(spec mapping, where it came from): the given file, the shipped tour of the model
-    (``config/trajectories/<name>_tour.yaml``), or the generated :func:`workspace_tour`."""
-    from robot_dynamics.paths import config_path
-    from robot_dynamics.trajectory.tour import workspace_tour
-    if trajectory_file:
-        try:
-            return load_yaml_file(trajectory_file), str(trajectory_file)
-        except (OSError, YAMLInputError) as exc:
-            raise DemoError(f'--trajectory {trajectory_file}: cannot read it as YAML ({exc})') from None
-    shipped = config_path('trajectories', f'{model.name}_tour.yaml')
-    if shipped.is_file():
-        return load_yaml_file(shipped), str(shipped)
-    return workspace_tour(model), f'generated tour of {model.name} (robot_dynamics.trajectory.tour)'
-
 
 def demo_gains(model, q0, law, bandwidth):
     """(kp, kd) lists for ``law`` with closed-loop bandwidth ω = ``bandwidth``, critically damped
@@ -385,10 +358,12 @@ class Demo:
 
     # -- set-up --
     def prepare(self):
+        from robot_dynamics.model.loader import model_and_source
         from robot_dynamics.ros_env import DOMAIN_ID_RANGE, localhost_environment
         from robot_dynamics.trajectory import build_trajectory
+        from robot_dynamics.trajectory.tour import choose_trajectory
 
-        self.model, self.model_source = resolve_model(self.o.model)
+        self.model, self.model_source = model_and_source(self.o.model)
         spec, origin = choose_trajectory(self.model, self.o.trajectory)
         self.trajectory = build_trajectory(spec, model=self.model, source=origin)
         if self.trajectory.duration < self.o.duration:
@@ -485,7 +460,7 @@ class Demo:
         """Analyse every bag (``report/<law>/``), compare them (``report/comparison.md``), write
         ``report.md`` and print the headline table. Returns 0."""
         from robot_dynamics.analysis.analyze import analyze_bag
-        from robot_dynamics.analysis.report import compare_reports
+        from robot_dynamics.analysis.compare import compare_reports
 
         report_dir = self.out / 'report'
         summaries = []

@@ -6,13 +6,9 @@
 * :func:`compare_reports` (runs, out_dir, labels) -> path of comparison.md: runs side by side;
 * :func:`write_run_bag`: a run held in numpy arrays as a bag (simulations, tests, benchmarks).
 """
-from robot_dynamics.analysis.analyze import Summary, analyze_bag, analyze_run, format_table
-
-
-def compare_reports(runs, out_dir, labels=None, plots=True):
-    """See :func:`robot_dynamics.analysis.report.compare_reports`."""
-    from robot_dynamics.analysis.report import compare_reports as _compare
-    return _compare(runs, out_dir, labels=labels, plots=plots)
+from robot_dynamics.analysis.analyze import analyze_bag, analyze_run
+from robot_dynamics.analysis.compare import compare_reports
+from robot_dynamics.analysis.summary import Summary, format_table
 
 
 def write_run_bag(path, **kwargs):

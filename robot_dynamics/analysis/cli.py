@@ -127,7 +127,7 @@ def main(argv=None) -> int:
                 print(f'report: {out / "report.md"}  ({s.figures["timing"]["total_s"]:.2f} s)')
             print()
     if args.compare:
-        from robot_dynamics.analysis.report import compare_reports
+        from robot_dynamics.analysis.compare import compare_reports
         stage(f'comparison of {len(summaries)} runs: {Path(args.output) / "comparison.md"}')
         path = compare_reports(summaries, args.output, labels=[s.label for s in summaries],
                                plots=not args.no_plots, stage=stage)

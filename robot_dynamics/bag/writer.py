@@ -208,7 +208,7 @@ class BagWriter:
                               enable_crcs=True, enable_data_crcs=True)
         import mcap
 
-        from robot_dynamics import __version__
+        from robot_dynamics.version import __version__
         self._writer.start(profile='ros2', library=library or
                            f'robot_dynamics {__version__}; mcap python {mcap.__version__}')
         self.compression = compression

@@ -72,7 +72,7 @@ def _dispatch(argv) -> int:
         print(usage())
         return 0 if argv else 2
     if argv[0] in ('--version', '-V'):
-        from robot_dynamics import __version__
+        from robot_dynamics.version import __version__
         print(f'robot-dynamics {__version__}')
         return 0
     name, rest = argv[0], argv[1:]

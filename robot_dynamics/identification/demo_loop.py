@@ -123,16 +123,17 @@ def build_parser():
 def main(argv=None) -> int:
     o = build_parser().parse_args(argv)
     stream = sys.stdout
-    from robot_dynamics.demo import choose_trajectory, resolve_model
     from robot_dynamics.exceptions import RobotDynamicsError
     from robot_dynamics.identification.cli import run_identify
     from robot_dynamics.identification.identify import Options
     from robot_dynamics.identification.parameters import IdentificationError
+    from robot_dynamics.model.loader import model_and_source
     from robot_dynamics.trajectory import build_trajectory
+    from robot_dynamics.trajectory.tour import choose_trajectory
     t_wall = time.perf_counter()
     try:
         com = tuple(float(x) for x in o.payload_com.split(','))
-        nominal, _src = resolve_model(o.model)
+        nominal, _src = model_and_source(o.model)
         plant = plant_model(nominal, o.payload_mass, com, PLANT_DAMPING)
         out = Path(o.output) / 'identify'
         out.mkdir(parents=True, exist_ok=True)

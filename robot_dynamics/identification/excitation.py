@@ -105,7 +105,7 @@ def condition_of(model, base, layout, q, qd, qdd) -> float:
 
 
 def default_center(model):
-    from robot_dynamics.demo import choose_trajectory
+    from robot_dynamics.trajectory.tour import choose_trajectory
     try:
         spec, _src = choose_trajectory(model)
         start = spec.get('start')
@@ -216,8 +216,8 @@ def design_excitation(model, *, harmonics=5, base_frequency=0.1, center=None, ma
 
 def tour_condition(model, friction=FRICTION_KINDS, rate=100.0):
     """(cond(Y_b) over the demo's tour of the model, where the tour came from), or None."""
-    from robot_dynamics.demo import choose_trajectory
     from robot_dynamics.trajectory import build_trajectory
+    from robot_dynamics.trajectory.tour import choose_trajectory
     try:
         spec, source = choose_trajectory(model)
         traj = build_trajectory(spec, model=model, source=source)

@@ -32,7 +32,7 @@ Any numeric field may instead be a string expression over the named ``parameters
 nominal values (the ``DHModel`` holds floats, as for a plain file); the parsed expressions are kept
 in ``DHModel.expressions`` (keyed by link index and field, see :meth:`DHParser.number`) for the
 symbolic derivation (``robot-dynamics derive``). Expressions are parsed safely by
-:mod:`robot_dynamics.symbolic.expressions` (an AST whitelist, then SymPy's parser; never ``eval``).
+:mod:`robot_dynamics.model.expressions` (an AST whitelist, then SymPy's parser; never ``eval``).
 
 Frame i is the DH frame that link i is attached to: in the standard convention it sits at the
 link's distal end (at joint i+1), in the modified convention at its proximal end (at joint i).
@@ -49,6 +49,12 @@ from pathlib import Path
 import numpy as np
 
 from robot_dynamics.exceptions import InvalidDHTable
+from robot_dynamics.model.expressions import (
+    ExpressionError,
+    check_parameter_name,
+    nominal_value,
+    parse_expression,
+)
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
 
 CONVENTIONS = ('standard', 'modified')
@@ -200,7 +206,6 @@ class DHParser:
     def expression(self, text, link=None, field_name=None) -> float:
         """Parse a string field as an expression over the parameters; record it and return its
         nominal value."""
-        from robot_dynamics.symbolic.expressions import ExpressionError, nominal_value, parse_expression
         try:
             expr = parse_expression(text, self.parameters)
             value = nominal_value(expr, self.parameters)
@@ -212,12 +217,6 @@ class DHParser:
     def named_parameters(self, raw) -> dict:
         """The top-level ``parameters:`` map: identifier -> nominal value (a number, or a
         constant expression such as "pi/2")."""
-        from robot_dynamics.symbolic.expressions import (
-            ExpressionError,
-            check_parameter_name,
-            nominal_value,
-            parse_expression,
-        )
         if raw is None:
             return {}
         if not isinstance(raw, dict):

@@ -93,6 +93,15 @@ def load_model(source, *, joints=None, tool_frame=None, gravity=None) -> RobotMo
     return model
 
 
+def model_and_source(source: str) -> tuple[RobotModel, str]:
+    """(RobotModel, the source string to hand to the nodes): a bundled name stays a name, a file
+    becomes an absolute path."""
+    path = Path(source).expanduser()
+    if path.exists():
+        source = str(path.resolve())
+    return load_model(source), source
+
+
 def _from_string_or_path(source, joints):
     if isinstance(source, str) and urdfmod.looks_like_urdf_xml(source):
         return _from_urdf(source, '<URDF string>', joints)

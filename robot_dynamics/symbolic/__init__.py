@@ -4,10 +4,10 @@
 (D, Christoffel symbols, C, P, g, τ as SymPy expressions); the printers in
 :mod:`robot_dynamics.symbolic.printers` write it as text, LaTeX, Python/NumPy or JSON;
 ``robot-dynamics derive`` (:mod:`robot_dynamics.symbolic.cli`) is the command line.
-:mod:`robot_dynamics.symbolic.expressions` parses the expressions a DH file may give for a field.
+:mod:`robot_dynamics.model.expressions` (the model layer) parses the expressions a DH file may give
+for a field; this layer builds on the model, never the reverse.
 
-Importing this package is cheap: SymPy is loaded only when a name below is first used
-(the DH loader imports the expression parser on every file it reads). No rclpy here.
+Importing this package is cheap: SymPy is loaded only when a name below is first used. No rclpy here.
 """
 from importlib import import_module
 

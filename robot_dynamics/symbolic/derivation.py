@@ -39,7 +39,7 @@ from pathlib import Path
 import sympy as sp
 
 from robot_dynamics.exceptions import ModelLoadError
-from robot_dynamics.symbolic.expressions import parameter_symbol
+from robot_dynamics.model.expressions import parameter_symbol
 from robot_dynamics.symbolic.simplify import TIDY_MAX_TERMS, exact, rationalize, tidy
 from robot_dynamics.symbolic.trigpoly import TrigRing
 

@@ -12,6 +12,10 @@ import math
 
 import numpy as np
 
+from robot_dynamics.paths import config_path
+from robot_dynamics.trajectory.plan import TrajectoryError
+from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
+
 # the ordinary moves: rad/s and rad/s^2 (capped by the joint velocity limits)
 CRUISE_VELOCITY = 1.0
 CRUISE_ACCELERATION = 4.0
@@ -67,3 +71,17 @@ def workspace_tour(model, *, name=None) -> dict:
     return {'name': name or f'{model.name}_tour', 'joints': list(model.joint_names),
             'start': row(home), 'max_velocity': [float(x) for x in cruise_v],
             'max_acceleration': CRUISE_ACCELERATION, 'segments': segments}
+
+
+def choose_trajectory(model, trajectory_file=None) -> tuple[dict, str]:
+    """(spec mapping, where it came from): the given file, the shipped tour of the model
+    (``config/trajectories/<name>_tour.yaml``), or the generated :func:`workspace_tour`."""
+    if trajectory_file:
+        try:
+            return load_yaml_file(trajectory_file), str(trajectory_file)
+        except (OSError, YAMLInputError) as exc:
+            raise TrajectoryError(f'--trajectory {trajectory_file}: cannot read it as YAML ({exc})') from None
+    shipped = config_path('trajectories', f'{model.name}_tour.yaml')
+    if shipped.is_file():
+        return load_yaml_file(shipped), str(shipped)
+    return workspace_tour(model), f'generated tour of {model.name} (robot_dynamics.trajectory.tour)'

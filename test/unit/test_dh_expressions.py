@@ -20,8 +20,8 @@ import yaml
 import robot_dynamics as rd
 from robot_dynamics import InvalidDHTable
 from robot_dynamics.model.dh import load_dh_file, parse_dh
+from robot_dynamics.model.expressions import ExpressionError, nominal_value, parse_expression
 from robot_dynamics.model.loader import bundled_models
-from robot_dynamics.symbolic.expressions import ExpressionError, nominal_value, parse_expression
 
 REPO = Path(__file__).resolve().parents[2]
 
