@@ -23,47 +23,75 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from robot_dynamics.bag import qos as qosmod
+from robot_dynamics.bag.errors import UnknownMessageType
+from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.cli.errors import ArgumentParser, one_line
+from robot_dynamics.exceptions import RobotDynamicsError
+from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error, split_arguments
+from robot_dynamics.ros.params import (
+    ParameterError,
+    ParamSpec,
+    Range,
+    Type,
+    declare,
+    depth,
+    help_text,
+    in_range,
+    report_unused_overrides,
+    seconds,
+)
+from robot_dynamics.ros.serialization import message_class
+from robot_dynamics.ros.spin import spin
 
 NAME = 'bag_player'
+TOPICS = ["<the bag's topics> (out, their types): the recorded messages", '/clock (out, with --clock)']
+
+SPECS = [
+    ParamSpec('bag', Type.STRING, '', 'bag folder or .mcap file to play', read_only=True),
+    ParamSpec('rate', Type.DOUBLE, 1.0, 'playback speed factor (2.0: twice as fast)', read_only=True,
+              validate=in_range(0.0, 1000.0, lo_open=True)),
+    ParamSpec('clock', Type.DOUBLE, 0.0, 'Hz: publish /clock (bag time) at this rate; 0: no /clock',
+              read_only=True, validate=Range(0.001, 10000.0, 'Hz', off=True)),
+    ParamSpec('topics', Type.STRING_ARRAY, [], 'topics to play (default: all)', read_only=True),
+    ParamSpec('remap', Type.STRING_ARRAY, [], 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
+              read_only=True),
+    ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True,
+              validate=seconds()),
+    ParamSpec('loop', Type.BOOL, False, 'play again from the start when the bag ends', read_only=True),
+    ParamSpec('wait_for_subscribers', Type.DOUBLE, 0.0,
+              's: before playing, wait up to this long for a subscriber on every topic', read_only=True,
+              validate=seconds()),
+    ParamSpec('start_paused', Type.BOOL, False,
+              'wait for a call of the ~/resume service (std_srvs/Trigger) before playing; ~/pause pauses',
+              read_only=True),
+    ParamSpec('qos_depth', Type.INTEGER, 1000,
+              'keep-last depth of the publishers (room for retransmissions)', read_only=True,
+              validate=depth()),
+    ParamSpec('ack_timeout', Type.DOUBLE, 10.0,
+              's: at the end, wait up to this long until every subscriber has acknowledged every '
+              'reliable message (a retransmission needs the player alive); 0: exit at once',
+              read_only=True, validate=seconds()),
+    ParamSpec('progress', Type.BOOL, True, 'show a progress line on stderr', read_only=True),
+]
 
 
-def _specs():
-    from robot_dynamics.ros.params import ParamSpec, Range, Type, depth, in_range, seconds
-    return [
-        ParamSpec('bag', Type.STRING, '', 'bag folder or .mcap file to play', read_only=True),
-        ParamSpec('rate', Type.DOUBLE, 1.0, 'playback speed factor (2.0: twice as fast)', read_only=True,
-                  validate=in_range(0.0, 1000.0, lo_open=True)),
-        ParamSpec('clock', Type.DOUBLE, 0.0, 'Hz: publish /clock (bag time) at this rate; 0: no /clock',
-                  read_only=True, validate=Range(0.001, 10000.0, 'Hz', off=True)),
-        ParamSpec('topics', Type.STRING_ARRAY, [], 'topics to play (default: all)', read_only=True),
-        ParamSpec('remap', Type.STRING_ARRAY, [], 'from:=to topic renames, e.g. effort_commands:=/replay/effort',
-                  read_only=True),
-        ParamSpec('start_offset', Type.DOUBLE, 0.0, 's of the bag to skip', read_only=True,
-                  validate=seconds()),
-        ParamSpec('loop', Type.BOOL, False, 'play again from the start when the bag ends', read_only=True),
-        ParamSpec('wait_for_subscribers', Type.DOUBLE, 0.0,
-                  's: before playing, wait up to this long for a subscriber on every topic', read_only=True,
-                  validate=seconds()),
-        ParamSpec('start_paused', Type.BOOL, False,
-                  'wait for a call of the ~/resume service (std_srvs/Trigger) before playing; ~/pause pauses',
-                  read_only=True),
-        ParamSpec('qos_depth', Type.INTEGER, 1000,
-                  'keep-last depth of the publishers (room for retransmissions)', read_only=True,
-                  validate=depth()),
-        ParamSpec('ack_timeout', Type.DOUBLE, 10.0,
-                  's: at the end, wait up to this long until every subscriber has acknowledged every '
-                  'reliable message (a retransmission needs the player alive); 0: exit at once',
-                  read_only=True, validate=seconds()),
-        ParamSpec('progress', Type.BOOL, True, 'show a progress line on stderr', read_only=True),
-    ]
 
 
 def parse_remaps(pairs) -> dict:
     """``['a:=/b', ...]`` -> ``{'/a': '/b'}`` (names made absolute)."""
-    from robot_dynamics.ros.params import ParameterError
     out = {}
     for pair in pairs or []:
         if ':=' not in pair:
@@ -75,34 +103,30 @@ def parse_remaps(pairs) -> dict:
     return out
 
 
-class Player:
-    """Plays a bag through an rclpy node (the publishing loop runs in the calling thread)."""
+class BagPlayer(Node):
+    """Plays a bag: publishers with the recorded QoS, ``~/pause`` and ``~/resume`` services (served
+    by :func:`robot_dynamics.ros.spin.spin` in a thread while :meth:`play` publishes from the
+    calling thread). ``overrides``: parameter values (the command line's options)."""
 
-    def __init__(self, node, params: dict, out=sys.stderr):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        from robot_dynamics.bag import qos as qosmod
-        from robot_dynamics.bag.errors import UnknownMessageType
-        from robot_dynamics.bag.reader import open_bag
-        from robot_dynamics.ros.params import ParameterError
-        from robot_dynamics.ros.serialization import message_class
-
-        self.node, self.params, self.out = node, params, out
-        if not params['bag']:
+    def __init__(self, overrides: dict | None = None, out=sys.stderr):
+        super().__init__(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in (overrides or {}).items()])
+        self.values = v = declare(self, SPECS)
+        self.out = out
+        if not v['bag']:
             raise ParameterError('no bag given (robot-dynamics play BAG, or -p bag:=PATH)')
-        self.bag = open_bag(params['bag'])
+        self.bag = open_bag(v['bag'])
         for p in self.bag.problems:
-            node.get_logger().warn(f'{self.bag.path}: {p}')
-        names = params['topics'] or list(self.bag.topics)
-        if params['topics']:
+            self.get_logger().warn(f'{self.bag.path}: {p}')
+        names = v['topics'] or list(self.bag.topics)
+        if v['topics']:
             self.bag.require(names, 'playing')
         self.topics = [self.bag.topic(n).name for n in names]
-        self.remap = parse_remaps(params['remap'])
+        self.remap = parse_remaps(v['remap'])
         unknown = [s for s in self.remap if s not in self.bag.topics]
         if unknown:
             raise ParameterError(f'remap of {", ".join(unknown)}: not a topic of the bag '
                                  f'({", ".join(self.bag.topics)})')
-        self.publishers = {}
+        self.publishers_by_topic = {}
         for name in self.topics:
             info = self.bag.topic(name)
             try:
@@ -110,25 +134,37 @@ class Player:
             except UnknownMessageType as exc:
                 raise ParameterError(f'cannot play {name}: {exc}') from exc
             req = qosmod.adapted_request(info.qos_profiles)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params['qos_depth'],
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=v['qos_depth'],
                              reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
                              else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
                              else DurabilityPolicy.VOLATILE)
-            self.publishers[name] = node.create_publisher(cls, self.remap.get(name, name), qos)
-        self.clock_pub = None
-        if params['clock'] > 0:
-            from rosgraph_msgs.msg import Clock
-            self.clock_pub = node.create_publisher(Clock, '/clock', 10)
+            self.publishers_by_topic[name] = self.create_publisher(cls, self.remap.get(name, name), qos)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if v['clock'] > 0 else None
         self.played = 0
-        import threading
-
-        from std_srvs.srv import Trigger
         self._running = threading.Event()
-        if not params['start_paused']:
+        if not v['start_paused']:
             self._running.set()
-        node.create_service(Trigger, '~/resume', self._on_resume)
-        node.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self._stop_serving = threading.Event()
+        self._server = None
+
+    def serve(self):
+        """Serve ``~/pause`` and ``~/resume`` in a thread (the node's executor) from now on."""
+        self._server = threading.Thread(target=spin, args=(self, self._stop_serving), daemon=True,
+                                        name=f'{NAME} services')
+        self._server.start()
+
+    def run(self) -> int:
+        """Serve the services, wait for subscribers if asked, (wait for ~/resume,) play."""
+        self.serve()
+        if self.values['wait_for_subscribers'] > 0:
+            self.wait_for_subscribers(self.values['wait_for_subscribers'])
+        if self.values['start_paused']:
+            print(f'{NAME}: paused; call {self.get_fully_qualified_name()}/resume (std_srvs/srv/Trigger) '
+                  f'to start', file=sys.stderr, flush=True)
+        return self.play()
 
     def _on_resume(self, request, response):
         response.success = not self._running.is_set()
@@ -144,72 +180,64 @@ class Player:
 
     def _wait_while_paused(self) -> float:
         """Block while paused; return the seconds spent paused."""
-        import rclpy
         if self._running.is_set():
             return 0.0
         t = time.monotonic()
         while not self._running.wait(0.1):
-            if not rclpy.ok(context=self.node.context):
+            if not rclpy.ok(context=self.context):
                 break
         return time.monotonic() - t
 
     def wait_for_subscribers(self, timeout: float) -> bool:
-        import rclpy
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and rclpy.ok(context=self.node.context):
-            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+        while time.monotonic() < deadline and rclpy.ok(context=self.context):
+            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
                 return True
             time.sleep(0.02)
-        missing = [n for n, p in self.publishers.items() if p.get_subscription_count() == 0]
+        missing = [n for n, p in self.publishers_by_topic.items() if p.get_subscription_count() == 0]
         if missing:
-            self.node.get_logger().warn(f'no subscriber after {timeout} s on {", ".join(missing)}; playing anyway')
+            self.get_logger().warn(f'no subscriber after {timeout} s on {", ".join(missing)}; playing anyway')
         return not missing
 
     def play(self) -> int:
         """Play (once, or until stopped with ``loop``); returns the number of messages published."""
-        import rclpy
         while True:
             self._play_once()
-            if not self.params['loop'] or not rclpy.ok(context=self.node.context):
+            if not self.values['loop'] or not rclpy.ok(context=self.context):
                 break
         self._progress(final=True)
-        self.wait_for_acks(self.params['ack_timeout'])
+        self.wait_for_acks(self.values['ack_timeout'])
         return self.played
 
     def wait_for_acks(self, timeout: float) -> bool:
         """Wait until every subscriber acknowledged every message of the reliable publishers (a
         subscriber that missed a packet gets it again only while this process lives)."""
-        import rclpy
-        from rclpy.duration import Duration
-        if timeout <= 0 or not rclpy.ok(context=self.node.context):
+        if timeout <= 0 or not rclpy.ok(context=self.context):
             return True
         deadline = time.monotonic() + timeout
         late = []
-        for name, pub in self.publishers.items():
+        for name, pub in self.publishers_by_topic.items():
             left = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
                 late.append(self.remap.get(name, name))
         if late:
-            self.node.get_logger().warn(f'not every subscriber acknowledged every message after {timeout} s: '
+            self.get_logger().warn(f'not every subscriber acknowledged every message after {timeout} s: '
                                         f'{", ".join(late)}')
         return not late
 
     def _play_once(self):
-        import rclpy
-        from rosgraph_msgs.msg import Clock
-
         self._wait_while_paused()
-        if not rclpy.ok(context=self.node.context):
+        if not rclpy.ok(context=self.context):
             return
-        rate = self.params['rate']
-        start = self.bag.start_time + int(self.params['start_offset'] * 1e9)
+        rate = self.values['rate']
+        start = self.bag.start_time + int(self.values['start_offset'] * 1e9)
         self._bag_t0, self._bag_span = start, max(1, self.bag.end_time - start)
         wall0 = time.monotonic()
-        clock_dt = 1.0 / self.params['clock'] if self.clock_pub is not None else None
+        clock_dt = 1.0 / self.values['clock'] if self.clock_pub is not None else None
         next_clock = wall0
         self._next_progress = wall0
         self._bag_now = start
-        ctx = self.node.context
+        ctx = self.context
         for m in self.bag.messages(self.topics):
             if m.log_time < start:
                 continue
@@ -235,29 +263,33 @@ class Player:
                 time.sleep(min(max(0.0, wake - now), 0.1))
                 if not rclpy.ok(context=ctx):
                     return
-            self.publishers[m.topic].publish(m.data)
+            self.publishers_by_topic[m.topic].publish(m.data)
             self.played += 1
             self._bag_now = m.log_time
-            if self.params['progress'] and now >= self._next_progress:
+            if self.values['progress'] and now >= self._next_progress:
                 self._progress()
                 self._next_progress = now + (0.5 if self.out.isatty() else 5.0)
             if not rclpy.ok(context=ctx):
                 return
 
     def _progress(self, final=False):
-        if not self.params['progress'] and not final:
+        if not self.values['progress'] and not final:
             return
         done = (self._bag_now - self._bag_t0) / 1e9 if hasattr(self, '_bag_t0') else 0.0
         span = self._bag_span / 1e9 if hasattr(self, '_bag_span') else 0.0
         share = 100.0 * done / span if span else 100.0
         line = (f'{NAME}: {"played" if final else "playing"} {done:8.3f} / {span:.3f} s ({share:5.1f} %), '
-                f'{self.played} messages, rate {self.params["rate"]:g}x')
+                f'{self.played} messages, rate {self.values["rate"]:g}x')
         if self.out.isatty() and not final:
             print('\r' + line, end='', file=self.out, flush=True)
         else:
             print(('\r' if self.out.isatty() else '') + line, file=self.out, flush=True)
 
     def close(self):
+        """Stop serving the services (before the node is destroyed) and close the bag."""
+        self._stop_serving.set()
+        if self._server is not None:
+            self._server.join(5.0)
         self.bag.close()
 
 
@@ -266,7 +298,7 @@ def _argparser():
         prog='robot-dynamics play', formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Replay a bag onto its topics with the recorded timing.',
         epilog='The options set the node parameters below (also settable as --ros-args -p name:=value).\n\n'
-               + _param_help())
+               + node_help())
     p.add_argument('bag', nargs='?', help='bag folder or .mcap file')
     p.add_argument('-r', '--rate', type=float, help='speed factor (default 1.0)')
     p.add_argument('--clock', type=float, nargs='?', const=100.0, metavar='HZ',
@@ -284,88 +316,51 @@ def _argparser():
     return p
 
 
-def _param_help() -> str:
-    from robot_dynamics.ros.params import help_text
-    return help_text(f'The {NAME} node', __doc__.split('\n\n')[0], _specs(),
-                     ['<the bag\'s topics> (out, their types): the recorded messages', '/clock (out, with --clock)'])
+def node_help() -> str:
+    return help_text(f'The {NAME} node', __doc__.split('\n\n')[0], SPECS, TOPICS)
 
 
-def _spin_services(executor):
-    """Serve ~/pause and ~/resume while the main thread publishes."""
-    from rclpy.executors import ExternalShutdownException
-    try:
-        executor.spin()
-    except (ExternalShutdownException, Exception):
-        pass
+def overrides_of(args) -> dict:
+    """The parameter values the command-line options set."""
+    out = {key: value for key, value in (
+        ('bag', args.bag), ('rate', args.rate), ('clock', args.clock), ('start_offset', args.start_offset),
+        ('wait_for_subscribers', args.wait_for_subscribers), ('qos_depth', args.qos_depth)) if value is not None}
+    if args.topics:
+        out['topics'] = list(args.topics)
+    if args.remap:
+        out['remap'] = list(args.remap)
+    if args.loop:
+        out['loop'] = True
+    if args.quiet:
+        out['progress'] = False
+    if args.start_paused:
+        out['start_paused'] = True
+    return out
 
 
 def main(argv=None) -> int:
     """``bag_player`` / ``robot-dynamics play``: options, then ``--ros-args ...``."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    own, ros = argv[:cut], argv[cut:]
-    args = _argparser().parse_args(own)
-    overrides = {}
-    for key, value in (('bag', args.bag), ('rate', args.rate), ('clock', args.clock),
-                       ('start_offset', args.start_offset), ('wait_for_subscribers', args.wait_for_subscribers),
-                       ('qos_depth', args.qos_depth)):
-        if value is not None:
-            overrides[key] = value
-    if args.topics:
-        overrides['topics'] = list(args.topics)
-    if args.remap:
-        overrides['remap'] = list(args.remap)
-    if args.loop:
-        overrides['loop'] = True
-    if args.quiet:
-        overrides['progress'] = False
-    if args.start_paused:
-        overrides['start_paused'] = True
-
-    import rclpy
-    from rclpy.parameter import Parameter
-
-    from robot_dynamics.exceptions import RobotDynamicsError
-    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
-    from robot_dynamics.ros.params import report_unused_overrides
-    error = ros_args_error([NAME] + ros)
+    own, ros = split_arguments([NAME] + list(sys.argv[1:] if argv is None else argv))
+    overrides = overrides_of(_argparser().parse_args(own))
+    error = ros_args_error(ros)
     if error:
         print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
         return USAGE_ERROR
-    rclpy.init(args=[NAME] + ros)
-    report_unused_overrides([NAME] + ros)
-    node = player = executor = spinner = None
+    rclpy.init(args=ros)
+    report_unused_overrides(ros)
+    node = None
     try:
-        node = rclpy.create_node(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        from robot_dynamics.ros.params import declare
-        params = declare(node, _specs())
-        player = Player(node, params)
-        import threading
-
-        from rclpy.executors import SingleThreadedExecutor
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spinner = threading.Thread(target=_spin_services, args=(executor,), daemon=True)
-        spinner.start()
-        if params['wait_for_subscribers'] > 0:
-            player.wait_for_subscribers(params['wait_for_subscribers'])
-        if params['start_paused']:
-            print(f'{NAME}: paused; call {node.get_fully_qualified_name()}/resume (std_srvs/srv/Trigger) '
-                  f'to start', file=sys.stderr, flush=True)
-        player.play()
-    except KeyboardInterrupt:
-        if player is not None:
-            player._progress(final=True)
+        node = BagPlayer(overrides)
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None:
+            node._progress(final=True)
     except RobotDynamicsError as exc:
         print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
         return 1
     finally:
-        if executor is not None:          # stop serving ~/pause, ~/resume before tearing down
-            executor.shutdown(timeout_sec=2.0)
-            spinner.join(5.0)
-        if player is not None:
-            player.close()
         if node is not None:
+            node.close()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

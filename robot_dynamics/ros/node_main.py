@@ -11,10 +11,25 @@ from robot_dynamics.ros.params import report_unused_overrides
 USAGE_ERROR = 2      # a command line that cannot run (as argparse and the model commands)
 
 
+def split_arguments(argv) -> tuple[list, list]:
+    """(the node's own arguments, the command line for ``rclpy.init``) of ``argv`` (program name
+    first): the own ones are those before the first ``--ros-args``; rclpy gets the program name
+    and everything from ``--ros-args`` on (checked with :func:`ros_args_error`).
+
+    Not rclpy's ``remove_ros_args`` for the own part: rcl still reads the deprecated remap syntax
+    ``FROM:=TO`` outside ``--ros-args``, so it would take the values of the player's own
+    ``--remap effort_commands:=/replay/effort_commands`` for ROS remaps (and ``rclpy.init``
+    would apply them)."""
+    argv = list(argv)
+    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    return argv[1:cut], argv[:1] + argv[cut:]
+
+
 def ros_args_error(argv) -> str | None:
     """Why rcl refuses the command line ``argv`` (a missing or malformed params file, a bad remap
     or ``-p`` rule, an unknown ROS argument, an argument outside ``--ros-args``), in one line; None
-    if it is fine. Checked before ``rclpy.init``, which would raise a traceback instead."""
+    if it is fine (rclpy's ``remove_ros_args`` decides). Checked before ``rclpy.init``, which would
+    raise a traceback instead."""
     from rclpy.utilities import remove_ros_args
 
     try:
@@ -67,7 +82,7 @@ def run_node(make_node, argv=None, help_text=None, name='node') -> int:
     keyed to another node) are logged as warnings.
     """
     argv = list(sys.argv if argv is None else argv)
-    own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    own, _ros = split_arguments(argv)
     if '-h' in own or '--help' in own:
         try:
             print(help_text() if callable(help_text) else (help_text or f'{name}: a robot_dynamics node'))

@@ -190,7 +190,7 @@ def test_help_is_plain_text(command_lines):
     proc = command_lines['help']
     assert proc.returncode == 0 and 'Parameters' in proc.stdout, proc.stderr
     texts = [proc.stdout, torque_controller.make_help(), setpoint_generator.node_help(),
-             mcap_recorder._param_help(), bag_player._param_help()]
+             mcap_recorder._param_help(), bag_player.node_help()]
     for text in texts:
         for markup in ('``', ':class:', ':mod:', ':func:', ':meth:'):
             assert markup not in text, (markup, text)

@@ -19,7 +19,7 @@ from robot_dynamics.ros.params import Range, Type, _node_pattern, plain
 
 TABLES = {'torque_controller': torque_controller.SPECS, 'simulated_plant': simulated_plant.SPECS,
           'setpoint_generator': setpoint_generator.SPECS, 'mcap_recorder': mcap_recorder._specs(),
-          'bag_player': bag_player._specs()}
+          'bag_player': bag_player.SPECS}
 SCALARS = [(node, s) for node, specs in TABLES.items() for s in specs
            if s.type in (Type.DOUBLE, Type.INTEGER)]
 
