@@ -44,7 +44,7 @@ def bench_identify(minutes, keep=None):
     import robot_dynamics as rd
     from robot_dynamics.analysis.dynamics import inverse_dynamics_batch
     from robot_dynamics.analysis.synthetic import write_run_bag
-    from robot_dynamics.identification.cli import run_identify
+    from robot_dynamics.cli.identify import run_identify
     from robot_dynamics.identification.identify import Options
     from robot_dynamics.paths import example_robot_urdf
     from robot_dynamics.trajectory.fourier import FourierSeries, at_rest_coefficients

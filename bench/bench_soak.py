@@ -2,7 +2,7 @@
 """Soak: the real-time loop and a recorder for 10 minutes (issue 16), as four processes:
 ``simulated_plant`` (realtime, 1 kHz, UR5e), ``torque_controller`` (computed torque, 10 rad/s:
 see ``soak.KP``), ``setpoint_generator`` (the UR5e tour, looping) and ``mcap_recorder``
-(joint_states, effort_commands, controller_state, /diagnostics). The harness is :mod:`robot_dynamics.soak`
+(joint_states, effort_commands, controller_state, /diagnostics). The harness is :mod:`robot_dynamics.apps.soak`
 (``test/integration/test_soak.py`` runs it for 60 s).
 
 Every ``--interval`` s: RSS (``/proc/PID/status`` VmRSS) and CPU share (``/proc/PID/stat``
@@ -31,7 +31,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checkout
 
-from robot_dynamics import soak  # noqa: E402
+from robot_dynamics.apps import soak  # noqa: E402
 
 
 def main(argv=None) -> int:

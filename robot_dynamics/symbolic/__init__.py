@@ -3,7 +3,7 @@
 ``derive(model, simplify=False)`` returns a :class:`~robot_dynamics.symbolic.derivation.Derivation`
 (D, Christoffel symbols, C, P, g, τ as SymPy expressions); the printers in
 :mod:`robot_dynamics.symbolic.printers` write it as text, LaTeX, Python/NumPy or JSON;
-``robot-dynamics derive`` (:mod:`robot_dynamics.symbolic.cli`) is the command line.
+``robot-dynamics derive`` (:mod:`robot_dynamics.cli.derive`) is the command line.
 :mod:`robot_dynamics.model.expressions` (the model layer) parses the expressions a DH file may give
 for a field; this layer builds on the model, never the reverse.
 

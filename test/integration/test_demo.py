@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from robot_dynamics import demo
+from robot_dynamics.apps import demo
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.testing import executable
 

@@ -14,7 +14,7 @@ import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
-from robot_dynamics import launcher
+from robot_dynamics.apps import launcher
 from robot_dynamics.paths import ament_prefix, dds_profile, launch_dir, share_dir
 from robot_dynamics.testing import executable
 

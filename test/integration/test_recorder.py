@@ -233,7 +233,7 @@ def test_disk_full_stops_with_one_line_and_a_readable_bag(launch, probe, small_d
     from rosbags.rosbag2 import Reader as RosbagsReader
     from rosbags.typesys import Stores, get_typestore
 
-    from robot_dynamics.bag.cli import main as bag_main
+    from robot_dynamics.cli.bag import main as bag_main
     out = small_disk / 'run'
     rec = start_recorder(launch, out, 'effort_commands', '--compression', 'none',
                          '--chunk-size', '65536', '--chunk-interval', '0')

@@ -1,6 +1,6 @@
 """A short soak (issue 16): the real-time loop (simulated_plant at 1 kHz, UR5e, computed torque,
 the tour looping) and the recorder as four processes for 60 s, sampled every 10 s
-(robot_dynamics.soak; the 10-minute run is bench/bench_soak.py, `make bench`).
+(robot_dynamics.apps.soak; the 10-minute run is bench/bench_soak.py, `make bench`).
 
 Asserted: every process alive at every sample and at the end, no plant fault, every
 joint_states / effort_commands value in the bag finite, no message lost on the reliable topics
@@ -15,7 +15,7 @@ by 3 x that per kept item). After 20 s the allocator has warmed up: in the runs 
 grew more than 1.7 MB from its 10 s sample on (the recorder; the nodes < 0.7 MB in 10 minutes).
 No timing is asserted: the on-time share, jitter and compute times are printed (the shared VM's,
 not the code's)."""
-from robot_dynamics import soak
+from robot_dynamics.apps import soak
 
 GROWTH_FROM, MAX_GROWTH = 20.0, 5 * 2**20
 

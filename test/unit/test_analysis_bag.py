@@ -13,8 +13,8 @@ import pytest
 
 from robot_dynamics import load_model
 from robot_dynamics.analysis import analyze_bag, compare_reports, write_run_bag
-from robot_dynamics.analysis.cli import main as analyze_main
 from robot_dynamics.bag.errors import MissingTopicsError, NotABagError
+from robot_dynamics.cli.analyze import main as analyze_main
 
 DT_NS = 1_000_000
 EPOCH = 1_750_000_000_000_000_000

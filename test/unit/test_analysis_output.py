@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robot_dynamics.analysis import write_run_bag
-from robot_dynamics.analysis.cli import main as analyze_main
+from robot_dynamics.cli.analyze import main as analyze_main
 
 DT_NS = 1_000_000
 EPOCH = 1_750_000_000_000_000_000

@@ -12,9 +12,9 @@ from std_msgs.msg import String
 
 from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag.check import check_bag
-from robot_dynamics.bag.cli import main as bag_main
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.cli.bag import main as bag_main
 
 T0 = 1_700_000_000_000_000_000
 JS = 'sensor_msgs/msg/JointState'
@@ -79,8 +79,8 @@ def test_chunk_that_does_not_decompress_is_a_finding_not_a_crash(good, tmp_path,
     """64 flipped bytes in a zstd chunk: zstd itself refuses the data (not only the CRC)."""
     import zstandard
 
-    from robot_dynamics.analysis.cli import main as analyze_main
     from robot_dynamics.bag.errors import BagError
+    from robot_dynamics.cli.analyze import main as analyze_main
     bad = copy(good, tmp_path, 'zbad')
     with open_bag(bad) as b:
         c = b.files[0].chunks[4]

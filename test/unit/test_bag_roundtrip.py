@@ -21,9 +21,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag.check import check_bag
-from robot_dynamics.bag.cli import main as bag_main
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.cli.bag import main as bag_main
 from robot_dynamics.ros.serialization import decoded, write_message
 
 T0 = 1_750_000_000_000_000_000

@@ -8,10 +8,10 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from robot_dynamics.bag.check import check_bag
-from robot_dynamics.bag.cli import main as bag_main
 from robot_dynamics.bag.errors import NotABagError
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.bag.writer import BagWriter
+from robot_dynamics.cli.bag import main as bag_main
 
 T0 = 1_700_000_000_000_000_000
 

@@ -59,8 +59,8 @@ def test_a_runtime_failure_is_one_line_and_exit_1(capsys, argv, reason):
 
 
 def test_a_multi_line_reason_is_folded_into_one_line(capsys, monkeypatch):
+    from robot_dynamics.cli import derive as cli
     from robot_dynamics.exceptions import RobotDynamicsError
-    from robot_dynamics.symbolic import cli
 
     def fail(*args, **kwargs):
         raise RobotDynamicsError('first line\nsecond line')

@@ -219,8 +219,8 @@ def test_fourier_segment_is_played_and_checked():
 def test_demo_loop_parts_identify_the_plant_and_track_better(tmp_path):
     """demo --identify's parts on the 3-joint arm: a plant with a payload and friction, computed
     torque with the nominal model on an excitation, the bag identified, the tour tracked better."""
-    from robot_dynamics.identification.cli import run_identify
-    from robot_dynamics.identification.demo_loop import plant_model, run_loop, tracking_rms, write_bag
+    from robot_dynamics.apps.identify_demo import plant_model, run_loop, tracking_rms, write_bag
+    from robot_dynamics.cli.identify import run_identify
     from robot_dynamics.trajectory import build_trajectory
     nominal = rd.load_model(THREE_JOINT)
     plant = plant_model(nominal, 1.0, (0.0, 0.0, 0.05), (2.0, 1.5, 0.5))

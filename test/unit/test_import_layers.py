@@ -35,10 +35,8 @@ LAYERS = {
     'nodes': ('robot_dynamics.nodes',),
     'testing': ('robot_dynamics.testing',),
     # the command lines and the apps (they start, watch and report on nodes)
-    'cli': ('robot_dynamics.cli', 'robot_dynamics.bag.cli', 'robot_dynamics.analysis.cli',
-            'robot_dynamics.symbolic.cli', 'robot_dynamics.identification.cli'),
-    'apps': ('robot_dynamics.demo', 'robot_dynamics.launcher', 'robot_dynamics.lessons',
-             'robot_dynamics.soak', 'robot_dynamics.identification.demo_loop'),
+    'cli': ('robot_dynamics.cli',),
+    'apps': ('robot_dynamics.apps',),
 }
 PURE = {'base', 'model', 'symbolic', 'trajectory', 'control', 'sim', 'bag', 'analysis', 'identification'}
 # layer -> the layers it may import (its own layer always)

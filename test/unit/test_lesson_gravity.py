@@ -14,7 +14,7 @@ import pytest
 from scipy.optimize import brentq
 
 import robot_dynamics as rd
-from robot_dynamics.lessons.gravity import main, pd_equilibrium, run_lesson
+from robot_dynamics.apps.lessons.gravity import main, pd_equilibrium, run_lesson
 
 
 @pytest.fixture(scope='module')

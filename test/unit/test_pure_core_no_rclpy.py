@@ -11,7 +11,8 @@ not loaded anyway (a ``try: import rclpy`` fallback would pass the first check a
 
 ROS-side modules, allowed to use rclpy: ``robot_dynamics.ros`` (glue, incl. rclpy's
 (de)serialiser for bags, ``ros.serialization``), ``robot_dynamics.nodes`` (thin nodes),
-``robot_dynamics.apps`` (demo, launcher, soak: they start and watch nodes) and
+``robot_dynamics.apps.demo`` and ``robot_dynamics.apps.soak`` (apps that start and watch nodes;
+the other apps, the launcher, the lessons and the identification demo, are checked too) and
 ``robot_dynamics.testing`` (the test helpers' RosProbe). See README "Architecture".
 """
 from __future__ import annotations
@@ -30,7 +31,7 @@ import robot_dynamics
 REPO = Path(__file__).resolve().parents[2]
 # subpackages and modules that are ROS glue by design
 ROS_SIDE = ('robot_dynamics.ros', 'robot_dynamics.nodes', 'robot_dynamics.testing',
-            'robot_dynamics.demo', 'robot_dynamics.soak')
+            'robot_dynamics.apps.demo', 'robot_dynamics.apps.soak')
 # Modules of the pure core that may need rclpy at import time, each with its reason. Keep it
 # empty: what needs rclpy (message objects in and out of bags) lives in robot_dynamics.ros.
 EXEMPT: dict[str, str] = {}

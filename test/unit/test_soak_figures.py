@@ -1,4 +1,4 @@
-"""The soak harness's pure parts (robot_dynamics.soak): /proc parsing, the process tree, the
+"""The soak harness's pure parts (robot_dynamics.apps.soak): /proc parsing, the process tree, the
 figures from the samples and the verdicts. The run itself is test/integration/test_soak.py."""
 import math
 import os
@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from robot_dynamics import soak
+from robot_dynamics.apps import soak
 
 # the text of /proc/PID/stat for a command named "a) b (c" (spaces and parentheses in it)
 STAT = ('4242 (a) b (c) S 17 4242 4242 0 -1 4194560 1000 0 0 0 '

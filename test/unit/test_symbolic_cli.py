@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import robot_dynamics as rd
+from robot_dynamics.cli.derive import main
 from robot_dynamics.cli.main import main as dispatcher
-from robot_dynamics.symbolic.cli import main
 
 
 def run(capsys, *argv):

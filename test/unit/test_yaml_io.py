@@ -95,7 +95,7 @@ def test_not_yaml_is_one_line_with_position():
 
 
 def test_readers_use_the_bounded_loader(tmp_path):
-    from robot_dynamics.launcher import LaunchError, load_launch_file
+    from robot_dynamics.apps.launcher import LaunchError, load_launch_file
     from robot_dynamics.model.dh import load_dh_file
     from robot_dynamics.trajectory.plan import TrajectoryError, load_trajectory
     bomb = tmp_path / 'bomb.yaml'

@@ -811,7 +811,7 @@ def build_parser():
                     'FASTDDS_DEFAULT_PROFILES_FILE is used as it is; what is unset is filled in to keep DDS on '
                     'this machine (a private ROS_DOMAIN_ID, LOCALHOST, the shipped loopback profile); '
                     '--no-localhost and --no-private-domain leave them to the environment.',
-        epilog='Format: doc/demo.md, or `python -c "import robot_dynamics.launcher as l; print(l.__doc__)"`. '
+        epilog='Format: doc/demo.md, or `python -c "import robot_dynamics.apps.launcher as l; print(l.__doc__)"`. '
                'Examples: robot-dynamics launch robot_dynamics ur5e_loop.launch.yaml law:=pd_gravity; '
                'robot-dynamics launch launch/ur5e_loop.launch.yaml --duration 30')
     parser.add_argument('file', help='the launch file (a path), or PACKAGE followed by the file name')

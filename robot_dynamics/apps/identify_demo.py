@@ -123,8 +123,8 @@ def build_parser():
 def main(argv=None) -> int:
     o = build_parser().parse_args(argv)
     stream = sys.stdout
+    from robot_dynamics.cli.identify import run_identify
     from robot_dynamics.exceptions import RobotDynamicsError
-    from robot_dynamics.identification.cli import run_identify
     from robot_dynamics.identification.identify import Options
     from robot_dynamics.identification.parameters import IdentificationError
     from robot_dynamics.model.loader import model_and_source

@@ -16,7 +16,7 @@ rest at q₀ to a constant setpoint q_d. At rest q̇ = q̈ = 0, so
 :func:`run_lesson` simulates both and solves the equilibrium equation independently
 (:func:`pd_equilibrium`); :func:`plot_lesson` draws them side by side with e_ss marked;
 :func:`main` is ``robot-dynamics demo --lesson gravity`` (also ``python -m
-robot_dynamics.lessons.gravity``). Works for any model (one setpoint per joint); the lesson's
+robot_dynamics.apps.lessons.gravity``). Works for any model (one setpoint per joint); the lesson's
 numbers are for the single link. No rclpy here.
 """
 from __future__ import annotations
