@@ -6,10 +6,15 @@ model's order. No rclpy here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robot_dynamics.identification.parameters import IdentificationError
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 JOINT_STATES = 'joint_states'
 
@@ -24,7 +29,7 @@ class JointData:
     tau: np.ndarray
 
 
-def read_joint_states(path, model) -> JointData:
+def read_joint_states(path: str | Path, model: RobotModel) -> JointData:
     from robot_dynamics.analysis.run import joint_table
     from robot_dynamics.bag import open_bag
     from robot_dynamics.bag.errors import BagError

@@ -18,11 +18,16 @@ base parameter and the count that they do identify is said. No rclpy here.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robot_dynamics.analysis.metrics import shifted  # noqa: F401  (re-exported: est.shifted)
 from robot_dynamics.identification.parameters import IdentificationError, Regressor
+
+if TYPE_CHECKING:
+    from robot_dynamics.identification.parameters import BaseParameters
 
 BLOCK = 4096                     # states per regressor block
 DEFAULT_MAX_CONDITION = 1e7      # column-scaled condition number above which the data are refused
@@ -41,7 +46,8 @@ class Normal:
 
 
 
-def accumulate(regressor: Regressor, base, q, qd, qdd, taus: dict, block=BLOCK) -> Normal:
+def accumulate(regressor: Regressor, base: BaseParameters, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+               taus: dict, block: int = BLOCK) -> Normal:
     """Sum the normal equations over the samples. ``taus``: {effort lag L: (N, n) torque that acted
     on row k}; a row with a NaN in its state or in any of the torques is left out."""
     lags = tuple(taus)
@@ -103,7 +109,7 @@ def _residual(G_j, b_j, t_j, theta):
     return np.maximum(t_j - 2.0 * b_j @ theta + np.einsum('r,jrs,s->j', theta, G_j, theta), 0.0)
 
 
-def solve(normal: Normal, theta_b_nominal, *, weighted=True, max_condition=DEFAULT_MAX_CONDITION,
+def solve(normal: Normal, theta_b_nominal: ArrayLike, *, weighted=True, max_condition=DEFAULT_MAX_CONDITION,
           lag=None, names=None) -> Estimate:
     """The (weighted) least-squares estimate; ``lag`` None picks the effort lag with the smallest
     OLS residual among ``normal.lags``. Raises IdentificationError when the data do not excite

@@ -14,12 +14,18 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import yaml
+from numpy.typing import ArrayLike
 
 from robot_dynamics.identification.parameters import FRICTION_KINDS, Regressor, base_parameters, layout_of
 from robot_dynamics.trajectory.fourier import FourierSeries, at_rest_coefficients
+
+if TYPE_CHECKING:
+    from robot_dynamics.identification.parameters import BaseParameters, ParameterLayout
+    from robot_dynamics.model.robot_model import RobotModel
 
 OBJECTIVE_SAMPLES = 80          # times of the period in the stacked regressor
 CONSTRAINT_SAMPLES = 120        # times of the period where the limits are imposed
@@ -97,14 +103,15 @@ def _at_rest_map(K):
     return T
 
 
-def condition_of(model, base, layout, q, qd, qdd) -> float:
+def condition_of(model: RobotModel, base: BaseParameters, layout: ParameterLayout, q: ArrayLike,
+                 qd: ArrayLike, qdd: ArrayLike) -> float:
     Y = Regressor(model, layout)(q, qd, qdd)[:, :, base.independent]
     Y = Y.reshape(-1, base.count)
     s = np.linalg.svd(Y, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
-def default_center(model):
+def default_center(model: RobotModel) -> np.ndarray:
     from robot_dynamics.trajectory.tour import choose_trajectory
     try:
         spec, _src = choose_trajectory(model)
@@ -117,7 +124,7 @@ def default_center(model):
     return np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
 
 
-def design_excitation(model, *, harmonics=5, base_frequency=0.1, center=None, max_velocity=None,
+def design_excitation(model: RobotModel, *, harmonics=5, base_frequency=0.1, center=None, max_velocity=None,
                       max_acceleration=3.0, swing=None, friction=FRICTION_KINDS, seed=0, max_seconds=45.0,
                       max_iterations=200) -> Excitation:
     from scipy.optimize import minimize
@@ -214,7 +221,8 @@ def design_excitation(model, *, harmonics=5, base_frequency=0.1, center=None, ma
                       peaks=(v, acc, qmin, qmax))
 
 
-def tour_condition(model, friction=FRICTION_KINDS, rate=100.0):
+def tour_condition(model: RobotModel, friction=FRICTION_KINDS,
+                   rate: float = 100.0) -> tuple[float, str] | None:
     """(cond(Y_b) over the demo's tour of the model, where the tour came from), or None."""
     from robot_dynamics.trajectory import build_trajectory
     from robot_dynamics.trajectory.tour import choose_trajectory

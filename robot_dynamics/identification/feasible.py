@@ -31,14 +31,19 @@ set to 0 first. c_θ are per-parameter scales (the link's mass and inertia). No 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from robot_dynamics.identification.parameters import BaseParameters, ParameterLayout
 
 DEFAULT_REGULARISATION = 1e-8
 BASIS = None          # the 10 constant matrices P_i with J = Σ θ_i P_i (filled on first use)
 
 
-def pseudo_inertia(pi10) -> np.ndarray:
+def pseudo_inertia(pi10: ArrayLike) -> np.ndarray:
     """J (4, 4) of Pinocchio's dynamic parameters [m, mc, Ixx, Ixy, Iyy, Ixz, Iyz, Izz] (about the origin)."""
     m, hx, hy, hz, xx, xy, yy, xz, yz, zz = pi10
     Ib = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
@@ -50,14 +55,14 @@ def pseudo_inertia(pi10) -> np.ndarray:
     return J
 
 
-def from_pseudo_inertia(J) -> np.ndarray:
+def from_pseudo_inertia(J: np.ndarray) -> np.ndarray:
     S = J[:3, :3]
     Ib = np.trace(S) * np.eye(3) - S
     return np.array([J[3, 3], J[0, 3], J[1, 3], J[2, 3],
                      Ib[0, 0], Ib[0, 1], Ib[1, 1], Ib[0, 2], Ib[1, 2], Ib[2, 2]])
 
 
-def is_physical(pi10, rtol=1e-9) -> bool:
+def is_physical(pi10: ArrayLike, rtol: float = 1e-9) -> bool:
     """m > 0 and the inertia about the COM symmetric positive definite with the triangle inequalities."""
     m = pi10[0]
     if not m > 0:
@@ -71,7 +76,7 @@ def is_physical(pi10, rtol=1e-9) -> bool:
     return bool(lam[0] > -tol and lam[0] + lam[1] >= lam[2] - tol)
 
 
-def all_physical(layout, theta) -> bool:
+def all_physical(layout: ParameterLayout, theta: ArrayLike) -> bool:
     """Every link physical and every friction term >= 0."""
     n = layout.n
     return (all(is_physical(theta[10 * k:10 * k + 10]) for k in range(n))
@@ -249,7 +254,8 @@ def _barrier(theta, n, nf):
     return val, g, H
 
 
-def feasible_parameters(layout, base, theta_b, theta_nom, *, std=None, regularisation=DEFAULT_REGULARISATION,
+def feasible_parameters(layout: ParameterLayout, base: BaseParameters, theta_b: ArrayLike,
+                        theta_nom: ArrayLike, *, std=None, regularisation=DEFAULT_REGULARISATION,
                         t_final=None) -> FeasibleResult:
     n, nf = layout.n, len(layout.friction) * layout.n
     theta_nom = np.asarray(theta_nom, float)

@@ -16,8 +16,10 @@ No rclpy here.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robot_dynamics.identification import estimate as est
 from robot_dynamics.identification.feasible import DEFAULT_REGULARISATION, feasible_parameters
@@ -31,6 +33,9 @@ from robot_dynamics.identification.parameters import (
     model_parameters,
     with_parameters,
 )
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 LAGS = (0, 1, 2, 3)
 SHIFT_ROWS = 50_000           # rows that decide the q̈ timing (the whole run decides the parameters)
@@ -62,7 +67,7 @@ class Options:
         return w, p
 
 
-def derivatives(t, q, qd, options: Options):
+def derivatives(t: ArrayLike, q: ArrayLike, qd: ArrayLike, options: Options):
     """(q̇, q̈, description). q̇ is taken as given unless it is missing (NaN) or qdd_from='position'."""
     from robot_dynamics.analysis.metrics import savgol_derivative
     t = np.asarray(t, float)
@@ -114,7 +119,8 @@ class Identification:
         return Regressor(self.nominal, self.layout)(q, qd, qdd) @ th
 
 
-def identify_samples(model, q, qd, qdd, tau, options: Options = None, *, taus=None,
+def identify_samples(model: RobotModel, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, tau: ArrayLike,
+                     options: Options | None = None, *, taus: dict | None = None,
                      prepared=None) -> Identification:
     """Identify from aligned (N, n) arrays in ``model.joint_names`` order. ``tau[k]`` is the torque
     reported with state k; the effort lag L pairs state k with tau[k + L]. ``taus`` ({lag: (N, n)})
@@ -160,7 +166,8 @@ def _ols_rms(normal):
     return best
 
 
-def identify_run(model, t, q, qd, tau, options: Options = None) -> Identification:
+def identify_run(model: RobotModel, t: ArrayLike, q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+                 options: Options | None = None) -> Identification:
     """Identify from a recorded run: derivatives, down-sampling, then :func:`identify_samples`."""
     options = options or Options()
     q, tau = np.asarray(q, float), np.asarray(tau, float)

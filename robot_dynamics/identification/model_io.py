@@ -15,11 +15,15 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import yaml
 
 from robot_dynamics.identification.parameters import IdentificationError
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 
 def _f(x) -> float:
@@ -39,7 +43,7 @@ def _inertia_fields(I):
             'ixz': _f(M[0, 2]), 'iyz': _f(M[1, 2])}
 
 
-def dh_mapping(model) -> dict:
+def dh_mapping(model: RobotModel) -> dict:
     """The DH model file (a mapping) of a RobotModel built from a DH table, with its current
     inertias, damping, friction and armature."""
     import pinocchio as pin
@@ -73,7 +77,7 @@ def dh_mapping(model) -> dict:
     return out
 
 
-def write_dh(model, path, header='') -> Path:
+def write_dh(model: RobotModel, path: str | Path, header: str = '') -> Path:
     path = Path(path)
     text = yaml.safe_dump(dh_mapping(model), sort_keys=False, default_flow_style=None, width=110)
     lines = ''.join(f'# {line}\n' if line else '#\n' for line in header.splitlines())
@@ -81,7 +85,7 @@ def write_dh(model, path, header='') -> Path:
     return path
 
 
-def urdf_text(model) -> str:
+def urdf_text(model: RobotModel) -> str:
     """The model's URDF with its current inertias, damping, friction and armature."""
     if model.urdf_xml is None:
         raise IdentificationError(f'{model.name} was not built from a URDF')
@@ -138,7 +142,7 @@ def urdf_text(model) -> str:
     return ET.tostring(root, encoding='unicode') + '\n'
 
 
-def write_identified(model, out_dir, header='') -> Path:
+def write_identified(model: RobotModel, out_dir: str | Path, header: str = '') -> Path:
     """``out_dir/identified.yaml`` (DH) or ``out_dir/identified.urdf`` (URDF): the path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -17,8 +17,13 @@ Y θ = Y₁ θ_b for every state. No rclpy here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 INERTIAL_NAMES = ('m', 'mx', 'my', 'mz', 'Ixx', 'Ixy', 'Iyy', 'Ixz', 'Iyz', 'Izz')
 FRICTION_KINDS = ('viscous', 'coulomb', 'armature')
@@ -55,7 +60,7 @@ class ParameterLayout:
         return slice(10 * self.n + i * self.n, 10 * self.n + (i + 1) * self.n)
 
 
-def layout_of(model, friction=FRICTION_KINDS) -> ParameterLayout:
+def layout_of(model: RobotModel, friction=FRICTION_KINDS) -> ParameterLayout:
     unknown = [f for f in friction if f not in FRICTION_KINDS]
     if unknown:
         raise IdentificationError(f'unknown friction term(s) {unknown}; choose among '
@@ -66,7 +71,7 @@ def layout_of(model, friction=FRICTION_KINDS) -> ParameterLayout:
                            tuple(f for f in FRICTION_KINDS if f in friction))
 
 
-def model_parameters(model, layout: ParameterLayout) -> np.ndarray:
+def model_parameters(model: RobotModel, layout: ParameterLayout) -> np.ndarray:
     """θ of ``model`` (its inertias, damping, friction and armature) in ``layout``."""
     pm = model.model
     theta = [np.asarray(pm.inertias[j].toDynamicParameters(), float) for j in range(1, pm.njoints)]
@@ -75,7 +80,7 @@ def model_parameters(model, layout: ParameterLayout) -> np.ndarray:
     return np.concatenate(theta)
 
 
-def with_parameters(model, layout: ParameterLayout, theta):
+def with_parameters(model: RobotModel, layout: ParameterLayout, theta: ArrayLike) -> RobotModel:
     """A copy of ``model`` with the parameters θ (inertias, and the friction terms the layout holds)."""
     import pinocchio as pin
     theta = np.asarray(theta, float)
@@ -173,7 +178,8 @@ def _combination_name(row, names, top=4) -> str:
     return text
 
 
-def base_parameters(model, layout: ParameterLayout, tolerance=DEFAULT_QR_TOLERANCE, seed=0) -> BaseParameters:
+def base_parameters(model: RobotModel, layout: ParameterLayout, tolerance: float = DEFAULT_QR_TOLERANCE,
+                    seed: int = 0) -> BaseParameters:
     """Gautier's numerical base parameters from Y at random states (positions within the limits
     where finite, speeds and accelerations of order 1)."""
     from scipy.linalg import qr

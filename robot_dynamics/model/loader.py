@@ -6,9 +6,11 @@ import math
 import re
 import warnings
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from robot_dynamics.exceptions import GripperJointsWarning, ModelLoadError
 from robot_dynamics.model import dh as dhmod
@@ -34,7 +36,7 @@ DH_SUFFIXES = ('.yaml', '.yml')
 URDF_SUFFIXES = ('.urdf', '.xml')
 
 
-def bundled_models() -> dict:
+def bundled_models() -> dict[str, Path]:
     """Bundled model names → files under ``config/robots``."""
     found = {}
     for p in sorted(robots_dir().iterdir()):
@@ -43,7 +45,8 @@ def bundled_models() -> dict:
     return found
 
 
-def load_model(source, *, joints=None, tool_frame=None, gravity=None) -> RobotModel:
+def load_model(source: str | Path, *, joints: Sequence[str] | None = None, tool_frame: str | None = None,
+               gravity: ArrayLike | None = None) -> RobotModel:
     """Build a :class:`RobotModel`.
 
     Args:

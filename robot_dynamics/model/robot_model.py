@@ -25,12 +25,23 @@ import math
 import operator
 from dataclasses import dataclass
 from functools import partial
+from typing import TYPE_CHECKING, Sequence, Union
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from robot_dynamics.exceptions import UnknownLink
 from robot_dynamics.model.batch import DEFAULT_THREADS, DynamicsPool
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.lagrange import TextbookDynamics
+    from robot_dynamics.model.newton_euler import JointLoads
+
+# a link: its name, its 1-based index along the chain, or None for the tool frame
+Link = Union[str, int, None]
+# Jacobian rows of the singularity measures: 'linear', 'angular', 'all', row indices, or None
+Rows = Union[str, Sequence[int], None]
 
 # module-level aliases: a global lookup is cheaper than two attribute lookups on the hot path
 _rnea = pin.rnea
@@ -45,7 +56,7 @@ JACOBIAN_FRAMES = {'local_world_aligned': pin.LOCAL_WORLD_ALIGNED, 'local': pin.
 TASK_ROWS = {'linear': [0, 1, 2], 'angular': [3, 4, 5], 'all': [0, 1, 2, 3, 4, 5]}
 
 
-def skew(v) -> np.ndarray:
+def skew(v: ArrayLike) -> np.ndarray:
     """[v]×, so that skew(a) @ b = a × b."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -178,7 +189,7 @@ class RobotModel:
         return np.array(self.model.gravity.linear)
 
     @gravity.setter
-    def gravity(self, value):
+    def gravity(self, value: ArrayLike) -> None:
         try:
             g = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -188,11 +199,11 @@ class RobotModel:
         self.model.gravity = pin.Motion(g, np.zeros(3))
 
     @property
-    def frame_names(self) -> tuple:
+    def frame_names(self) -> tuple[str, ...]:
         """Every frame a Jacobian or pose can be asked of (links, tool, URDF fixed frames)."""
         return tuple(self._frame_ids)
 
-    def copy(self) -> 'RobotModel':
+    def copy(self) -> RobotModel:
         """An independent model (own ``pin.Model`` and ``pin.Data``), e.g. for another thread."""
         new = RobotModel(self.model.copy(), name=self.name, link_names=self.link_names,
                          tool_frame=self.tool_frame, limits=self.limits, source=self.source,
@@ -201,7 +212,7 @@ class RobotModel:
         return new
 
     def scaled(self, mass_scale: float = 1.0, payload_mass: float = 0.0,
-               payload_com=(0.0, 0.0, 0.0)) -> 'RobotModel':
+               payload_com: ArrayLike = (0.0, 0.0, 0.0)) -> RobotModel:
         """A copy with every link's mass and rotational inertia scaled by ``mass_scale`` and a
         point mass ``payload_mass`` (kg) at ``payload_com`` (m, in the tool frame) added to the
         last link: a deliberately wrong model, for robustness studies."""
@@ -331,7 +342,7 @@ class RobotModel:
     # Every method also takes (N, n) arrays, N samples (a trajectory), and returns the results
     # stacked along a first axis of length N.
 
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """D(q), (n, n), symmetric positive definite, armature included on the diagonal;
         (N, n, n) for (N, n) samples."""
         try:
@@ -347,7 +358,7 @@ class RobotModel:
     def _crba(self, q):
         return pin.crba(self.model, self.data, q)
 
-    def gravity_torque(self, q) -> np.ndarray:
+    def gravity_torque(self, q: ArrayLike) -> np.ndarray:
         """g(q) = ∂P/∂q, (n,): the joint torque that holds the arm at rest at q; (N, n) for
         (N, n) samples."""
         try:
@@ -363,7 +374,7 @@ class RobotModel:
             self._vecs(q=q)
         return g
 
-    def nonlinear_effects(self, q, qd) -> np.ndarray:
+    def nonlinear_effects(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """C(q, q̇) q̇ + g(q), (n,) (no damping or friction); (N, n) for (N, n) samples."""
         try:
             if q.ndim + qd.ndim != 2:
@@ -378,7 +389,7 @@ class RobotModel:
             self._vecs(q=q, qd=qd)
         return h
 
-    def coriolis_matrix(self, q, qd) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """C(q, q̇), (n, n), in the Christoffel form: C[k, j] = Σ_i c_ijk q̇_i with
         c_ijk = ½(∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k), so Ḋ − 2C is skew-symmetric;
         (N, n, n) for (N, n) samples.
@@ -395,16 +406,17 @@ class RobotModel:
         _, dtau_dv, _ = pin.computeRNEADerivatives(self.model, self.data, q, qd, self._zeros)
         return 0.5 * dtau_dv
 
-    def coriolis_torque(self, q, qd) -> np.ndarray:
+    def coriolis_torque(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """C(q, q̇) q̇, (n,) or (N, n): the Coriolis and centrifugal torque."""
         return self.nonlinear_effects(q, qd) - self.gravity_torque(q)
 
-    def joint_friction_torque(self, qd) -> np.ndarray:
+    def joint_friction_torque(self, qd: ArrayLike) -> np.ndarray:
         """damping · q̇ + friction · sign(q̇), (n,) or (N, n)."""
         (qd,), _ = self._inputs(qd=qd)
         return self._damping * qd + self._friction * np.sign(qd)
 
-    def inverse_dynamics(self, q, qd=None, qdd=None) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike | None = None,
+                         qdd: ArrayLike | None = None) -> np.ndarray:
         """τ = D(q) q̈ + C(q, q̇) q̇ + g(q) + damping · q̇ + friction · sign(q̇) (RNEA), (n,):
         the torque the actuators must supply. ``qd`` and ``qdd`` default to zero
         (``inverse_dynamics(q)`` = ``gravity_torque(q)``). (N, n) arrays give (N, n) torques."""
@@ -433,7 +445,7 @@ class RobotModel:
             raise ValueError(f'inverse_dynamics: result is not finite ({tau.tolist()})')
         return tau
 
-    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """q̈ = D(q)⁻¹ (τ − C q̇ − g − damping q̇ − friction sign(q̇)) (ABA), (n,): the exact
         inverse of :meth:`inverse_dynamics`; (N, n) for (N, n) samples."""
         try:
@@ -460,14 +472,14 @@ class RobotModel:
             raise ValueError(f'forward_dynamics: result is not finite ({qdd.tolist()})')
         return qdd
 
-    def kinetic_energy(self, q, qd):
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> float | np.ndarray:
         """K = ½ q̇ᵀ D(q) q̇ (J), armature included; (N,) for (N, n) samples."""
         (q, qd), batch = self._inputs(q=q, qd=qd)
         if batch:
             return 0.5 * np.einsum('ki,kij,kj->k', qd, self.mass_matrix(q), qd)
         return 0.5 * float(qd @ self.mass_matrix(q) @ qd)
 
-    def potential_energy(self, q):
+    def potential_energy(self, q: ArrayLike) -> float | np.ndarray:
         """P(q) = −Σ m_i gravityᵀ r_ci (J), zero with every COM at the base origin; (N,) for
         (N, n) samples."""
         q, batch = self._q(q)
@@ -478,13 +490,13 @@ class RobotModel:
     def _potential(self, q):
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
-    def total_energy(self, q, qd):
+    def total_energy(self, q: ArrayLike, qd: ArrayLike) -> float | np.ndarray:
         """K + P (J); (N,) for (N, n) samples."""
         return self.kinetic_energy(q, qd) + self.potential_energy(q)
 
     # --- kinematics -------------------------------------------------------------------------
 
-    def frame_id(self, link=None) -> int:
+    def frame_id(self, link: Link = None) -> int:
         """Pinocchio frame index of a link (name, or 1-based index along the chain), of any
         other frame by name, or of the tool frame when ``link`` is None."""
         if link is None:
@@ -500,7 +512,7 @@ class RobotModel:
             raise UnknownLink(f'unknown link or frame {link!r}; links: {", ".join(self.link_names)}; '
                               f'tool: {self.tool_frame}') from None
 
-    def forward_kinematics(self, q) -> dict:
+    def forward_kinematics(self, q: ArrayLike) -> dict[str, np.ndarray]:
         """Pose (4 × 4 homogeneous, base frame) of every link frame and of the tool frame,
         keyed by name, in chain order; each (N, 4, 4) for (N, n) samples."""
         q, batch = self._q(q)
@@ -516,7 +528,7 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return {n: self.data.oMf[i].homogeneous.copy() for n, i in zip(names, ids)}
 
-    def link_pose(self, q, link=None) -> np.ndarray:
+    def link_pose(self, q: ArrayLike, link: Link = None) -> np.ndarray:
         """Pose (4 × 4, base frame) of one link frame (default: the tool); (N, 4, 4) for (N, n)."""
         fid = self.frame_id(link)
         if type(q) is np.ndarray and q.ndim == 1:
@@ -531,7 +543,8 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[fid].homogeneous.copy()
 
-    def point_position(self, q, link=None, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def point_position(self, q: ArrayLike, link: Link = None,
+                       point: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
         """Base-frame position of a point fixed on a link, given in that link's frame; (N, 3)
         for (N, n) samples."""
         T = self.link_pose(q, link)
@@ -560,7 +573,8 @@ class RobotModel:
                              "frame='local_world_aligned' for the velocity of a point in base axes")
         return rf
 
-    def jacobian(self, q, link=None, point=None, frame='local_world_aligned') -> np.ndarray:
+    def jacobian(self, q: ArrayLike, link: Link = None, point: ArrayLike | None = None,
+                 frame: str = 'local_world_aligned') -> np.ndarray:
         """Geometric Jacobian (6 × n, linear rows first: [v; ω] = J q̇) of a link (name, 1-based
         index, or None for the tool), in one of Pinocchio's reference frames:
 
@@ -599,7 +613,8 @@ class RobotModel:
             J = np.vstack([R.T @ J[:3], R.T @ J[3:]])
         return J
 
-    def jacobian_derivative(self, q, qd, link=None, point=None, frame='local_world_aligned') -> np.ndarray:
+    def jacobian_derivative(self, q: ArrayLike, qd: ArrayLike, link: Link = None,
+                            point: ArrayLike | None = None, frame: str = 'local_world_aligned') -> np.ndarray:
         """J̇(q, q̇) = dJ/dt along the motion, 6 × n, of the same Jacobian as :meth:`jacobian`
         (same ``link``, ``point`` and ``frame``): the task-space acceleration is
         [a; α] = J q̈ + J̇ q̇ (a the acceleration of the point). (N, n) samples give (N, 6, n)."""
@@ -654,7 +669,7 @@ class RobotModel:
                              f'indices 0..5 (0-2 linear, 3-5 angular), got {rows!r}')
         return idx
 
-    def singular_values(self, q, link=None, rows=None) -> np.ndarray:
+    def singular_values(self, q: ArrayLike, link: Link = None, rows: Rows = None) -> np.ndarray:
         """Singular values (descending) of the Jacobian of ``link``'s origin (default: tool),
         restricted to ``rows`` (default: all 6 rows for n ≥ 6 joints, else the linear rows;
         ``'linear'``, ``'angular'``, ``'all'`` or a list of row indices 0..5); (N, k) for (N, n)."""
@@ -662,14 +677,15 @@ class RobotModel:
         J = self.jacobian(q, link)[..., rows, :]
         return np.linalg.svd(J, compute_uv=False)
 
-    def manipulability(self, q, link=None, rows=None):
+    def manipulability(self, q: ArrayLike, link: Link = None, rows: Rows = None) -> float | np.ndarray:
         """Yoshikawa's measure: the product of the singular values of the selected Jacobian
         rows (sqrt(det(J Jᵀ)) for as many rows as joints or fewer). Zero at a singularity.
         (N,) for (N, n) samples."""
         w = np.prod(self.singular_values(q, link, rows), axis=-1)
         return float(w) if w.ndim == 0 else w
 
-    def is_singular(self, q, link=None, rows=None, tol=SINGULAR_TOLERANCE):
+    def is_singular(self, q: ArrayLike, link: Link = None, rows: Rows = None,
+                    tol: float = SINGULAR_TOLERANCE) -> bool | np.ndarray:
         """True when the selected Jacobian loses rank: its smallest singular value (of
         min(rows, n)) is below ``tol`` (m/rad or rad/rad; default 1e-6). (N,) for (N, n)."""
         rows = self._task_rows(rows)
@@ -679,7 +695,7 @@ class RobotModel:
         out = sv[..., k - 1] < tol if sv.shape[-1] >= k else np.ones(sv.shape[:-1], bool)
         return bool(out) if out.ndim == 0 else out
 
-    def static_torques(self, q, wrench, link=None) -> np.ndarray:
+    def static_torques(self, q: ArrayLike, wrench: ArrayLike, link: Link = None) -> np.ndarray:
         """τ = Jᵀ W: the joint torques with which the tool exerts the wrench W = [f; m] on its
         environment (base-frame axes, moment about the origin of ``link``'s frame, default the
         tool). Gravity is not included: add :meth:`gravity_torque` for that. For (N, n) samples
@@ -702,7 +718,8 @@ class RobotModel:
 
     # --- the lecture's route ------------------------------------------------------------------
 
-    def newton_euler(self, q, qd, qdd, tool_wrench=None):
+    def newton_euler(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                     tool_wrench: ArrayLike | None = None) -> JointLoads:
         """The lecture's recursive Newton–Euler algorithm in link frames (outward ω, ω̇, v̇ of
         each link frame and COM; inward f_i, n_i, the force and moment link i−1 exerts on link i),
         τ_i = n_iᵀ z_i (revolute) or f_iᵀ z_i (prismatic): see
@@ -712,7 +729,7 @@ class RobotModel:
         return newton_euler(self, q, qd, qdd, tool_wrench=tool_wrench)
 
     @property
-    def textbook(self):
+    def textbook(self) -> TextbookDynamics:
         """The Euler–Lagrange terms computed the lecture's way (Jacobians of each COM,
         Christoffel symbols, ∂P/∂q), independent of Pinocchio's algorithms: see
         :class:`robot_dynamics.model.lagrange.TextbookDynamics`."""

@@ -40,13 +40,18 @@ import bisect
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.trajectory.profiles import DEFAULT_BLEND_FRACTION, LSPB, ProfileError, Quintic
-from robot_dynamics.trajectory.segments import Hold, Move, Segment, Sine, Step
+from robot_dynamics.trajectory.segments import Hold, Move, Sample, Segment, Sine, Step
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 SEGMENT_TYPES = ('hold', 'step', 'sine', 'trapezoid', 'quintic', 'fourier')
 # the kinds the setpoint generator's flat parameters describe (a fourier series needs a file)
@@ -86,12 +91,12 @@ class JointBounds:
     origin: str = 'limits'
 
     @classmethod
-    def unbounded(cls, n) -> 'JointBounds':
+    def unbounded(cls, n: int) -> JointBounds:
         inf = np.full(n, math.inf)
         return cls(-inf, inf.copy(), inf.copy(), inf.copy(), origin='no limits')
 
     @classmethod
-    def from_model(cls, model, joint_names=None) -> 'JointBounds':
+    def from_model(cls, model: RobotModel, joint_names: Sequence[str] | None = None) -> JointBounds:
         """The position and velocity limits of a :class:`~robot_dynamics.RobotModel` for
         ``joint_names`` (default all, in model order). Raises TrajectoryError for unknown joints."""
         names = list(model.joint_names if joint_names is None else joint_names)
@@ -156,7 +161,7 @@ class Trajectory:
     def starts_list(self):
         return self.start_times.tolist()
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         """(q, q̇, q̈) at trajectory time ``t`` (s): three (n,) arrays. At rest at ``start`` for
         t < 0 and at the last position for t ≥ duration."""
         t = float(t)
@@ -171,7 +176,7 @@ class Trajectory:
         i = self._index(t)
         return self.segments[i].sample(t - self.start_times[i])
 
-    def sample_many(self, times):
+    def sample_many(self, times: ArrayLike) -> Sample:
         """(q, q̇, q̈) as three (m, n) arrays at the m times given."""
         times = np.asarray(times, dtype=float).ravel()
         q = np.empty((times.size, self.dof))
@@ -210,7 +215,7 @@ class Trajectory:
         near = np.abs(grid[:, None] - special[None, :]).min(axis=1) <= 1e-9 if grid.size else grid.astype(bool)
         return np.unique(np.concatenate([grid[~near], special]))
 
-    def peaks(self):
+    def peaks(self) -> tuple[np.ndarray, np.ndarray]:
         """(max |q̇|, max |q̈|) per joint over the whole trajectory (closed form per segment)."""
         v = np.zeros(self.dof)
         a = np.zeros(self.dof)
@@ -364,8 +369,9 @@ def _merge_bounds(base: JointBounds, overrides, names, source) -> JointBounds:
                        origin=f'{base.origin} + limits of {source}')
 
 
-def build_trajectory(spec, *, joint_names=None, model=None, bounds=None, source='<trajectory>',
-                     resolve_paths_from=None) -> Trajectory:
+def build_trajectory(spec: dict, *, joint_names: Sequence[str] | None = None, model: RobotModel | None = None,
+                     bounds: JointBounds | None = None, source: str = '<trajectory>',
+                     resolve_paths_from: str | Path | None = None) -> Trajectory:
     """Build and check a :class:`Trajectory` from a spec mapping (format: module docstring).
 
     Args:
@@ -573,7 +579,8 @@ def _fourier_segment(raw, q, n, names, where):
     return Fourier(q, a, b, f, periods, name=raw.get('name'))
 
 
-def load_trajectory(path, *, joint_names=None, model=None, bounds=None) -> Trajectory:
+def load_trajectory(path: str | Path, *, joint_names: Sequence[str] | None = None,
+                    model: RobotModel | None = None, bounds: JointBounds | None = None) -> Trajectory:
     """Read a trajectory YAML file (format: module docstring) and build it."""
     p = Path(path)
     try:
@@ -585,7 +592,7 @@ def load_trajectory(path, *, joint_names=None, model=None, bounds=None) -> Traje
     return build_trajectory(spec, joint_names=joint_names, model=model, bounds=bounds, source=str(p))
 
 
-def spec_from_parameters(values: dict, joint_names) -> dict:
+def spec_from_parameters(values: dict, joint_names: Sequence[str]) -> dict:
     """The spec that the setpoint generator's flat parameters describe (one kind of trajectory).
 
     ``values`` keys: ``trajectory_type`` (hold, step, sine, trapezoid, quintic), ``start``,

@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from robot_dynamics.trajectory.segments import Sample
+
 
 class PlanSampler:
     """Interpolate a plan of m ≥ 1 points for n joints.
@@ -102,7 +104,7 @@ class PlanSampler:
         return c
 
     @classmethod
-    def from_message(cls, msg) -> 'PlanSampler':
+    def from_message(cls, msg) -> PlanSampler:
         """From a trajectory_msgs/JointTrajectory (or anything with its fields)."""
         pts = msg.points
         if not pts:
@@ -115,7 +117,7 @@ class PlanSampler:
         return cls(times, q, v, a, joint_names=list(msg.joint_names),
                    origin_ns=stamp.sec * 1_000_000_000 + stamp.nanosec)
 
-    def sample(self, t):
+    def sample(self, t: float) -> Sample:
         """(q, q̇, q̈) at plan time ``t`` (s): three (n,) arrays."""
         t = float(t)
         if not math.isfinite(t):
@@ -132,7 +134,7 @@ class PlanSampler:
         qdd = 2 * c[2] + x * (6 * c[3] + x * (12 * c[4] + x * 20 * c[5]))
         return q, qd, qdd
 
-    def sample_at_stamp(self, stamp_ns: int):
+    def sample_at_stamp(self, stamp_ns: int) -> Sample:
         """(q, q̇, q̈) at the clock time ``stamp_ns`` (needs ``origin_ns``)."""
         if self.origin_ns is None:
             raise ValueError('this plan has no origin stamp')

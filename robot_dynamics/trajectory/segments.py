@@ -14,8 +14,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robot_dynamics.trajectory.profiles import LSPB, Quintic
+
+# (q, q̇, q̈): three (n,) arrays at one time, or three (m, n) arrays at m times
+Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 TWO_PI = 2.0 * math.pi
 
@@ -51,11 +55,11 @@ class Segment:
         """The waypoint this segment ends at, if it has one (moves and steps), else None."""
         return None
 
-    def sample(self, t):
+    def sample(self, t: float | ArrayLike) -> Sample:
         """(q, q̇, q̈) at local time t (scalar → three (n,) arrays; array of m → three (m, n))."""
         raise NotImplementedError
 
-    def peaks(self):
+    def peaks(self) -> tuple[np.ndarray, np.ndarray]:
         """(max |q̇_i|, max |q̈_i|) per joint over the segment, from the closed form."""
         raise NotImplementedError
 

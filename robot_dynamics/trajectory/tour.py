@@ -9,12 +9,17 @@ challenges the controller; every move as fast as its limits allow. Pure: no rclp
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robot_dynamics.paths import config_path
 from robot_dynamics.trajectory.plan import TrajectoryError
 from robot_dynamics.yaml_io import YAMLInputError, load_yaml_file
+
+if TYPE_CHECKING:
+    from robot_dynamics.model.robot_model import RobotModel
 
 # the ordinary moves: rad/s and rad/s^2 (capped by the joint velocity limits)
 CRUISE_VELOCITY = 1.0
@@ -25,7 +30,7 @@ FAST_VELOCITY_CAP = 3.0
 FAST_ACCELERATION = 15.0
 
 
-def home_pose(model) -> np.ndarray:
+def home_pose(model: RobotModel) -> np.ndarray:
     """q = 0 moved inside [lower + 15 %, upper − 15 %] of each joint's range where it is finite."""
     lo, hi = np.asarray(model.limits.lower, float), np.asarray(model.limits.upper, float)
     home = np.zeros(model.dof)
@@ -35,7 +40,7 @@ def home_pose(model) -> np.ndarray:
     return home
 
 
-def workspace_tour(model, *, name=None) -> dict:
+def workspace_tour(model: RobotModel, *, name: str | None = None) -> dict:
     """The tour's spec for ``model`` (joint order ``model.joint_names``)."""
     n = model.dof
     lo, hi = np.asarray(model.limits.lower, float), np.asarray(model.limits.upper, float)
@@ -73,7 +78,7 @@ def workspace_tour(model, *, name=None) -> dict:
             'max_acceleration': CRUISE_ACCELERATION, 'segments': segments}
 
 
-def choose_trajectory(model, trajectory_file=None) -> tuple[dict, str]:
+def choose_trajectory(model: RobotModel, trajectory_file: str | Path | None = None) -> tuple[dict, str]:
     """(spec mapping, where it came from): the given file, the shipped tour of the model
     (``config/trajectories/<name>_tour.yaml``), or the generated :func:`workspace_tour`."""
     if trajectory_file:

@@ -271,3 +271,19 @@ def test_colcon_test_finds_the_nodes_of_the_install(colcon_install, bare_python)
     assert result.returncode == 0, result.stdout[-4000:]
     counts = re.search(r'Summary: (\d+) tests?, (\d+) errors?, (\d+) failures?, (\d+) skipped', result.stdout)
     assert counts and int(counts.group(1)) >= 3 and counts.group(2, 3) == ('0', '0'), result.stdout
+
+
+def test_installed_package_ships_py_typed(colcon_install, tmp_path):
+    """PEP 561: the install space's robot_dynamics has its ``py.typed`` marker (setup.py
+    package_data), found through importlib.resources with the source tree unimportable."""
+    guard = tmp_path / 'guard'
+    guard.mkdir()
+    (guard / 'sitecustomize.py').write_text(GUARD.format(repo=str(REPO), venv=str(Path(sys.prefix).resolve())))
+    env = user_env(colcon_install, extra_pythonpath=[guard])
+    code = ("import importlib.resources as r, robot_dynamics; print(robot_dynamics.__file__); "
+            "print(r.files('robot_dynamics').joinpath('py.typed').is_file())")
+    proc = run([sys.executable, '-c', code], env, tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    module_file, typed = proc.stdout.split()
+    assert Path(module_file).is_relative_to(site_packages(colcon_install)), module_file
+    assert typed == 'True'
