@@ -189,3 +189,20 @@ def test_no_import_cycles():
 ])
 def test_cycle_finder_finds_cycles(graph, expected):
     assert cycles(graph) == expected
+
+
+def test_doc_architecture_table_is_this_rule():
+    """doc/architecture.md's table (layer | modules | may import) says what MAY_IMPORT says."""
+    text = (PACKAGE.parent / 'doc' / 'architecture.md').read_text(encoding='utf-8')
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        if len(cells) == 3 and cells[0] in LAYERS:
+            allowed = set()
+            for part in (p.strip() for p in cells[2].split(',')):
+                allowed |= ({'apps'} | set(LAYERS) if part == 'everything' else PURE if part == 'the pure core'
+                            else set() if part == '—' else {part})
+            rows[cells[0]] = allowed - {cells[0]}
+    assert set(rows) == set(LAYERS), f'layers in the doc: {sorted(rows)}'
+    for layer, allowed in MAY_IMPORT.items():
+        assert rows[layer] == allowed - {layer}, (layer, sorted(rows[layer]), sorted(allowed))
