@@ -45,8 +45,8 @@ def bundled_models() -> dict[str, Path]:
     return found
 
 
-def load_model(source: str | Path, *, joints: Sequence[str] | None = None, tool_frame: str | None = None,
-               gravity: ArrayLike | None = None) -> RobotModel:
+def load_model(source: str | Path | dict | pin.Model | RobotModel, *, joints: Sequence[str] | None = None,
+               tool_frame: str | None = None, gravity: ArrayLike | None = None) -> RobotModel:
     """Build a :class:`RobotModel`.
 
     Args:
