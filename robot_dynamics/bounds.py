@@ -19,6 +19,8 @@ Two kinds of number are refused, by the controller and by the plant alike:
                    or m/s        plant already faults at max(10 × velocity limit, 100)
   effort, wrench   1e9 N m or N  ~1e4 × the largest joint torque of an industrial arm; keeps every
                                  term of a command (and their sum) far from overflow
+  acceleration     1e9 rad/s²    of a JointTrajectory point: ~1e5 × a fast joint's (1e4 rad/s²);
+                   or m/s²       a spline over 1 ns between bounded points stays finite
   ================ ============= ===============================================================
 
   With every input within these bounds and finite gains, every law's terms are finite (C q̇ is
@@ -39,11 +41,12 @@ import numpy as np
 POSITION_BOUND = 1e6     # rad or m
 VELOCITY_BOUND = 1e6     # rad/s or m/s
 EFFORT_BOUND = 1e9       # N m or N: joint efforts, feed-forward torques, commands, wrenches
+ACCELERATION_BOUND = 1e9     # rad/s^2 or m/s^2: JointTrajectory point accelerations
 
 UNITS = {'position': 'rad or m', 'velocity': 'rad/s or m/s', 'effort': 'N m or N', 'wrench': 'N or N m',
-         'data': 'N m or N'}
+         'data': 'N m or N', 'acceleration': 'rad/s^2 or m/s^2'}
 BOUNDS = {'position': POSITION_BOUND, 'velocity': VELOCITY_BOUND, 'effort': EFFORT_BOUND,
-          'wrench': EFFORT_BOUND, 'data': EFFORT_BOUND}
+          'wrench': EFFORT_BOUND, 'data': EFFORT_BOUND, 'acceleration': ACCELERATION_BOUND}
 
 NON_FINITE, OUT_OF_RANGE = 'non_finite', 'out_of_range'
 QUOTE_ITEMS = 8          # entries (values or names) a refusal quotes

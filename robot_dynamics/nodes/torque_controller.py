@@ -323,7 +323,7 @@ class TorqueController(Node):
         self.create_subscription(WrenchStamped, topics.WRENCH, self._on_wrench_raw, qos_sp, raw=True)
         self.create_subscription(PoseStamped, topics.POSE_SETPOINT, self._on_pose_raw, qos_sp, raw=True)
         self.create_subscription(TwistStamped, topics.TWIST_SETPOINT, self._on_twist_raw, qos_sp, raw=True)
-        self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_trajectory, qos_sp)
+        self.create_subscription(JointTrajectory, JOINT_TRAJECTORY, self._on_trajectory_raw, qos_sp, raw=True)
 
         self._DiagnosticArray, self._DiagnosticStatus, self._KeyValue = DiagnosticArray, DiagnosticStatus, KeyValue
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -529,6 +529,11 @@ class TorqueController(Node):
             self.core.on_twist(msg.header.frame_id, (v.x, v.y, v.z, w.x, w.y, w.z), self._clock.now().nanoseconds)
         except InputRejected as exc:
             self._reject('twist_setpoint', exc)
+
+    def _on_trajectory_raw(self, buf):
+        msg = self._read(buf, JointTrajectory, 'joint_trajectory')
+        if msg is not None:
+            self._on_trajectory(msg)
 
     def _on_trajectory(self, msg):
         points = [(p.positions, p.velocities, p.accelerations,

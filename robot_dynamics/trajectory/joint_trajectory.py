@@ -19,8 +19,10 @@ at any time, segment by segment as JTC's ``splines`` interpolation does:
 Refused (the cause in brackets): no joint names or a name twice [``duplicate_joint``], a name
 that is not controlled [``unknown_joint``], a controlled joint missing [``missing_joint``],
 a point without one position per joint or with velocities / accelerations neither empty nor
-one per joint [``wrong_length``], a non-finite value [``non_finite``], ``time_from_start``
-negative or not strictly increasing [``time_not_increasing``]. Points given only as velocities
+one per joint [``wrong_length``], a non-finite value [``non_finite``], a finite value beyond the
+input bounds of :mod:`robot_dynamics.bounds` (position, velocity, acceleration) [``out_of_range``],
+``time_from_start`` negative or not strictly increasing [``time_not_increasing``]. A trajectory
+without points ("stop") is accepted whatever its ``joint_names``. Points given only as velocities
 (JTC integrates them) are refused too [``wrong_length``]: this controller needs positions.
 
 Times are integer nanoseconds (the node's clock). No rclpy here.
@@ -29,8 +31,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from robot_dynamics.bounds import ACCELERATION_BOUND, OUT_OF_RANGE, POSITION_BOUND, VELOCITY_BOUND, detail
+
 CAUSES = ('unknown_joint', 'missing_joint', 'duplicate_joint', 'wrong_length', 'non_finite',
-          'time_not_increasing')
+          'out_of_range', 'time_not_increasing')
 LINEAR, CUBIC, QUINTIC = 'linear', 'cubic', 'quintic'
 
 
@@ -94,6 +98,10 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
         if not (np.isfinite(P[k]).all() and np.isfinite(V[k]).all() and np.isfinite(A[k]).all()):
             raise TrajectoryRejected('non_finite', f'points[{k}] has a non-finite position, velocity or '
                                      'acceleration')
+        if (np.abs(P[k]).max() > POSITION_BOUND or np.abs(V[k]).max() > VELOCITY_BOUND
+                or np.abs(A[k]).max() > ACCELERATION_BOUND):
+            raise TrajectoryRejected(OUT_OF_RANGE, f'points[{k}] has ' + detail(
+                OUT_OF_RANGE, joints, position=P[k], velocity=V[k], acceleration=A[k]))
         tfs_ns = int(tfs_ns)
         if tfs_ns < 0 or (prev is not None and tfs_ns <= prev):
             why = 'is negative' if tfs_ns < 0 else f'is not after points[{k - 1}] ({prev * 1e-9:g} s)'

@@ -20,7 +20,9 @@ DIAG_PERIOD = 0.05
 
 CONTROLLERS = {'pd': 'pd_gravity', 'ct': 'computed_torque'}
 CONTROLLER_RECEIVED = {'joint_states': 'joint_states.received', 'setpoint': 'setpoint.received',
-                       'wrench': 'wrench.received'}
+                       'wrench': 'wrench.received', 'joint_trajectory': 'joint_trajectory.received'}
+# topics under the node's name (``~/...``) rather than its namespace
+PRIVATE = {'joint_trajectory': 'torque_controller/joint_trajectory'}
 PLANT_RECEIVED = {'effort_commands': 'commands_received'}
 PLANT_NS = '/hz_plant'
 
@@ -36,18 +38,34 @@ def js(names=PLANAR, position=(), velocity=(), effort=(), sec=0, nanosec=0):
     return m
 
 
+def jt(names=PLANAR, points=(), sec=0, nanosec=0):
+    """A JointTrajectory; ``points``: (positions, velocities, accelerations, (sec, nanosec))."""
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    m = JointTrajectory()
+    m.joint_names = list(names)
+    m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nanosec)
+    for p, v, a, (ts, tn) in points:
+        pt = JointTrajectoryPoint(positions=[float(x) for x in p], velocities=[float(x) for x in v],
+                                  accelerations=[float(x) for x in a])
+        pt.time_from_start.sec, pt.time_from_start.nanosec = int(ts), int(tn)
+        m.points.append(pt)
+    return m
+
+
 class Node:
     """One node process under test, its topics and its /diagnostics counters."""
 
     def __init__(self, rig, ns, executable, params, topics_in, topics_out, diag_name=None, received=None):
         self.rig, self.ns = rig, ns
+        # a log directory per node: two processes of one executable would write one file, over each other
         self._start = lambda: NodeProcess(executable, params=dict(params, diagnostics_period=DIAG_PERIOD),
-                                          remaps={'__ns': ns}, log_dir=rig.log_dir)
+                                          remaps={'__ns': ns}, log_dir=rig.log_dir / ns.strip('/'))
         self.proc = self._start()
         self.exits = []                # (exit code, the end of the output) of every process that died
         self.fq = diag_name or f'{ns}/{executable}'   # the prefix of its /diagnostics status names
         node = rig.probe.node
-        self.pubs = {t: node.create_publisher(typ, f'{ns}/{t}', 10) for t, typ in topics_in.items()}
+        self.pubs = {t: node.create_publisher(typ, f'{ns}/{PRIVATE.get(t, t)}', 10)
+                     for t, typ in topics_in.items()}
         self.out = {t: [] for t in topics_out}
         self.subs = [node.create_subscription(typ, f'{ns}/{t}', self.out[t].append, 100)
                      for t, typ in topics_out.items()]
@@ -98,6 +116,7 @@ class Rig:
         from geometry_msgs.msg import WrenchStamped
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import JointTrajectory
 
         self.log_dir = log_dir
         self.probe = RosProbe('rd_hostile_probe')
@@ -108,7 +127,8 @@ class Rig:
             self.ctl[key] = Node(self, f'/hz_{key}', 'torque_controller',
                                  dict(model='planar_2r', control_law=law, state_timeout=0.0, kp=[100.0],
                                       kd=[20.0]),
-                                 {'joint_states': JointState, 'setpoint': JointState, 'wrench': WrenchStamped},
+                                 {'joint_states': JointState, 'setpoint': JointState, 'wrench': WrenchStamped,
+                                  'joint_trajectory': JointTrajectory},
                                  {'effort_commands': Float64MultiArray, 'controller_state': JointState,
                                   'controller_terms': JointState}, received=CONTROLLER_RECEIVED)
         # the plant names its /diagnostics status without its namespace

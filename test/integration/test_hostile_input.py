@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js
+from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, jt
 
 
 @pytest.fixture(scope='module')
@@ -129,6 +129,52 @@ def test_issue16_item10_short_log_lines_malformed_setpoint_and_wrench_counted_hu
     assert 'setpoint: not a readable JointState' in log and 'wrench: not a readable WrenchStamped' in log
     assert 'wrench: wrench value(s) out of range: wrench[fx]=1e+308, wrench[fy]=1e+308 (bounds: |wrench|' in log
     assert 'non-finite' not in log
+
+
+def test_issue16_fuzz_malformed_joint_trajectory_bytes_are_counted(rig):
+    """Found by test_fuzz_topics::test_fuzz_joint_trajectory: bytes on ~/joint_trajectory that are
+    no JointTrajectory were dropped by rclpy without a log or a counter (the topic was not read
+    serialized like the others), so nobody could tell they had been sent."""
+    ctl = rig.ctl['ct']
+    base = rig.base(ctl)
+    before = len(ctl.proc.output())
+    text = 'joint_trajectory: not a readable JointTrajectory'
+    sent = 0
+    for _ in range(30):      # the rig's start-up byte was logged too, a cause once a second: until the line
+        ctl.publish('joint_trajectory', b'\x00\x01\x00\x00' + b'\xff' * 12)
+        sent += 1
+        if rig.probe.wait_until(lambda: text in ctl.proc.output()[before:], 0.2):
+            break
+    ctl.publish('joint_trajectory', b'\x07')
+    c = rig.settle(ctl)
+    assert c['joint_trajectory.rejected.malformed'] - base[0]['joint_trajectory.rejected.malformed'] == sent + 1
+    assert c['joint_trajectory.accepted'] == base[0]['joint_trajectory.accepted']
+    assert text in ctl.proc.output()[before:]
+
+
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+def test_issue16_fuzz_a_joint_trajectory_of_absurd_finite_values_is_refused(rig, key):
+    """Found by test_fuzz_topics::test_fuzz_joint_trajectory: a trajectory with a position of
+    1e308 (or an acceleration of 1e300) passed the check (finite), and then every joint_states
+    was refused as 'command_not_finite': the controller stopped commanding while the trajectory
+    lasted. Out-of-range values are refused like NaN, counted as out_of_range."""
+    ctl = rig.ctl[key]
+    base = rig.base(ctl)
+    before = len(ctl.proc.output())
+    for points in ([([1e308, 0.0], [], [], (1, 0))],
+                   [([0.3, -0.2], [0.0, 0.0], [1e300, 0.0], (0, 1))],
+                   [([0.3, -0.2], [2e6, 0.0], [], (1, 0))]):
+        ctl.publish('joint_trajectory', jt(PLANAR, points))
+    good_state(ctl, 501)
+    good_state(ctl, 502)
+    c = rig.settle(ctl)
+    d = lambda k: c[k] - base[0][k]
+    assert d('joint_trajectory.rejected.out_of_range') == 3
+    assert d('joint_trajectory.accepted') == 0
+    assert d('joint_states.rejected.command_not_finite') == 0 and d('joint_states.accepted') == 2
+    assert_outputs_finite(ctl)
+    assert rig.probe.wait_until(lambda: 'points[0] has position[joint1]=1e+308 (bounds: |position| <= 1e+06'
+                                in ctl.proc.output()[before:], 10.0)
 
 
 def test_issue16_the_plant_never_integrates_an_absurd_command(rig):

@@ -124,6 +124,10 @@ def test_joints_matched_by_name_in_any_order():
     (J, [([0, 0], [1], [], S)], 'wrong_length', 'points[0].velocities'),
     (J, [([0, 0], [], [], S), ([0, float('nan')], [], [], 2 * S)], 'non_finite', 'points[1]'),
     (J, [([0, 0], [], [float('inf'), 0], S)], 'non_finite', 'points[0]'),
+    # found by the topic fuzz: finite but absurd values made every command non-finite
+    (J, [([1e308, 0], [], [], S)], 'out_of_range', 'position[a]=1e+308 (bounds: |position| <= 1e+06'),
+    (J, [([0, 0], [0, 1e6 * 1.5], [], S)], 'out_of_range', 'velocity[b]=1.5e+06'),
+    (J, [([0, 0], [0, 0], [1e300, 0], 1)], 'out_of_range', 'acceleration[a]=1e+300'),
     (J, [([0, 0], [], [], S), ([1, 1], [], [], S)], 'time_not_increasing', 'points[1]'),
     (J, [([0, 0], [], [], -1)], 'time_not_increasing', 'negative'),
 ])
@@ -136,6 +140,13 @@ def test_refused_with_a_cause_and_a_reason(names, points, cause, words):
 
 def test_empty_trajectory_means_stop():
     assert check_trajectory(J, [], [], 0).empty
+    assert check_trajectory(J, ['c', 'c'], [], 0).empty       # whatever its joint_names
+
+
+def test_values_at_the_bounds_are_in_range():
+    tr = check_trajectory(J, J, [([1e6, -1e6], [1e6, -1e6], [1e9, -1e9], 1)], 0)
+    tr.begin(0, [0, 0], [0, 0])
+    assert all(np.isfinite(x).all() for x in tr.sample(1))
 
 
 # --- in the controller core: replacement, hold, which input is in force ---------------------------
