@@ -29,13 +29,14 @@ each run; hypothesis prints the seed of a failure).
 """
 import math
 import os
+import time
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robot_dynamics.bounds import EFFORT_BOUND, POSITION_BOUND, VELOCITY_BOUND
-from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, rejected
+from robot_dynamics.bounds import ACCELERATION_BOUND, EFFORT_BOUND, POSITION_BOUND, VELOCITY_BOUND
+from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, jt, rejected
 
 _ENV_EXAMPLES = os.environ.get('ROBOT_DYNAMICS_FUZZ_EXAMPLES')
 FUZZ_EXAMPLES = int(_ENV_EXAMPLES or 40)
@@ -69,6 +70,31 @@ def valid_joint_state(msg, *, setpoint):
 def valid_wrench(msg):
     f, t = msg.wrench.force, msg.wrench.torque
     return _ok([f.x, f.y, f.z, t.x, t.y, t.z], EFFORT_BOUND) and msg.header.frame_id in BASE_FRAMES
+
+
+def valid_joint_trajectory(msg):
+    """doc/torque_controller.md, "Following a JointTrajectory": no points = stop (whatever the
+    names); else every controlled joint once and nothing else, per point one position per joint
+    and velocities / accelerations empty or one per joint, every value finite and within the
+    input bounds, time_from_start (sec + nanosec, as it is) >= 0 and strictly increasing."""
+    names, points = list(msg.joint_names), list(msg.points)
+    if not points:
+        return True
+    n = len(names)
+    if len(set(names)) != n or sorted(names) != sorted(PLANAR):
+        return False
+    prev = -1
+    for p in points:
+        if len(p.positions) != n or len(p.velocities) not in (0, n) or len(p.accelerations) not in (0, n):
+            return False
+        if not (_ok(p.positions, POSITION_BOUND) and _ok(p.velocities, VELOCITY_BOUND)
+                and _ok(p.accelerations, ACCELERATION_BOUND)):
+            return False
+        t = p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec
+        if t <= prev:
+            return False
+        prev = t
+    return True
 
 
 def valid_command(msg):
@@ -144,6 +170,64 @@ def command(draw, values=VALUES):
                     for _ in range(draw(st.integers(0, 3)))]
     m.layout.data_offset = draw(st.integers(0, 2**32 - 1))
     return m
+
+
+TFS_STEPS = st.one_of(st.integers(1, 2 * 10**9), st.sampled_from([0, -1, -10**9, 1]),
+                      st.integers(-2 * 10**9, 2 * 10**9))      # ns from the previous point's time
+
+
+def _duration(draw, prev_ns):
+    """A time_from_start (sec, nanosec): after, equal to or before the previous one, negative,
+    or nanosec beyond a second."""
+    if draw(st.integers(0, 4)) == 0:
+        return draw(SEC), draw(NSEC)
+    sec, nsec = divmod(prev_ns + draw(TFS_STEPS), 1_000_000_000)
+    if draw(st.integers(0, 5)) == 0 and sec > 0:
+        sec, nsec = sec - 1, nsec + 1_000_000_000        # the same time, nanosec beyond 1e9
+    return max(min(sec, 2**31 - 1), -2**31), nsec
+
+
+def _stamp(draw):
+    """header.stamp: zero (start now), a little in the past or the future of the node's clock, or anything."""
+    kind = draw(st.integers(0, 3))
+    if kind == 0:
+        return 0, 0
+    if kind == 3:
+        return draw(SEC), draw(NSEC)
+    sec, nsec = divmod(time.time_ns() + draw(st.integers(-2 * 10**9, 2 * 10**9)), 1_000_000_000)
+    return sec, nsec
+
+
+@st.composite
+def joint_trajectory(draw, values=VALUES):
+    names = draw(st.one_of(st.permutations(PLANAR), st.permutations(PLANAR + ['gripper']),
+                           st.lists(NAMES, max_size=4)))
+    n = len(names)
+
+    def array(empty_ok):
+        k = draw(st.one_of(st.just(n), st.just(0) if empty_ok else st.just(n), st.integers(0, len(PLANAR) + 3)))
+        return draw(st.lists(values, min_size=k, max_size=k))
+    points, prev = [], 0
+    for _ in range(draw(st.integers(0, 5))):
+        sec, nsec = _duration(draw, prev)
+        prev = sec * 1_000_000_000 + nsec
+        points.append((array(False), array(True), array(True), (sec, nsec)))
+    return jt(names, points, *_stamp(draw))
+
+
+@st.composite
+def sane_joint_trajectory(draw, values=PLAIN):
+    """Well formed: the joints in any order, 0–4 points (mostly some), times strictly
+    increasing; with plain numbers (the default) valid."""
+    names = draw(st.permutations(PLANAR))
+    n = len(names)
+    with_v, with_a = draw(st.booleans()), draw(st.booleans())
+    points, t = [], 0
+    for _ in range(draw(st.sampled_from([1, 2, 3, 4, 1, 2, 0]))):
+        t += draw(st.integers(1_000_000, 1_000_000_000))
+        plain = lambda on: draw(st.lists(values, min_size=n, max_size=n)) if on else []
+        points.append((plain(True), plain(with_v), plain(with_v and with_a), divmod(t, 1_000_000_000)))
+    return jt(names, points, *_stamp(draw))
 
 
 def raw_bytes(valid):
@@ -248,6 +332,45 @@ def test_fuzz_wrench(rig, items):
     run_controller_batch(rig, 'pd', 'wrench', items, WrenchStamped, valid_wrench)
 
 
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+@FUZZ
+@given(items=batch(st.one_of(joint_trajectory(), sane_joint_trajectory(values=st.one_of(VALUES, PLAIN))),
+                   sane_joint_trajectory()), states=st.integers(1, 2))
+def test_fuzz_joint_trajectory(rig, key, items, states):
+    """Trajectories, then 1–2 valid joint_states stamped now (the rig's model: planar_2r at
+    rest), so that what was accepted is started and sampled: each state is answered, with
+    finite outputs within the limits."""
+    from trajectory_msgs.msg import JointTrajectory
+    ctl = rig.ctl[key]
+    base = _base(rig, ctl)
+    seen = {t: len(v) for t, v in ctl.out.items()}
+    bad = 0
+    for item in items:
+        msg = decoded(item, JointTrajectory)
+        bad += msg is None or not valid_joint_trajectory(msg)
+        ctl.publish('joint_trajectory', item)
+    rig.last.pop(ctl.fq)
+    rig.settle(ctl, timeout=SETTLE)          # every trajectory handled before the states
+    for _ in range(states):
+        sec, nsec = divmod(time.time_ns(), 1_000_000_000)
+        ctl.publish('joint_states', js(PLANAR, [0.1, 0.2], [0.0, 0.0], sec=sec, nanosec=nsec))
+    c = rig.settle(ctl, timeout=SETTLE)
+    b = base[0]
+    what = f'{ctl.fq} joint_trajectory, batch:\n{_describe(items)}\ncounters {c}'
+    assert rejected(c, 'joint_trajectory') - rejected(b, 'joint_trajectory') == bad, what
+    assert c['joint_trajectory.accepted'] - b['joint_trajectory.accepted'] == len(items) - bad, what
+    assert c['joint_states.accepted'] - b['joint_states.accepted'] == states, what
+    assert c['commands'] - b['commands'] == states, what
+    assert rig.probe.wait_until(lambda: len(ctl.out['effort_commands']) >= seen['effort_commands'] + states,
+                                SETTLE), what
+    new = {t: v[seen[t]:] for t, v in ctl.out.items()}
+    assert all_finite(new['effort_commands'], ['data']), what
+    assert all(abs(x) <= lim for m in new['effort_commands'] for x, lim in zip(m.data, LIMITS)), what
+    assert all_finite(new['controller_state'], ['position', 'velocity', 'effort']), what
+    assert all_finite(new['controller_terms'], ['effort']), what
+    rig.last[ctl.fq] = (c, dict(ctl.sent))
+
+
 @FUZZ
 @given(items=batch(command()))
 def test_fuzz_effort_commands(rig, items):
@@ -286,6 +409,7 @@ def test_everything_published_during_the_fuzz_was_finite(rig):
     # the fuzz exercised the accepting side too, on every input
     for node, key in ((rig.ctl['pd'], 'joint_states.accepted'), (rig.ctl['ct'], 'joint_states.accepted'),
                       (rig.ctl['ct'], 'setpoint.accepted'), (rig.ctl['pd'], 'wrench.accepted'),
+                      (rig.ctl['pd'], 'joint_trajectory.started'), (rig.ctl['ct'], 'joint_trajectory.started'),
                       (rig.plant, 'commands_accepted')):
         assert rig.base(node)[0][key] > 0, (node.fq, key)
     assert all(len(c.out['effort_commands']) > 0 for c in rig.ctl.values())
