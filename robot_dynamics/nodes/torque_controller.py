@@ -542,7 +542,8 @@ class TorqueController(Node):
         try:
             text = self.core.on_trajectory(msg.joint_names, points, stamp, self._clock.now().nanoseconds)
         except InputRejected as exc:
-            self._log.warning(clip(f'joint_trajectory: {exc}') + ': the current motion goes on')
+            self._throttle(('joint_trajectory', exc.cause), self._log.warning,
+                           clip(f'joint_trajectory: {exc}') + ': the current motion goes on')
             return
         self._log.info(f'joint_trajectory: {text}')
 

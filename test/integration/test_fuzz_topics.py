@@ -4,7 +4,12 @@ torque_controller (pd_gravity, computed_torque) and simulated_plant processes.
 Generated: JointState on ``joint_states`` and ``setpoint`` (names drawn from the joints plus
 unknown and duplicate ones, arrays of length 0 … n+3, values among NaN, ±Inf, ±1e308, −0.0, the
 bounds and just beyond them, any float; stamps zero, negative, far future, nanoseconds beyond a
-second), WrenchStamped on ``wrench`` (any frame_id), Float64MultiArray on ``effort_commands`` (any
+second), WrenchStamped on ``wrench`` (any frame_id), JointTrajectory on ``~/joint_trajectory``
+(names drawn like JointState's, 0–5 points, arrays of any length with the same values,
+``time_from_start`` increasing, equal, decreasing, negative or with nanoseconds beyond a second,
+stamps zero, just past, just ahead of the node's clock or anything; also well formed ones with
+those values, and valid ones; each batch is followed by valid states stamped now, so that an
+accepted trajectory is started and sampled), Float64MultiArray on ``effort_commands`` (any
 length, a nonsense ``layout.dim``), and raw bytes on every topic (garbage, a CDR header and
 garbage, a valid message truncated or with a byte changed), published serialized through rclpy's
 publisher.
@@ -23,7 +28,7 @@ A process that dies is restarted before the next example, so a failure shrinks t
 batch (hypothesis prints it): put that into a named test in test_hostile_input.py.
 
 Budget: FUZZ_EXAMPLES examples per test (default 40, ~0.1–0.2 s each: the whole module takes
-~60 s in ``make test``), derandomized so that ``make test`` is repeatable. A longer, random fuzz:
+~30 s in ``make test``), derandomized so that ``make test`` is repeatable. A longer, random fuzz:
 ``ROBOT_DYNAMICS_FUZZ_EXAMPLES=2000 pytest test/integration/test_fuzz_topics.py`` (a random seed
 each run; hypothesis prints the seed of a failure).
 """

@@ -177,6 +177,19 @@ def test_issue16_fuzz_a_joint_trajectory_of_absurd_finite_values_is_refused(rig,
                                 in ctl.proc.output()[before:], 10.0)
 
 
+def test_issue16_refused_joint_trajectories_are_logged_throttled(rig):
+    """A refused joint_trajectory was logged on every message (the other inputs: one line per
+    cause a second): a burst of bad trajectories flooded the log."""
+    ctl = rig.ctl['pd']
+    base = rig.base(ctl)
+    before = len(ctl.proc.output())
+    for _ in range(6):
+        ctl.publish('joint_trajectory', jt(['joint1', 'joint1'], [([0.0, 0.0], [], [], (1, 0))]))
+    c = rig.settle(ctl)
+    assert c['joint_trajectory.rejected.duplicate_joint'] - base[0]['joint_trajectory.rejected.duplicate_joint'] == 6
+    assert ctl.proc.output()[before:].count('joint_trajectory: trajectory refused') <= 1
+
+
 def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
     """effort_commands of absurd magnitude (finite, beyond 1e9 N m) were integrated (saturated
     to the effort limits); every joint_states value the plant publishes is finite."""
