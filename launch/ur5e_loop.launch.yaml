@@ -9,6 +9,10 @@
 #   robot-dynamics launch launch/ur5e_loop.launch.yaml law:=pd_gravity \
 #       kp:='[423.29, 1036.58, 352.58, 9.3, 2.14, 0.1]' kd:='[42.329, 103.658, 35.258, 0.93, 0.214, 0.01]'
 #
+# With plan:=true sim_clock:=true the generator acts as a motion planner instead: it sends the whole
+# plan once, as a trajectory_msgs/JointTrajectory on /torque_controller/joint_trajectory, and the
+# plant's states go straight to the controller (`robot-dynamics demo --joint-trajectory`).
+#
 # Gains: computed torque K_p = w^2, K_d = 2 w (1/s^2, 1/s) with w = 20 rad/s; for pd_gravity the
 # demo uses the same bandwidth, K_p = w^2 D_ii(q0), K_d = 2 w D_ii(q0) in N m/rad and N m s/rad
 # (the values above, D(q0) at the tour's start). `robot-dynamics demo` runs this file too, once per
@@ -30,9 +34,14 @@ launch:
   - arg: {name: sim_clock, default: 'false',
           description: 'publish /clock and run the controller on it (the handshake paces the loop without it)'}
   - arg: {name: qos_depth, default: '100', description: "history depth of the loop's publishers"}
+  - arg: {name: plan, default: 'false',
+          description: "the generator sends its plan once, as a JointTrajectory on the controller's ~/joint_trajectory (as a motion planner does), instead of relaying the states and streaming setpoints; set sim_clock:=true with it"}
+  - arg: {name: lockstep_subscribers, default: '1',
+          description: "plan:=true: the plant's first state waits for this many joint_states subscribers (2: the controller and a recorder that must not miss the start)"}
   - arg: {name: record, default: 'true', description: 'start the recorder'}
   - arg: {name: bag, default: ur5e_loop_bag, description: 'bag folder the recorder creates'}
   - node:
+      unless: $(var plan)
       pkg: robot_dynamics
       exec: simulated_plant
       name: simulated_plant
@@ -47,6 +56,7 @@ launch:
       remap:
         - {from: joint_states, to: joint_states_plant}      # to the generator, which relays them
   - node:
+      unless: $(var plan)
       pkg: robot_dynamics
       exec: setpoint_generator
       name: setpoint_generator
@@ -57,6 +67,35 @@ launch:
         - {name: relay_states_from, value: joint_states_plant}
         - {name: relay_step, value: $(var dt)}
         - {name: qos_depth, value: $(var qos_depth)}
+  # plan:=true: the plant's states go straight to the controller, which samples the plan (quintic
+  # splines where the plan gives accelerations) at each state's stamp: the analytic feed-forward
+  - node:
+      if: $(var plan)
+      pkg: robot_dynamics
+      exec: simulated_plant
+      name: simulated_plant
+      output: screen
+      param:
+        - {name: model, value: $(var model)}
+        - {name: mode, value: lockstep}
+        - {name: dt, value: $(var dt)}
+        - {name: publish_clock, value: $(var sim_clock)}
+        - {name: initial_positions, value: $(var initial_positions)}
+        - {name: diagnostics_period, value: 0.25}
+        - {name: lockstep_subscribers, value: $(var lockstep_subscribers)}
+        - {name: qos_depth, value: $(var qos_depth)}         # its states go to the recorder too
+  - node:
+      if: $(var plan)
+      pkg: robot_dynamics
+      exec: setpoint_generator
+      name: setpoint_generator
+      output: screen
+      param:
+        - {name: model, value: $(var model)}
+        - {name: trajectory_file, value: $(var trajectory_file)}
+        - {name: trajectory_to, value: /torque_controller/joint_trajectory}
+        - {name: use_sim_time, value: $(var sim_clock)}
+        - {name: start_delay, value: 0.5}                    # sim s for the plan to arrive before it starts
   - node:
       pkg: robot_dynamics
       exec: torque_controller

@@ -131,3 +131,27 @@ def test_the_gravity_lesson_is_delegated(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / 'lesson_gravity.png').is_file()
+
+
+def test_joint_trajectory_mode_sends_the_plan_once_and_the_controller_follows_it(tmp_path):
+    """``--joint-trajectory``: the generator as a motion planner. Its plan goes once, as a
+    JointTrajectory, to the controller's ~/joint_trajectory; no setpoint stream; the plant's states
+    go straight to the controller, which samples the splines at each state's stamp."""
+    out = tmp_path / 'demo_jt'
+    proc = subprocess.run([executable('robot-dynamics'), 'demo', '--joint-trajectory', '--laws', 'computed_torque',
+                           '--duration', str(DURATION), '--output', str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert 'sent once as a JointTrajectory' in proc.stdout
+    with open_bag(out / 'bags' / 'computed_torque') as b:
+        assert b.closed and not b.problems
+        counts = {t.name: t.message_count for t in b.topics.values()}
+        seq = [m.sequence for m in b.messages(['/joint_states'])]
+    assert '/setpoint' not in counts and counts['/trajectory'] == 1, counts
+    assert counts['/joint_states'] >= DURATION / 0.001 * 0.99, counts
+    assert seq == list(range(seq[0], seq[0] + len(seq))), 'the bag misses plant states'
+    log = (out / 'logs' / 'computed_torque' / 'torque_controller.log').read_text()
+    assert 'joint_trajectory: trajectory of' in log and 'accepted' in log, log[-2000:]
+    assert 'joint_trajectory started at t =' in log, log[-2000:]
+    ct = _figures(out, 'computed_torque')['tracking']['overall_rms']
+    assert ct < 1e-3, f'computed torque RMS tracking error {ct} rad following the JointTrajectory'

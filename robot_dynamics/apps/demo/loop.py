@@ -19,6 +19,12 @@ RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_st
                    'trajectory')
 
 
+def recorded_topics(joint_trajectory=False):
+    """The topics a loop's bag holds (absolute); with the plan sent once as a JointTrajectory
+    (``--joint-trajectory``) there is no ``setpoint`` stream."""
+    return ['/' + t for t in RECORDED_TOPICS if not (joint_trajectory and t == 'setpoint')]
+
+
 class DemoError(RobotDynamicsError):
     """The demo could not run: the message says what failed and where its logs are."""
 
@@ -75,7 +81,8 @@ class LoopRun:
         self.t_wall = time.monotonic()
         # a namespace per law keeps the in-process node names (and their loggers) apart; the
         # topics are absolute, so they do not move
-        self.recorder = Recorder(self.bag_path, ['/' + t for t in RECORDED_TOPICS], model=self.demo.model_source,
+        self.topics = recorded_topics(self.o.joint_trajectory)
+        self.recorder = Recorder(self.bag_path, self.topics, model=self.demo.model_source,
                                  domain_id=self.domain_id, namespace=f'/demo_{self.law}').start()
         self.recorder.node.get_logger().set_level(LoggingSeverity.WARN)   # the demo prints the progress
         self.monitor = Monitor(self.domain_id, name=f'demo_monitor_{self.law}')
@@ -109,8 +116,10 @@ class LoopRun:
                             f'--- {p.name}:\n{_tail(p.log_path)}')
         now = time.monotonic()
         if self.phase == 'discovering':
-            wanted = ['/' + t for t in RECORDED_TOPICS]
-            if all(self.recorder.node.subscribed.get(t) for t in wanted):
+            # the plant's topic (joint_states: the relay's, or the plant's own with the plan sent
+            # once) is subscribed when the plant comes up: it waits for the recorder in lock-step
+            first = [t for t in self.topics if not (self.o.joint_trajectory and t == '/joint_states')]
+            if all(self.recorder.node.subscribed.get(t) for t in first):
                 self.launch.start_one(self.plant)
                 self.phase = 'starting'
                 self._deadline = now + self.o.start_timeout

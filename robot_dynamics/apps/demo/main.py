@@ -30,8 +30,6 @@ LESSONS = {'gravity': 'robot_dynamics.apps.lessons.gravity:main'}
 PUBLISHER_DEPTH = 100                 # history kept by the loop's publishers, so a recorder that falls
                                       # behind for a moment still gets every message (reliable QoS)
 LOOP_LAUNCH_FILE = 'ur5e_loop.launch.yaml'   # launch/: the loop's nodes and parameters, one description
-RECORDED_TOPICS = ('joint_states', 'setpoint', 'effort_commands', 'controller_state', 'controller_terms',
-                   'trajectory')
 
 
 
@@ -104,6 +102,9 @@ class Demo:
         self.trajectory = build_trajectory(spec, model=self.model, source=origin)
         if self.trajectory.duration < self.o.duration:
             origin += f' (lasts {self.trajectory.duration:.2f} s, then rests at its end)'
+        if self.o.joint_trajectory:
+            origin += ("; sent once as a JointTrajectory on the controller's ~/joint_trajectory, "
+                       "the loop on the plant's /clock")
         self.trajectory_origin = origin
         # a clean output folder: only what this demo writes is removed
         self.out.mkdir(parents=True, exist_ok=True)
@@ -134,7 +135,9 @@ class Demo:
         arguments = {'model': self.model_source, 'law': law, 'kp': kp, 'kd': kd, 'dt': float(self.o.dt),
                      'trajectory_file': str(self.plan_file.resolve()),
                      'initial_positions': [float(x) for x in self.trajectory.start],
-                     'sim_clock': bool(self.o.sim_clock), 'qos_depth': PUBLISHER_DEPTH, 'record': False}
+                     'sim_clock': bool(self.o.sim_clock or self.o.joint_trajectory),
+                     'plan': bool(self.o.joint_trajectory), 'qos_depth': PUBLISHER_DEPTH, 'record': False,
+                     'lockstep_subscribers': 2}      # plan: the controller and this process's recorder
         path = launch_dir() / LOOP_LAUNCH_FILE
         try:
             spec = load_launch_file(path, {k: _launch_argument(v) for k, v in arguments.items()})
@@ -213,6 +216,11 @@ def build_parser():
     p.add_argument('--sim-clock', action='store_true',
                    help='publish /clock and run the controller on it (costs a /clock message per step; '
                         'the loop needs no clock: it is paced by the lock-step handshake)')
+    p.add_argument('--joint-trajectory', action='store_true',
+                   help="the generator sends its plan once, as trajectory_msgs/JointTrajectory on the "
+                        "controller's ~/joint_trajectory (as a motion planner does), instead of relaying "
+                        "the states and streaming setpoints; the controller samples its splines at each "
+                        "state (analytic feed-forward); runs on the plant's /clock")
     p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the first law, N+1 for the next... (default: random private ones)')
     p.add_argument('--start-timeout', type=float, default=60.0,
                    help='wall s to wait for the nodes to start and find each other (default: 60)')
