@@ -220,7 +220,8 @@ def build_parser():
                    help="the generator sends its plan once, as trajectory_msgs/JointTrajectory on the "
                         "controller's ~/joint_trajectory (as a motion planner does), instead of relaying "
                         "the states and streaming setpoints; the controller samples its splines at each "
-                        "state (analytic feed-forward); runs on the plant's /clock")
+                        "state (analytic feed-forward); runs on the plant's /clock, the laws one after "
+                        "the other")
     p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the first law, N+1 for the next... (default: random private ones)')
     p.add_argument('--start-timeout', type=float, default=60.0,
                    help='wall s to wait for the nodes to start and find each other (default: 60)')
@@ -276,6 +277,11 @@ def main(argv=None) -> int:
         v = getattr(o, name)
         if not (math.isfinite(v) and v > 0):
             parser.error(f'--{name.replace("_", "-")} must be a number > 0, got {v}')
+    if o.joint_trajectory:
+        # two such loops at once (two hops a step, not three: ~30 % more messages a second) made
+        # the two recorders in this process fall behind and lose up to 1 % of a topic (gaps of
+        # 20-90 sequence numbers, DDS delivering up to 0.6 s late); one after the other, none
+        o.parallel = False
     try:
         return Demo(o).run()
     except (DemoError, RobotDynamicsError) as exc:
