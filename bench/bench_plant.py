@@ -197,7 +197,7 @@ def role_realtime_plant(args) -> int:
     every 0.25 s (JSON lines) until stopped."""
     from rclpy.clock import Clock, ClockType
 
-    from robot_dynamics.sim.stats import LoopStats
+    from robot_dynamics.loop_stats import LoopStats
 
     rclpy, node, qos, state, JointState, Float64MultiArray = _bare_node('bare_realtime_plant', args.joints)
     pub = node.create_publisher(JointState, 'joint_states', qos)

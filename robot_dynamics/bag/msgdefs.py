@@ -132,14 +132,6 @@ def type_hash(type_name: str) -> str:
     raise UnknownMessageType(f'{path}: no hash for {full}')
 
 
-def message_class(type_name: str):
-    """Kept for ``robot_dynamics.nodes.mcap_recorder`` until it imports
-    :func:`robot_dynamics.ros.serialization.message_class` (the ROS side, where it lives now):
-    the pure bag layer itself never imports a message package."""
-    from robot_dynamics.ros.serialization import message_class as ros_message_class
-    return ros_message_class(type_name)
-
-
 def type_name_of(msg_or_class) -> str:
     """``pkg/msg/Type`` of a message instance or class (from its module path)."""
     cls = msg_or_class if isinstance(msg_or_class, type) else type(msg_or_class)

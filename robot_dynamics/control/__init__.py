@@ -9,8 +9,9 @@
 * :mod:`~robot_dynamics.control.joint_map`: (names, values) from messages into model order;
 * :mod:`~robot_dynamics.control.reference`: the reference acceleration from velocity setpoints;
 * :mod:`~robot_dynamics.control.controller`: :class:`TorqueControllerCore`, what the
-  ``torque_controller`` node runs (hold, clamping, timeouts, counters);
-* :mod:`~robot_dynamics.control.stats`: loop statistics for diagnostics.
+  ``torque_controller`` node runs (hold, clamping, timeouts, counters).
+
+Its loop statistics (also the plant's) are :mod:`robot_dynamics.loop_stats`.
 
 Never imports rclpy.
 """

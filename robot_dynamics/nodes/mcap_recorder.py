@@ -43,6 +43,7 @@ from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros import qos as topics_mod
 from robot_dynamics.ros.params import ParameterError, declare
+from robot_dynamics.ros.serialization import message_class
 from robot_dynamics.ros.spin import spin, with_message_info
 
 NAME = 'mcap_recorder'
@@ -164,7 +165,7 @@ class McapRecorder(Node):
 
     def _subscribe(self, name, type_name, infos):
         try:
-            cls = msgdefs.message_class(type_name)
+            cls = message_class(type_name)
             definition = msgdefs.message_definition(type_name)
         except UnknownMessageType as exc:
             self.refused[name] = str(exc)
@@ -407,9 +408,8 @@ def _param_help() -> str:
 
 def main(argv=None) -> int:
     """``mcap_recorder`` / ``robot-dynamics record``: options, then ``--ros-args ...``."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    own, ros = argv[:cut], argv[cut:]
+    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error, split_arguments
+    own, ros = split_arguments([NAME] + list(sys.argv[1:] if argv is None else argv))
     args = _argparser().parse_args(own)
     overrides = {}
     for key, value in (('output', args.output), ('model', args.model), ('compression', args.compression),
@@ -432,14 +432,13 @@ def main(argv=None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
 
-    from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error
     from robot_dynamics.ros.params import report_unused_overrides
-    error = ros_args_error([NAME] + ros)
+    error = ros_args_error(ros)
     if error:
         print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
         return USAGE_ERROR
-    rclpy.init(args=[NAME] + ros)
-    report_unused_overrides([NAME] + ros)
+    rclpy.init(args=ros)
+    report_unused_overrides(ros)
     node = None
     try:
         node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])

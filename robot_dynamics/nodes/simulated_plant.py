@@ -48,6 +48,7 @@ from std_srvs.srv import Trigger
 from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, clip, detail, quote_names, verdict
 from robot_dynamics.control.controller import base_frames
 from robot_dynamics.exceptions import JointMismatch
+from robot_dynamics.loop_stats import LoopStats
 from robot_dynamics.ros import qos as topics
 from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.node_main import run_node
@@ -71,7 +72,6 @@ from robot_dynamics.ros.raw import SerializedTemplate
 from robot_dynamics.sim import DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator
 from robot_dynamics.sim.command import ON_TIMEOUT, ON_TIMEOUT_TEXT, TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
-from robot_dynamics.sim.stats import LoopStats
 
 NAME = 'simulated_plant'
 MODES = ('realtime', 'lockstep')

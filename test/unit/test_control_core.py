@@ -10,8 +10,8 @@ from robot_dynamics.control import ControlConfigError, InputRejected, TorqueCont
 from robot_dynamics.control.controller import HOLDING, STOPPED, TRACKING, WAITING, counter_names
 from robot_dynamics.control.laws import Setpoint, State
 from robot_dynamics.control.reference import ReferenceAcceleration
-from robot_dynamics.control.stats import Period, Window
 from robot_dynamics.exceptions import JointMismatch
+from robot_dynamics.loop_stats import Period, Window
 
 S = 1_000_000_000   # ns per s
 J = ['joint1', 'joint2']

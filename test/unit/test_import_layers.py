@@ -17,10 +17,11 @@ PACKAGE = Path(__file__).resolve().parents[2] / 'robot_dynamics'
 
 # layer -> module prefixes (the longest matching prefix decides)
 LAYERS = {
-    # the foundation: errors, files, YAML, input bounds, the DDS environment, argparse helpers
+    # the foundation: errors, files, YAML, input bounds, the DDS environment, argparse helpers,
+    # loop statistics
     'base': ('robot_dynamics.exceptions', 'robot_dynamics.version', 'robot_dynamics.yaml_io',
              'robot_dynamics.paths', 'robot_dynamics.bounds', 'robot_dynamics.ros_env',
-             'robot_dynamics.dds_profile', 'robot_dynamics.cli.errors'),
+             'robot_dynamics.dds_profile', 'robot_dynamics.cli.errors', 'robot_dynamics.loop_stats'),
     # the pure core
     'model': ('robot_dynamics', 'robot_dynamics.model'),     # the package facade is the model's API
     'symbolic': ('robot_dynamics.symbolic',),
@@ -58,10 +59,6 @@ MAY_IMPORT = {
 }
 # (importer, imported) edges that break the rule, each with its reason; keep it short
 EXCEPTIONS = {
-    ('robot_dynamics.bag.msgdefs', 'robot_dynamics.ros.serialization'):
-        'msgdefs.message_class forwards to the ROS side (inside the function) for '
-        'nodes/mcap_recorder.py, owned by the recorder issue; drop it when that file imports '
-        'robot_dynamics.ros.serialization',
 }
 
 
@@ -176,8 +173,7 @@ def cycles(graph: dict) -> list:
 
 
 def test_no_import_cycles():
-    """No cycle, the declared exceptions left out (the msgdefs forward closes a cycle through the
-    ROS side until the recorder imports robot_dynamics.ros.serialization itself)."""
+    """No cycle, the declared exceptions left out."""
     graph = {m: {d for d in deps if (m, d) not in EXCEPTIONS} for m, deps in import_graph().items()}
     found = cycles(graph)
     assert not found, 'import cycles:\n' + '\n'.join(' <-> '.join(c) for c in found)

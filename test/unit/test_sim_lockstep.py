@@ -9,6 +9,7 @@ from collections import deque
 
 import pytest
 
+from robot_dynamics.loop_stats import LoopStats
 from robot_dynamics.sim.command import FRESH, NEVER, TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import (
     AWAITING_ANSWER,
@@ -19,7 +20,6 @@ from robot_dynamics.sim.lockstep import (
     Advance,
     LockstepSync,
 )
-from robot_dynamics.sim.stats import LoopStats
 
 
 class Loop:
