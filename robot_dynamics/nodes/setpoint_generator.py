@@ -52,6 +52,7 @@ from robot_dynamics.ros.params import (
     depth,
     finite_list,
     help_text,
+    model_specs,
     one_of,
     seconds,
 )
@@ -66,15 +67,10 @@ from robot_dynamics.trajectory import (
 NAME = 'setpoint_generator'
 
 SPECS = [
-    ParamSpec('model', Type.STRING, '',
-              'robot model whose joint limits the trajectory must respect: bundled name (ur5e, '
-              'planar_2r, ...), DH YAML or URDF path, or URDF XML; empty: no model (limits from the '
-              "trajectory file's `limits:` only)", read_only=True),
-    ParamSpec('robot_description', Type.STRING, '',
-              'URDF XML (the ROS convention); used when model is empty', read_only=True),
-    ParamSpec('joints', Type.STRING_ARRAY, [],
-              "joint names of the setpoint, in order; empty: the trajectory file's `joints`, else the "
-              "model's joints", read_only=True),
+    *model_specs('The robot model whose joint limits the trajectory must respect',
+                 "joint names of the setpoint, in order; empty: the trajectory file's `joints`, else the "
+                 "model's joints",
+                 "no model (limits from the trajectory file's `limits:` only)"),
     ParamSpec('trajectory_file', Type.STRING, '',
               'YAML trajectory (segments: hold, step, sine, trapezoid, quintic, fourier); empty: use the '
               'flat parameters trajectory_type, start, waypoints, times, ...', read_only=True),

@@ -65,6 +65,7 @@ from robot_dynamics.ros.params import (
     help_text,
     in_range,
     model_from_parameters,
+    model_specs,
     one_of,
     seconds,
 )
@@ -89,15 +90,10 @@ def _three_or_empty(value):
 
 
 SPECS = [
-    ParamSpec('model', Type.STRING, '',
-              'plant model: bundled name (planar_2r, ur5e, puma560), DH YAML or URDF path, or URDF XML; '
-              'takes precedence over robot_description (as in torque_controller)', read_only=True),
-    ParamSpec('robot_description', Type.STRING, '',
-              'URDF XML (the ROS convention); used when model is empty', read_only=True),
-    ParamSpec('joints', Type.STRING_ARRAY, [],
-              "joint order of effort_commands and joint_states; empty: the model's order. For a URDF, "
-              'joints not listed are locked at zero (e.g. Panda fingers); for a DH model, list every '
-              'joint once', read_only=True),
+    *model_specs('The plant model (as in torque_controller)',
+                 "joint order of effort_commands and joint_states; empty: the model's order. For a URDF, "
+                 'joints not listed are locked at zero (e.g. Panda fingers); for a DH model, list every '
+                 'joint once', 'the model comes from the robot_description topic (waited for)'),
     ParamSpec('tool_frame', Type.STRING, '',
               "frame external_wrench acts on (and payload_com is given in); empty: the model's tool frame "
               '(the default of torque_controller too)', read_only=True),

@@ -56,6 +56,7 @@ from robot_dynamics.ros.params import (
     help_text,
     in_range,
     model_from_parameters,
+    model_specs,
     one_of,
     seconds,
 )
@@ -95,15 +96,11 @@ _TIMEOUT = seconds(TIMEOUT_MIN, TIMEOUT_MAX, off=True)     # 0 = off
 _RELIABILITY = one_of('reliable', 'best_effort')
 
 SPECS = [
-    ParamSpec('model', Type.STRING, '',
-              'The model: a bundled name (planar_2r, ur5e, puma560...), a DH model YAML or URDF path, '
-              'or URDF XML. Takes precedence over robot_description.', read_only=True),
-    ParamSpec('robot_description', Type.STRING, '',
-              'URDF XML of the robot (the ROS convention); used when model is empty.', read_only=True),
-    ParamSpec('joints', Type.STRING_ARRAY, [],
-              'Controlled joints, in the order of effort_commands, controller_state and controller_terms. '
-              'Default []: the model joint order. For a URDF model, joints not listed are locked at zero '
-              '(e.g. Panda: the 7 arm joints). For a DH model: a permutation of its joints.', read_only=True),
+    *model_specs('The model of the controlled arm',
+                 'Controlled joints, in the order of effort_commands, controller_state and controller_terms. '
+                 'Default []: the model joint order. For a URDF model, joints not listed are locked at zero '
+                 '(e.g. Panda: the 7 arm joints). For a DH model: a permutation of its joints.',
+                 'the model comes from the robot_description topic (waited for)'),
     ParamSpec('tool_frame', Type.STRING, '',
               'Frame of the tool (wrench input, Jacobian in diagnostics, the frame cartesian_impedance '
               'controls); default: the model\'s.', read_only=True),

@@ -141,6 +141,23 @@ class Range:
         return f'Range({self.lo!r}, {self.hi!r})'
 
 
+MODEL_SOURCES = 'a bundled name (planar_2r, ur5e, puma560, ...: `robot-dynamics models`), a DH model YAML or URDF path, or URDF XML'
+
+
+def model_specs(what: str, joints: str, when_empty: str = '') -> list:
+    """The ``model``, ``robot_description`` and ``joints`` parameters every model-based node
+    declares, in one wording: ``what`` the model is for, ``joints`` what the joint list means for
+    this node, ``when_empty`` what happens with neither model parameter set."""
+    return [
+        ParamSpec('model', Type.STRING, '', f'{what}: {MODEL_SOURCES}; takes precedence over robot_description',
+                  read_only=True),
+        ParamSpec('robot_description', Type.STRING, '',
+                  'URDF XML (the ROS convention); used when model is empty'
+                  + (f'; both empty: {when_empty}' if when_empty else ''), read_only=True),
+        ParamSpec('joints', Type.STRING_ARRAY, [], joints, read_only=True),
+    ]
+
+
 def in_range(lo, hi, unit='', lo_open=False):
     return Range(lo, hi, unit, lo_open=lo_open)
 
