@@ -68,7 +68,7 @@ def run_publisher(topic, kind, rate, seconds, depth=10, catch_up=False, ticks_fi
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.ros.qos import qos_profile
+    from robot_dynamics.ros.topics import qos_profile
     rclpy.init()
     node = rclpy.create_node(f'pub_{topic}')
     if kind == 'state':

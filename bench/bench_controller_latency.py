@@ -89,7 +89,7 @@ def run_echo(reliability: str, depth: int, events: bool = False) -> int:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.ros.qos import qos_profile
+    from robot_dynamics.ros.topics import qos_profile
 
     rclpy.init()
     node = rclpy.create_node('bare_echo')
@@ -126,7 +126,7 @@ def run_lean_echo(reliability: str, depth: int) -> int:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.ros.qos import qos_profile
+    from robot_dynamics.ros.topics import qos_profile
 
     rclpy.init()
     node = rclpy.create_node('lean_echo')
@@ -222,7 +222,7 @@ def run_pair(reliability, args, log_dir):
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from robot_dynamics.ros.qos import qos_profile
+    from robot_dynamics.ros.topics import qos_profile
 
     depth = DEPTH[reliability]
     qos = qos_profile(reliability, depth)

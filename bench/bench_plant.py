@@ -123,7 +123,7 @@ def _bare_node(name, joints, qos_depth=10):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.ros.qos import qos_profile
+    from robot_dynamics.ros.topics import qos_profile
 
     rclpy.init()
     node = rclpy.create_node(name)

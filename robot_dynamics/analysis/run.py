@@ -25,7 +25,7 @@ import numpy as np
 
 from robot_dynamics.bag.errors import BagError
 
-# The topic names of robot_dynamics.ros.qos (which imports rclpy, so they are repeated here).
+# The topic names of robot_dynamics.ros.topics (which imports rclpy, so they are repeated here).
 JOINT_STATES, SETPOINT, EFFORT_COMMANDS = 'joint_states', 'setpoint', 'effort_commands'
 CONTROLLER_STATE, CONTROLLER_TERMS = 'controller_state', 'controller_terms'
 

@@ -31,11 +31,9 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import UnknownMessageType
 from robot_dynamics.bag.reader import open_bag
 from robot_dynamics.cli.errors import ArgumentParser, one_line
@@ -55,6 +53,7 @@ from robot_dynamics.ros.params import (
 )
 from robot_dynamics.ros.serialization import message_class
 from robot_dynamics.ros.spin import spin
+from robot_dynamics.ros.topics import qos_for
 
 NAME = 'bag_player'
 TOPICS = ["<the bag's topics> (out, their types): the recorded messages", '/clock (out, with --clock)']
@@ -133,12 +132,7 @@ class BagPlayer(Node):
                 cls = message_class(info.type)
             except UnknownMessageType as exc:
                 raise ParameterError(f'cannot play {name}: {exc}') from exc
-            req = qosmod.adapted_request(info.qos_profiles)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=v['qos_depth'],
-                             reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
-                             else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
-                             else DurabilityPolicy.VOLATILE)
+            qos = qos_for(info.qos_profiles, v['qos_depth'])
             self.publishers_by_topic[name] = self.create_publisher(cls, self.remap.get(name, name), qos)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if v['clock'] > 0 else None
         self.played = 0

@@ -33,7 +33,6 @@ import threading
 import time
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag import qos as qosmod
@@ -41,10 +40,11 @@ from robot_dynamics.bag.errors import BagError, UnknownMessageType
 from robot_dynamics.bag.writer import BagWriter, model_record
 from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.exceptions import RobotDynamicsError
-from robot_dynamics.ros import qos as topics_mod
+from robot_dynamics.ros import topics as topics_mod
 from robot_dynamics.ros.params import ParameterError, declare
 from robot_dynamics.ros.serialization import message_class
 from robot_dynamics.ros.spin import spin, with_message_info
+from robot_dynamics.ros.topics import qos_for
 
 NAME = 'mcap_recorder'
 DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFORT_COMMANDS,
@@ -175,11 +175,7 @@ class McapRecorder(Node):
         thash = next((str(i.topic_type_hash) for i in infos
                       if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS01_')), None)
         req = qosmod.adapted_request(offered)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.params['queue_depth'],
-                         reliability=ReliabilityPolicy.RELIABLE if req['reliability'] == 'reliable'
-                         else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if req['durability'] == 'transient_local'
-                         else DurabilityPolicy.VOLATILE)
+        qos = qos_for(offered, self.params['queue_depth'])
         self._queue.put((_ADD, name, type_name, [qosmod.profile_dict(q) for q in offered], thash, definition))
         if len(infos) == 1:
             self._single_publisher.add(name)

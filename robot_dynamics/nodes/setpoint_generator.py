@@ -39,7 +39,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros import topics
 from robot_dynamics.ros.node_main import run_node
 from robot_dynamics.ros.params import (
     MAX_SECONDS,

@@ -42,7 +42,7 @@ from robot_dynamics.control.joint_map import InputRejected
 from robot_dynamics.control.laws import LAWS, TERMS
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.loop_stats import Period, Window
-from robot_dynamics.ros import qos as topics
+from robot_dynamics.ros import topics
 from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.params import (
     MAX_SECONDS,

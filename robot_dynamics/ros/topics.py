@@ -1,7 +1,7 @@
-"""Topic names and QoS shared by the nodes, in one place. Topic names are relative, so a
+"""Topic names and QoS shared by the nodes, in one place (``robot_dynamics.ros.topics``). Topic names are relative, so a
 namespace (``-r __ns:=/arm``) or a remap (``-r effort_commands:=/effort_controller/commands``)
 moves them."""
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 JOINT_STATES = 'joint_states'          # sensor_msgs/JointState, measured (plant -> controller)
 SETPOINT = 'setpoint'                  # sensor_msgs/JointState, reference (generator -> controller)
@@ -19,13 +19,30 @@ CLOCK = '/clock'                       # rosgraph_msgs/Clock
 RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
 
 
-def qos_profile(reliability: str = 'reliable', depth: int = 10) -> QoSProfile:
-    """Keep-last QoS with the given reliability ('reliable' | 'best_effort') and depth."""
+DURABILITY = {'volatile': DurabilityPolicy.VOLATILE, 'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
+
+
+def qos_profile(reliability: str = 'reliable', depth: int = 10, durability: str = 'volatile') -> QoSProfile:
+    """Keep-last QoS with the given reliability ('reliable' | 'best_effort'), depth and durability
+    ('volatile' | 'transient_local')."""
     if reliability not in RELIABILITY:
         raise ValueError(f"reliability must be one of {', '.join(RELIABILITY)}, got {reliability!r}")
+    if durability not in DURABILITY:
+        raise ValueError(f"durability must be one of {', '.join(DURABILITY)}, got {durability!r}")
     if depth < 1:
         raise ValueError(f'depth must be >= 1, got {depth}')
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth), reliability=RELIABILITY[reliability])
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth), reliability=RELIABILITY[reliability],
+                      durability=DURABILITY[durability])
+
+
+def qos_for(offered, depth: int) -> QoSProfile:
+    """The keep-last QoS (``depth``) to match publishers offering the profiles ``offered`` (rclpy
+    profiles or rosbag2 mappings), as rosbag2 chooses it: reliable only if every one offers
+    reliable, transient-local only if every one does (:func:`robot_dynamics.bag.qos.adapted_request`).
+    The recorder subscribes with it; the player publishes a recorded topic with it."""
+    from robot_dynamics.bag.qos import adapted_request
+    req = adapted_request(offered)
+    return qos_profile(req['reliability'], depth, req['durability'])
 
 
 # Default for the control loop topics: reliable (lockstep mode must not lose a message).
