@@ -61,7 +61,9 @@ def _lockstep_run(launch, probe, how, steps):
     quintic_trajectory() from this process; 'streamed' = the same move as setpoints from
     setpoint_generator in its lock-step relay mode (its quintic is this minimum-jerk move): every
     setpoint in time for its own state, the best a stream does, q̈_d differentiated; 'planner' = setpoint_generator publishing its plan of the move once
-    on the controller's ~/joint_trajectory (trajectory_to)."""
+    on the controller's ~/joint_trajectory (trajectory_to); 'timer' = the same move streamed by
+    setpoint_generator as it streams by default: setpoints at its default 100 Hz on the /clock,
+    no relay (the controller holds each until the next, q̈_d differentiated)."""
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     ctl = launch(CONTROLLER, params={'model': 'ur5e', 'use_sim_time': True, 'publish_terms': False,
                                      'control_law': 'computed_torque', 'kp': [400.0], 'kd': [40.0],
@@ -79,10 +81,11 @@ def _lockstep_run(launch, probe, how, steps):
         planner = how == 'planner'
         gen = launch('setpoint_generator', params={
             'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic', 'start': UR5E_START,
-            'waypoints': goal, 'times': [T_MOVE], 'duration': 1.0, 'rate_hz': 1000.0,
+            'waypoints': goal, 'times': [T_MOVE], 'duration': 1.0,
+            'rate_hz': 100.0 if how == 'timer' else 1000.0,      # 100 Hz: the generator's default
             'start_delay': 0.5 if planner else 0.0,       # sim time for the plan to arrive before its start
             'trajectory_to': f'/{CONTROLLER}/joint_trajectory' if planner else '',
-            'relay_states_from': '' if planner else 'plant_states'})
+            'relay_states_from': 'plant_states' if how == 'streamed' else ''})
         if planner:    # up, and publishing on the controller's topic (the plan waits for its subscriber)
             wait(probe, gen, lambda: probe.node.count_publishers(f'/{CONTROLLER}/joint_trajectory') >= 1, 60)
     else:
@@ -114,10 +117,10 @@ def _lockstep_run(launch, probe, how, steps):
 
 
 def test_quintic_trajectory_starts_on_time_and_tracks_as_well_as_the_best_stream(launch, probe):
-    """The 10x over streaming the issue asked for holds only against a stream that comes late
-    (setpoint_generator on its /clock timer: 3.7x to 9000x in runs here, load-dependent, so not
-    asserted); against the relay, whose every setpoint is in time, both are at the floor of the
-    1 ms torque hold (1.87e-05 vs 1.86e-05 rad): the analytic q̈_d gains nothing measurable."""
+    """The 10x over streaming the issue asked for holds against the stream setpoint_generator sends
+    by default (100 Hz on the /clock, held between setpoints, q̈_d differentiated); against the
+    relay, whose every setpoint is in time for its own state, both are at the floor of the 1 ms
+    torque hold (1.87e-05 vs 1.86e-05 rad): there the analytic q̈_d gains nothing measurable."""
     steps = int((T_MOVE + 0.1) / 1e-3)             # the move and 0.1 s after it
     rms, answers, ctl = _lockstep_run(launch, probe, 'trajectory', steps)
     # on time: the start position held before the stamp, the spline from it on
@@ -131,8 +134,11 @@ def test_quintic_trajectory_starts_on_time_and_tracks_as_well_as_the_best_stream
     assert 'joint_trajectory started at t = 0.1 s' in ctl.output()      # on its stamp, in sim time
     streamed_rms, *_ = _lockstep_run(launch, probe, 'streamed', steps)
     planner_rms, *_ = _lockstep_run(launch, probe, 'planner', steps)
+    timer_rms, *_ = _lockstep_run(launch, probe, 'timer', steps)
     print(f'tracking RMS: joint_trajectory {rms:.3g} rad, streamed setpoints {streamed_rms:.3g} rad, '
-          f'setpoint_generator trajectory_to {planner_rms:.3g} rad')
+          f'setpoint_generator trajectory_to {planner_rms:.3g} rad, streamed at its default 100 Hz '
+          f'{timer_rms:.3g} rad ({timer_rms / rms:.0f}x)')
+    assert timer_rms >= 10 * rms, (timer_rms, rms)      # the issue's 10x, against the default stream
     assert rms < 1e-4, rms
     assert planner_rms < 1e-4, planner_rms        # the generator as a planner: its plan once
     assert rms < 1.5 * streamed_rms, (rms, streamed_rms)      # no worse than the best stream
