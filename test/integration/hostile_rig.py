@@ -19,11 +19,13 @@ LIMITS = [80.0, 40.0]                  # planar_2r's effort limits, N m
 DIAG_PERIOD = 0.05
 
 CONTROLLERS = {'pd': 'pd_gravity', 'ct': 'computed_torque'}
+CARTESIAN = {'ci': 'cartesian_impedance'}     # a third controller, for the task-space inputs' fuzz
 CONTROLLER_RECEIVED = {'joint_states': 'joint_states.received', 'setpoint': 'setpoint.received',
-                       'wrench': 'wrench.received', 'joint_trajectory': 'joint_trajectory.received'}
+                       'wrench': 'wrench.received', 'joint_trajectory': 'joint_trajectory.received',
+                       'pose_setpoint': 'pose_setpoint.received', 'twist_setpoint': 'twist_setpoint.received'}
 # topics under the node's name (``~/...``) rather than its namespace
 PRIVATE = {'joint_trajectory': 'torque_controller/joint_trajectory'}
-PLANT_RECEIVED = {'effort_commands': 'commands_received'}
+PLANT_RECEIVED = {'effort_commands': 'commands_received', 'external_wrench': 'external_wrench_received'}
 PLANT_NS = '/hz_plant'
 
 
@@ -49,6 +51,40 @@ def jt(names=PLANAR, points=(), sec=0, nanosec=0):
                                   accelerations=[float(x) for x in a])
         pt.time_from_start.sec, pt.time_from_start.nanosec = int(ts), int(tn)
         m.points.append(pt)
+    return m
+
+
+def pose(frame_id='', position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0), sec=0, nanosec=0):
+    """A PoseStamped; ``orientation`` a quaternion (x, y, z, w)."""
+    from geometry_msgs.msg import PoseStamped
+    m = PoseStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nanosec)
+    p, o = m.pose.position, m.pose.orientation
+    p.x, p.y, p.z = (float(x) for x in position)
+    o.x, o.y, o.z, o.w = (float(x) for x in orientation)
+    return m
+
+
+def twist(frame_id='', values=(0.0,) * 6, sec=0, nanosec=0):
+    """A TwistStamped; ``values`` [vx, vy, vz, wx, wy, wz]."""
+    from geometry_msgs.msg import TwistStamped
+    m = TwistStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nanosec)
+    v, w = m.twist.linear, m.twist.angular
+    v.x, v.y, v.z, w.x, w.y, w.z = (float(x) for x in values)
+    return m
+
+
+def wrench_stamped(frame_id='', values=(0.0,) * 6, sec=0, nanosec=0):
+    """A WrenchStamped; ``values`` [fx, fy, fz, mx, my, mz]."""
+    from geometry_msgs.msg import WrenchStamped
+    m = WrenchStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int(nanosec)
+    f, t = m.wrench.force, m.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = (float(x) for x in values)
     return m
 
 
@@ -111,9 +147,11 @@ class Node:
 
 
 class Rig:
-    def __init__(self, log_dir):
+    """``controllers``: {key: control_law} of the torque_controller processes (planar_2r)."""
+
+    def __init__(self, log_dir, controllers=CONTROLLERS):
         from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import WrenchStamped
+        from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import JointTrajectory
@@ -123,19 +161,21 @@ class Rig:
         self.diag = []
         self.probe.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 100)
         self.ctl = {}
-        for key, law in CONTROLLERS.items():
+        for key, law in controllers.items():
+            gains = {} if law == 'cartesian_impedance' else dict(kp=[100.0], kd=[20.0])
             self.ctl[key] = Node(self, f'/hz_{key}', 'torque_controller',
-                                 dict(model='planar_2r', control_law=law, state_timeout=0.0, kp=[100.0],
-                                      kd=[20.0]),
+                                 dict(model='planar_2r', control_law=law, state_timeout=0.0, **gains),
                                  {'joint_states': JointState, 'setpoint': JointState, 'wrench': WrenchStamped,
-                                  'joint_trajectory': JointTrajectory},
+                                  'joint_trajectory': JointTrajectory, 'pose_setpoint': PoseStamped,
+                                  'twist_setpoint': TwistStamped},
                                  {'effort_commands': Float64MultiArray, 'controller_state': JointState,
                                   'controller_terms': JointState}, received=CONTROLLER_RECEIVED)
         # the plant names its /diagnostics status without its namespace
         self.plant = Node(self, PLANT_NS, 'simulated_plant',
                           dict(model='planar_2r', mode='realtime', publish_rate=100.0, command_timeout=0.05,
                                publish_clock=False),
-                          {'effort_commands': Float64MultiArray}, {'joint_states': JointState},
+                          {'effort_commands': Float64MultiArray, 'external_wrench': WrenchStamped},
+                          {'joint_states': JointState},
                           diag_name='simulated_plant', received=PLANT_RECEIVED)
         self.nodes = [*self.ctl.values(), self.plant]
 

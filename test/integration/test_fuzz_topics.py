@@ -34,6 +34,7 @@ each run; hypothesis prints the seed of a failure).
 """
 import math
 import os
+import struct
 import time
 
 import pytest
@@ -41,7 +42,21 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robot_dynamics.bounds import ACCELERATION_BOUND, EFFORT_BOUND, POSITION_BOUND, VELOCITY_BOUND
-from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, jt, rejected
+from test.integration.hostile_rig import (
+    CARTESIAN,
+    CONTROLLERS,
+    LIMITS,
+    PLANAR,
+    PLANT_NS,
+    Rig,
+    all_finite,
+    js,
+    jt,
+    pose,
+    rejected,
+    twist,
+    wrench_stamped,
+)
 
 _ENV_EXAMPLES = os.environ.get('ROBOT_DYNAMICS_FUZZ_EXAMPLES')
 FUZZ_EXAMPLES = int(_ENV_EXAMPLES or 40)
@@ -100,6 +115,50 @@ def valid_joint_trajectory(msg):
             return False
         prev = t
     return True
+
+
+def _frame_ok(frame_id):
+    """doc/torque_controller.md, doc/simulated_plant.md: '' or a frame fixed to the base (planar_2r:
+    universe, base); tool, link and unknown frames move or do not exist."""
+    return frame_id in BASE_FRAMES
+
+
+QUATERNION_TOLERANCE = 0.1     # doc/torque_controller.md: a norm within 0.1 of 1 is normalised, else refused
+UNIT = 1e-9                    # what counts as norm 1 (not normalised, not counted)
+
+
+def _quaternion_norm(o):
+    return math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
+
+
+def valid_pose(msg):
+    """doc/torque_controller.md, Bad input: finite, |position| <= 1e6 m, the frame '' or fixed
+    to the base, the quaternion's norm within 0.1 of 1 (zero and NaN refused)."""
+    p, o = msg.pose.position, msg.pose.orientation
+    if not _ok([p.x, p.y, p.z], POSITION_BOUND) or not _ok([o.x, o.y, o.z, o.w], math.inf):
+        return False
+    return _frame_ok(msg.header.frame_id) and abs(_quaternion_norm(o) - 1.0) <= QUATERNION_TOLERANCE
+
+
+def normalised(msg):
+    """A valid pose whose quaternion is not of norm 1: normalised and counted."""
+    return valid_pose(msg) and abs(_quaternion_norm(msg.pose.orientation) - 1.0) > UNIT
+
+
+def valid_twist(msg):
+    v, w = msg.twist.linear, msg.twist.angular
+    return _ok([v.x, v.y, v.z, w.x, w.y, w.z], VELOCITY_BOUND) and _frame_ok(msg.header.frame_id)
+
+
+def wrench_values(msg):
+    f, t = msg.wrench.force, msg.wrench.torque
+    return [f.x, f.y, f.z, t.x, t.y, t.z]
+
+
+def valid_external_wrench(msg):
+    """doc/simulated_plant.md, topics: refused when NaN/±Inf, a component > 1e9 or a frame that
+    is not fixed to the base."""
+    return _ok(wrench_values(msg), EFFORT_BOUND) and _frame_ok(msg.header.frame_id)
 
 
 def valid_command(msg):
@@ -162,6 +221,69 @@ def wrench(draw, values=st.one_of(VALUES, PLAIN)):
     for vec in (m.wrench.force, m.wrench.torque):
         vec.x, vec.y, vec.z = (draw(values) for _ in range(3))
     return m
+
+
+FRAMES = st.one_of(st.sampled_from(BASE_FRAMES + ('tool', 'link1', 'link2', 'joint2', 'map', 'world', 'base ',
+                                                  'BASE', '/base', 'base_link')),
+                   st.text(max_size=20))
+SANE_FRAMES = st.one_of(st.sampled_from(BASE_FRAMES), st.sampled_from(BASE_FRAMES), st.just('tool'))
+
+
+def _clear_of_the_edges(q):
+    """Not within 1e-12 of a norm the rules decide at (1 ± 0.1, 1 ± 1e-9): the node's sum of
+    squares may round differently from the oracle's there."""
+    x = abs(math.sqrt(sum(c * c for c in q)) - 1.0) if all(math.isfinite(c) for c in q) else math.nan
+    return not any(abs(x - edge) < 1e-12 for edge in (QUATERNION_TOLERANCE, UNIT))
+
+
+@st.composite
+def _unit(draw):
+    q = draw(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4))
+    n = math.sqrt(sum(c * c for c in q))
+    if n < 0.1:
+        return [0.0, 0.0, 0.0, 1.0]
+    return [c / n for c in q]
+
+
+def quaternion(hostile=True):
+    """Unit, near unit (norm within 0.1 of 1), and with ``hostile`` also zero, far off, huge,
+    NaN/±Inf and anything."""
+    unit = st.one_of(st.just([0.0, 0.0, 0.0, 1.0]), st.just([0.0, 0.0, 1.0, 0.0]), _unit())
+    near = st.one_of(st.sampled_from([1e-12, -1e-12, 1e-6, -1e-6, 0.05, -0.05, 0.0999, -0.0999]),
+                     st.floats(-0.0999, 0.0999))
+    kinds = [st.tuples(unit, near).map(lambda t: [c * (1 + t[1]) for c in t[0]]), unit]
+    if hostile:
+        far = st.one_of(st.sampled_from([0.0, 1e-300, 0.5, 0.8999, 1.1001, 2.0, 1e3, 1e6, 1e7, 1e300]),
+                        st.floats(0.0, 10.0))
+        kinds += [st.just([0.0, 0.0, 0.0, 0.0]), st.tuples(unit, far).map(lambda t: [c * t[1] for c in t[0]]),
+                  st.lists(VALUES, min_size=4, max_size=4)]
+    return st.one_of(*kinds).filter(_clear_of_the_edges)
+
+
+@st.composite
+def pose_setpoint(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES, quaternions=quaternion()):
+    return pose(draw(frames), [draw(values) for _ in range(3)], draw(quaternions), sec=draw(SEC),
+                nanosec=draw(NSEC))
+
+
+def sane_pose_setpoint():
+    """Mostly valid: a base frame (sometimes the tool's), a position within a few metres (planar_2r
+    reaches 2 m), a unit or near-unit quaternion."""
+    return pose_setpoint(values=PLAIN, frames=SANE_FRAMES, quaternions=quaternion(hostile=False))
+
+
+@st.composite
+def twist_setpoint(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES):
+    zero = draw(st.integers(0, 5)) == 0        # zeros clear the twist
+    return twist(draw(frames), [0.0] * 6 if zero else [draw(values) for _ in range(6)], sec=draw(SEC),
+                 nanosec=draw(NSEC))
+
+
+@st.composite
+def external_wrench(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES):
+    zero = draw(st.integers(0, 5)) == 0        # zeros clear the wrench
+    return wrench_stamped(draw(frames), [0.0] * 6 if zero else [draw(values) for _ in range(6)], sec=draw(SEC),
+                          nanosec=draw(NSEC))
 
 
 @st.composite
@@ -253,8 +375,14 @@ def raw_bytes(valid):
                      st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b), mangled())
 
 
-def batch(typed, sane=None):
-    """1–4 messages: generated, sane (mostly valid: the checks must let those through), raw bytes."""
+def batch(typed, sane=None, sane_first=False):
+    """1–4 messages: generated, sane (mostly valid: the checks must let those through), raw bytes.
+    ``sane_first``: half of them sane, a third generated, a sixth bytes (a plain one_of gave the
+    pose and twist fuzz a valid message in one item of ten)."""
+    if sane_first:
+        kinds = {'sane': sane, 'typed': typed, 'raw': raw_bytes(typed)}
+        one = st.sampled_from(['sane', 'sane', 'typed', 'raw', 'sane', 'typed']).flatmap(kinds.get)
+        return st.lists(one, min_size=1, max_size=4)
     return st.lists(st.one_of(typed, *([sane] if sane is not None else []), raw_bytes(typed)), min_size=1,
                     max_size=4)
 
@@ -264,7 +392,7 @@ def batch(typed, sane=None):
 
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory):
-    r = Rig(tmp_path_factory.mktemp('fuzz'))
+    r = Rig(tmp_path_factory.mktemp('fuzz'), controllers={**CONTROLLERS, **CARTESIAN})
     r.last = {}
     try:
         r.ready()
@@ -337,33 +465,28 @@ def test_fuzz_wrench(rig, items):
     run_controller_batch(rig, 'pd', 'wrench', items, WrenchStamped, valid_wrench)
 
 
-@pytest.mark.parametrize('key', ['pd', 'ct'])
-@FUZZ
-@given(items=batch(st.one_of(joint_trajectory(), sane_joint_trajectory(values=st.one_of(VALUES, PLAIN))),
-                   sane_joint_trajectory()), states=st.integers(1, 2))
-def test_fuzz_joint_trajectory(rig, key, items, states):
-    """Trajectories, then 1–2 valid joint_states stamped now (the rig's model: planar_2r at
-    rest), so that what was accepted is started and sampled: each state is answered, with
-    finite outputs within the limits."""
-    from trajectory_msgs.msg import JointTrajectory
+def run_batch_then_states(rig, key, topic, items, msg_type, valid, states):
+    """``items`` on ``topic``, then ``states`` valid joint_states stamped now (the rig's model:
+    planar_2r at rest), so that what was accepted is used by the law: each state is answered,
+    with finite outputs within the limits. Returns (counters before, counters after, what)."""
     ctl = rig.ctl[key]
     base = _base(rig, ctl)
     seen = {t: len(v) for t, v in ctl.out.items()}
     bad = 0
     for item in items:
-        msg = decoded(item, JointTrajectory)
-        bad += msg is None or not valid_joint_trajectory(msg)
-        ctl.publish('joint_trajectory', item)
+        msg = decoded(item, msg_type)
+        bad += msg is None or not valid(msg)
+        ctl.publish(topic, item)
     rig.last.pop(ctl.fq)
-    rig.settle(ctl, timeout=SETTLE)          # every trajectory handled before the states
+    rig.settle(ctl, timeout=SETTLE)          # every input handled before the states
     for _ in range(states):
         sec, nsec = divmod(time.time_ns(), 1_000_000_000)
         ctl.publish('joint_states', js(PLANAR, [0.1, 0.2], [0.0, 0.0], sec=sec, nanosec=nsec))
     c = rig.settle(ctl, timeout=SETTLE)
     b = base[0]
-    what = f'{ctl.fq} joint_trajectory, batch:\n{_describe(items)}\ncounters {c}'
-    assert rejected(c, 'joint_trajectory') - rejected(b, 'joint_trajectory') == bad, what
-    assert c['joint_trajectory.accepted'] - b['joint_trajectory.accepted'] == len(items) - bad, what
+    what = f'{ctl.fq} {topic}, batch:\n{_describe(items)}\ncounters {c}'
+    assert rejected(c, topic) - rejected(b, topic) == bad, what
+    assert c[f'{topic}.accepted'] - b[f'{topic}.accepted'] == len(items) - bad, what
     assert c['joint_states.accepted'] - b['joint_states.accepted'] == states, what
     assert c['commands'] - b['commands'] == states, what
     assert rig.probe.wait_until(lambda: len(ctl.out['effort_commands']) >= seen['effort_commands'] + states,
@@ -374,6 +497,45 @@ def test_fuzz_joint_trajectory(rig, key, items, states):
     assert all_finite(new['controller_state'], ['position', 'velocity', 'effort']), what
     assert all_finite(new['controller_terms'], ['effort']), what
     rig.last[ctl.fq] = (c, dict(ctl.sent))
+    return b, c, what
+
+
+@pytest.mark.parametrize('key', ['pd', 'ct'])
+@FUZZ
+@given(items=batch(st.one_of(joint_trajectory(), sane_joint_trajectory(values=st.one_of(VALUES, PLAIN))),
+                   sane_joint_trajectory()), states=st.integers(1, 2))
+def test_fuzz_joint_trajectory(rig, key, items, states):
+    """Trajectories, then 1–2 valid joint_states stamped now, so that what was accepted is
+    started and sampled."""
+    from trajectory_msgs.msg import JointTrajectory
+    run_batch_then_states(rig, key, 'joint_trajectory', items, JointTrajectory, valid_joint_trajectory, states)
+
+
+@pytest.mark.parametrize('key', ['ci', 'pd'])
+@FUZZ
+@given(items=batch(pose_setpoint(), sane_pose_setpoint(), sane_first=True), states=st.integers(1, 2))
+def test_fuzz_pose_setpoint(rig, key, items, states):
+    """PoseStamped on ``pose_setpoint`` (frames among '', the base frames, the tool's, links,
+    text; positions with the special values; quaternions zero, unit, near unit, far, NaN), then
+    1–2 valid states: cartesian_impedance (ci) computes with the pose accepted last; pd_gravity
+    keeps and counts it (doc: used once cartesian_impedance is selected). A near-unit
+    quaternion is counted as normalised."""
+    from geometry_msgs.msg import PoseStamped
+    b, c, what = run_batch_then_states(rig, key, 'pose_setpoint', items, PoseStamped, valid_pose, states)
+    norm = sum(1 for item in items if (m := decoded(item, PoseStamped)) is not None and normalised(m))
+    assert c['pose_setpoint.normalised'] - b['pose_setpoint.normalised'] == norm, what
+    if key == 'ci' and c['pose_setpoint.accepted'] > 0:
+        assert c['pose_source'] == 'pose_setpoint', what
+
+
+@FUZZ
+@given(items=batch(twist_setpoint(), twist_setpoint(values=PLAIN, frames=SANE_FRAMES), sane_first=True),
+       states=st.integers(1, 2))
+def test_fuzz_twist_setpoint(rig, items, states):
+    """TwistStamped on ``twist_setpoint`` (frames as for the pose, special values, zeros that
+    clear it), then 1–2 valid states: cartesian_impedance computes with the twist accepted last."""
+    from geometry_msgs.msg import TwistStamped
+    run_batch_then_states(rig, 'ci', 'twist_setpoint', items, TwistStamped, valid_twist, states)
 
 
 @FUZZ
@@ -403,6 +565,69 @@ def test_fuzz_effort_commands(rig, items):
     rig.last[plant.fq] = (c, dict(plant.sent))
 
 
+def _plant_reset(rig):
+    from std_srvs.srv import Trigger
+    client = getattr(rig, 'reset_client', None)
+    if client is None:
+        client = rig.reset_client = rig.probe.node.create_client(Trigger, f'{PLANT_NS}/simulated_plant/reset')
+        assert rig.probe.wait_until(client.service_is_ready, SETTLE)
+    future = client.call_async(Trigger.Request())
+    assert rig.probe.wait_until(future.done, SETTLE) and future.result().success, future.result()
+
+
+EXTERNAL_REFUSED = ('non_finite', 'out_of_range', 'unknown_frame', 'malformed')
+GENTLE = 10.0     # N, N m: an external wrench this small cannot drive planar_2r to its velocity bound
+
+
+@FUZZ
+@given(items=batch(external_wrench(), external_wrench(values=PLAIN, frames=SANE_FRAMES), sane_first=True))
+def test_fuzz_external_wrench(rig, items):
+    """WrenchStamped on the plant's ``external_wrench`` (frames among '', the base frames, the
+    tool's, links, text; special values; zeros that clear it). After the batch: the counters, the
+    wrench in force as /diagnostics reports it (the last valid one; none after zeros); then one
+    zero command, so that the plant integrates the wrench for ``command_timeout``: its
+    joint_states stay finite, and it faults (the documented blow-up detector, then ~/reset) only
+    under a wrench above GENTLE. Zeros at the end clear it for the next example."""
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64MultiArray
+    plant = rig.plant
+    base = _base(rig, plant)
+    bad, in_force = 0, None
+    for item in items:
+        msg = decoded(item, WrenchStamped)
+        if msg is None or not valid_external_wrench(msg):
+            bad += 1
+        else:
+            in_force = wrench_values(msg)
+        plant.publish('external_wrench', item)
+    rig.last.pop(plant.fq)
+    c = rig.settle(plant, timeout=SETTLE)
+    b = base[0]
+    what = f'plant external_wrench, batch:\n{_describe(items)}\ncounters {c}'
+    refused = sum(c[f'external_wrench_rejected_{k}'] - b[f'external_wrench_rejected_{k}'] for k in EXTERNAL_REFUSED)
+    assert refused == bad, what
+    assert c['external_wrench_accepted'] - b['external_wrench_accepted'] == len(items) - bad, what
+    if in_force is not None:
+        expected = ', '.join(f'{x:.6g}' for x in in_force) if any(in_force) else ''
+        assert c['external_wrench'] == expected, what
+    seen = len(plant.out['joint_states'])
+    plant.publish('effort_commands', Float64MultiArray(data=[0.0, 0.0]))
+    # states published after the command arrived (100 Hz): the wrench has been integrated
+    assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) >= seen + 4, SETTLE), what
+    plant.publish('external_wrench', wrench_stamped())        # zeros: cleared for the next example
+    c = rig.settle(plant, timeout=SETTLE)
+    assert all_finite(plant.out['joint_states'][seen:], ['position', 'velocity', 'effort']), what
+    assert c['external_wrench'] == '', what
+    if c['fault'] not in ('', None):
+        assert in_force is not None and max(abs(x) for x in in_force) > GENTLE, what
+        _plant_reset(rig)
+        start = len(rig.diag)
+        assert rig.probe.wait_until(lambda: (d := plant.counters(newer_than=start)) is not None
+                                    and d['fault'] in ('', None), SETTLE), what
+        c = rig.settle(plant, timeout=SETTLE)
+    rig.last[plant.fq] = (c, dict(plant.sent))
+
+
 def test_everything_published_during_the_fuzz_was_finite(rig):
     """Also the messages that arrived after their example's check."""
     for ctl in rig.ctl.values():
@@ -415,16 +640,24 @@ def test_everything_published_during_the_fuzz_was_finite(rig):
     for node, key in ((rig.ctl['pd'], 'joint_states.accepted'), (rig.ctl['ct'], 'joint_states.accepted'),
                       (rig.ctl['ct'], 'setpoint.accepted'), (rig.ctl['pd'], 'wrench.accepted'),
                       (rig.ctl['pd'], 'joint_trajectory.started'), (rig.ctl['ct'], 'joint_trajectory.started'),
-                      (rig.plant, 'commands_accepted')):
+                      (rig.ctl['ci'], 'pose_setpoint.accepted'), (rig.ctl['ci'], 'pose_setpoint.normalised'),
+                      (rig.ctl['pd'], 'pose_setpoint.accepted'), (rig.ctl['ci'], 'twist_setpoint.accepted'),
+                      (rig.plant, 'commands_accepted'), (rig.plant, 'external_wrench_accepted')):
         assert rig.base(node)[0][key] > 0, (node.fq, key)
     assert all(len(c.out['effort_commands']) > 0 for c in rig.ctl.values())
 
 
 # --- parameters ----------------------------------------------------------------------------------
 
-DECLARED = ['kp', 'kd', 'effort_limits', 'gravity', 'control_law', 'reference_acceleration', 'state_timeout',
-            'setpoint_timeout', 'setpoint_hold_ahead', 'wrench_timeout', 'publish_terms', 'singularity_threshold',
-            'model', 'joints', 'rate_hz', 'state_qos_depth']
+# every parameter torque_controller declares (test_the_parameter_fuzz_knows_every_parameter: a
+# parameter added to the node must be added here), rclpy's own aside
+DECLARED = ['model', 'robot_description', 'joints', 'tool_frame', 'control_law', 'kp', 'kd', 'bandwidth',
+            'damping_ratio', 'effort_limits', 'gravity', 'reference_acceleration', 'state_timeout',
+            'setpoint_timeout', 'setpoint_hold_ahead', 'wrench_timeout', 'cartesian_stiffness',
+            'cartesian_damping_ratio', 'nullspace_stiffness', 'manipulability_threshold', 'rate_hz',
+            'publish_terms', 'singularity_threshold', 'diagnostics_period', 'state_qos_reliability',
+            'state_qos_depth', 'setpoint_qos_reliability', 'setpoint_qos_depth', 'command_qos_reliability',
+            'command_qos_depth', 'output_qos_depth']
 PARAM_NAMES = st.sampled_from(DECLARED + ['no_such_parameter', 'kp ', ''])
 DOUBLES = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, -1.0, -0.0, 0.0, 1e308, 5e-324]),
                     st.floats(0.0, 500.0), st.floats())
@@ -443,13 +676,14 @@ def parameter_value(draw):
         v.type, v.integer_value = T.PARAMETER_INTEGER, draw(st.integers(-2**63, 2**63 - 1))
     elif kind == 'string':
         v.type, v.string_value = T.PARAMETER_STRING, draw(st.one_of(
-            st.sampled_from(['pd', 'pd_gravity', 'computed_torque', 'gravity', 'zero', 'differentiate',
-                             'planar_2r']),
+            st.sampled_from(['pd', 'pd_gravity', 'computed_torque', 'cartesian_impedance', 'gravity', 'zero',
+                             'differentiate', 'planar_2r', 'tool', 'link1', 'best_effort']),
             st.text(max_size=10)))
     elif kind == 'bool':
         v.type, v.bool_value = T.PARAMETER_BOOL, draw(st.booleans())
     elif kind == 'double_array':
-        v.type, v.double_array_value = T.PARAMETER_DOUBLE_ARRAY, draw(st.lists(DOUBLES, max_size=5))
+        v.type, v.double_array_value = T.PARAMETER_DOUBLE_ARRAY, draw(st.one_of(
+            st.lists(DOUBLES, max_size=5), st.lists(DOUBLES, min_size=6, max_size=7)))   # 6: cartesian_stiffness
     elif kind == 'integer_array':
         v.type, v.integer_array_value = T.PARAMETER_INTEGER_ARRAY, draw(st.lists(st.integers(-5, 500), max_size=4))
     elif kind == 'string_array':
@@ -461,7 +695,6 @@ def parameter_value(draw):
 
 def _pv_key(v):
     """A ParameterValue as a comparable tuple (doubles by their bits: NaN equals itself)."""
-    import struct
     bits = lambda x: struct.pack('<d', x)
     return (v.type, v.bool_value, v.integer_value, bits(v.double_value), v.string_value,
             tuple(v.bool_array_value), tuple(v.integer_array_value), tuple(bits(x) for x in v.double_array_value),
@@ -537,11 +770,27 @@ def test_fuzz_set_parameters(rig, params, batch_, atomic):
     for name, values in arrays.items():
         assert all(math.isfinite(x) or (name == 'effort_limits' and x == math.inf) for x in values), (name, what)
     assert all(x >= 0 for x in arrays['kp'] + arrays['kd']) and all(x > 0 for x in arrays['effort_limits']), what
+    stiffness = _unbits(after['cartesian_stiffness'][7])
+    assert len(stiffness) == 6 and all(math.isfinite(x) and 0 < x <= 1e9 for x in stiffness), what
+    double = {name: struct.unpack('<d', after[name][3])[0]
+              for name in ('cartesian_damping_ratio', 'nullspace_stiffness', 'manipulability_threshold',
+                           'bandwidth', 'damping_ratio', 'singularity_threshold')}
+    assert all(math.isfinite(x) and x >= 0 for x in double.values()), (double, what)
+    assert double['cartesian_damping_ratio'] > 0 and double['damping_ratio'] > 0, what
 
 
 def _unbits(doubles):
-    import struct
     return [struct.unpack('<d', b)[0] for b in doubles]
+
+
+def test_the_parameter_fuzz_knows_every_parameter(rig, params):
+    """DECLARED is what the node declares: a parameter main adds is fuzzed too, or this fails."""
+    from rcl_interfaces.srv import ListParameters
+    client = rig.probe.node.create_client(ListParameters, f'{rig.ctl["pd"].fq}/list_parameters')
+    assert rig.probe.wait_until(client.service_is_ready, 30.0)
+    names = set(params.call(client, ListParameters.Request()).result.names)
+    names -= {'use_sim_time', 'start_type_description_service'}      # rclpy's
+    assert names == set(DECLARED), (sorted(names - set(DECLARED)), sorted(set(DECLARED) - names))
 
 
 def test_the_controller_answers_after_the_parameter_fuzz(rig):
