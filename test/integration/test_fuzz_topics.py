@@ -280,10 +280,18 @@ def twist_setpoint(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES):
 
 
 @st.composite
-def external_wrench(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES):
-    zero = draw(st.integers(0, 5)) == 0        # zeros clear the wrench
-    return wrench_stamped(draw(frames), [0.0] * 6 if zero else [draw(values) for _ in range(6)], sec=draw(SEC),
-                          nanosec=draw(NSEC))
+def external_wrench(draw, values=st.one_of(VALUES, PLAIN), frames=FRAMES, huge=True):
+    """With ``huge``, also plain values but one component huge and in range (up to 1e9 N: the
+    plant faults on its velocity bound and is reset)."""
+    kind = draw(st.sampled_from(['values', 'zero', 'values', 'huge'] if huge else ['values', 'zero', 'values']))
+    if kind == 'zero':
+        w = [0.0] * 6                          # zeros clear the wrench
+    elif kind == 'huge':
+        w = [draw(PLAIN) for _ in range(6)]
+        w[draw(st.integers(0, 5))] = draw(st.sampled_from([1e4, -1e6, EFFORT_BOUND, -EFFORT_BOUND]))
+    else:
+        w = [draw(values) for _ in range(6)]
+    return wrench_stamped(draw(frames), w, sec=draw(SEC), nanosec=draw(NSEC))
 
 
 @st.composite
@@ -408,6 +416,8 @@ def _base(rig, node):
     if not node.alive():
         node.restart()
         rig.last.pop(node.fq, None)
+    if node is rig.plant and node.fq not in rig.last and _faulted(node):
+        _plant_reset(rig)          # left faulted by a failed example: start afresh
     if node.fq not in rig.last:
         rig.last[node.fq] = rig.base(node)
     return rig.last[node.fq]
@@ -573,6 +583,15 @@ def _plant_reset(rig):
         assert rig.probe.wait_until(client.service_is_ready, SETTLE)
     future = client.call_async(Trigger.Request())
     assert rig.probe.wait_until(future.done, SETTLE) and future.result().success, future.result()
+    start = len(rig.diag)
+    assert rig.probe.wait_until(lambda: (d := rig.plant.counters(newer_than=start)) is not None
+                                and d['fault'] in ('', None), SETTLE)
+    return rig.settle(rig.plant, timeout=SETTLE)
+
+
+def _faulted(plant, newer_than=0):
+    d = plant.counters(newer_than=newer_than)
+    return d is not None and d['fault'] not in ('', None)
 
 
 EXTERNAL_REFUSED = ('non_finite', 'out_of_range', 'unknown_frame', 'malformed')
@@ -610,21 +629,20 @@ def test_fuzz_external_wrench(rig, items):
     if in_force is not None:
         expected = ', '.join(f'{x:.6g}' for x in in_force) if any(in_force) else ''
         assert c['external_wrench'] == expected, what
-    seen = len(plant.out['joint_states'])
+    seen, start = len(plant.out['joint_states']), len(rig.diag)
     plant.publish('effort_commands', Float64MultiArray(data=[0.0, 0.0]))
-    # states published after the command arrived (100 Hz): the wrench has been integrated
-    assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) >= seen + 4, SETTLE), what
+    # states published after the command arrived (100 Hz): the wrench has been integrated; or a
+    # fault (the plant then publishes its last good state once and stops)
+    assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) >= seen + 4 or _faulted(plant, start),
+                                SETTLE), what
     plant.publish('external_wrench', wrench_stamped())        # zeros: cleared for the next example
     c = rig.settle(plant, timeout=SETTLE)
     assert all_finite(plant.out['joint_states'][seen:], ['position', 'velocity', 'effort']), what
     assert c['external_wrench'] == '', what
     if c['fault'] not in ('', None):
         assert in_force is not None and max(abs(x) for x in in_force) > GENTLE, what
-        _plant_reset(rig)
-        start = len(rig.diag)
-        assert rig.probe.wait_until(lambda: (d := plant.counters(newer_than=start)) is not None
-                                    and d['fault'] in ('', None), SETTLE), what
-        c = rig.settle(plant, timeout=SETTLE)
+        rig.plant_faults = getattr(rig, 'plant_faults', 0) + 1
+        c = _plant_reset(rig)
     rig.last[plant.fq] = (c, dict(plant.sent))
 
 
