@@ -338,8 +338,7 @@ class Simulator:
         frame, base axes, moment about the tool frame origin; None or all zeros clears it.
         Raises ValueError unless 6 finite numbers."""
         if wrench is None:
-            self.external_wrench = None
-            return
+            wrench = np.zeros(6)
         try:
             w = np.array(wrench, dtype=float).reshape(-1)
         except (TypeError, ValueError):
@@ -348,6 +347,8 @@ class Simulator:
             raise ValueError(f'external wrench: expected 6 finite numbers [fx, fy, fz, mx, my, mz] (N, N m, '
                              f'base axes), got {wrench!r}')
         self.external_wrench = w if np.any(w) else None
+        if self._braked:      # the brakes now hold against the new wrench (their torque is g(q) − τ_ext)
+            self.applied_torque = self.model.gravity_torque(self._x[:self.n].copy()) - self.external_torque()
 
     def external_torque(self) -> np.ndarray:
         """τ_ext = J_tool(q)ᵀ W_ext at the current state (zeros without an external wrench)."""

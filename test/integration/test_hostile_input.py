@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, jt
+from test.integration.hostile_rig import LIMITS, PLANAR, Rig, all_finite, js, jt, wrench_stamped
 
 
 @pytest.fixture(scope='module')
@@ -218,6 +218,38 @@ def test_issue16_the_plant_never_integrates_an_absurd_command(rig):
     assert all_finite(states, ['position', 'velocity', 'effort'])
     np.testing.assert_array_equal(states[-1].effort, [0.0, 0.0])
     assert text in plant.proc.output()
+
+
+def test_issue16_fuzz_the_brakes_hold_against_an_external_wrench_sent_while_they_hold(rig):
+    """Found while fuzzing external_wrench (test_fuzz_topics::test_fuzz_external_wrench): the
+    brakes' torque, joint_states.effort while they hold (doc/simulated_plant.md: g(q) − Jᵀ W_ext),
+    was computed when they engaged, so a wrench set or cleared while they held left the published
+    effort at the old wrench's."""
+    from std_msgs.msg import Float64MultiArray
+
+    import robot_dynamics as rd
+    plant = rig.plant
+    model = rd.load_model('planar_2r')
+    base = rig.base(plant)
+    plant.publish('effort_commands', Float64MultiArray(data=[0.0, 0.0]))
+    start = len(rig.diag)           # command_timeout 0.05 s later the brakes engage
+    assert rig.probe.wait_until(lambda: (d := plant.counters(newer_than=start)) is not None
+                                and d['timeouts_brake'] > base[0]['timeouts_brake']
+                                and d['timeout_engaged'] == 'brake', 30.0)
+
+    def braked_effort(wrench):
+        plant.publish('external_wrench', wrench_stamped('', wrench))
+        rig.settle(plant)
+        n = len(plant.out['joint_states'])
+        assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) > n, 30.0)
+        m = plant.out['joint_states'][-1]
+        assert list(m.velocity) == [0.0, 0.0]          # still braked
+        q = np.array(m.position)
+        return np.array(m.effort), model.gravity_torque(q) - model.jacobian(q).T @ np.array(wrench, dtype=float)
+    for wrench in ([0.0, 20.0, 0.0, 0.0, 0.0, 0.0], [5.0, -3.0, 0.0, 0.0, 0.0, 1.0], [0.0] * 6):
+        effort, expected = braked_effort(wrench)
+        np.testing.assert_allclose(effort, expected, rtol=0, atol=1e-9, err_msg=str(wrench))
+    assert rig.settle(plant)['timeout_engaged'] == 'brake'
 
 
 def test_issue16_fuzz_an_empty_parameter_name_is_refused(rig):

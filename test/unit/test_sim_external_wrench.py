@@ -53,3 +53,17 @@ def test_the_brakes_hold_against_the_external_wrench():
     sim.set_external_wrench(W)
     sim.step(None)
     np.testing.assert_allclose(sim.applied_torque, model.gravity_torque(Q) - model.jacobian(Q).T @ W)
+
+
+def test_a_wrench_set_or_cleared_while_the_brakes_hold_changes_their_torque():
+    """Regression (issue 16, found fuzzing external_wrench): the brakes' torque was computed when
+    they engaged only, so a wrench sent while they held left applied_torque at the old one's."""
+    model = rd.load_model('planar_2r')
+    sim = Simulator(model.copy(), q0=Q)
+    sim.step(None)
+    for W in (np.array([0.0, 20.0, 0.0, 0.0, 0.0, 0.0]), np.array([5.0, -3.0, 0.0, 0.0, 0.0, 1.0]), None):
+        sim.set_external_wrench(W)
+        sim.step(None)
+        tau_ext = 0.0 if W is None else model.jacobian(Q).T @ W
+        np.testing.assert_allclose(sim.applied_torque, model.gravity_torque(Q) - tau_ext, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(sim.q, Q)
