@@ -1,5 +1,5 @@
 """A rig for hostile-input tests (issue 16): torque_controller processes (pd_gravity and
-computed_torque) and a simulated_plant process, each in its own namespace so that no message of
+computed_torque; the fuzz adds cartesian_impedance) and a simulated_plant process, each in its own namespace so that no message of
 one reaches another, and a probe that publishes typed messages or raw bytes to them, collects
 every output and reads their /diagnostics counters.
 

@@ -1,5 +1,6 @@
 """Topic-level fuzzing (issue 16): hypothesis generates messages and publishes them to running
-torque_controller (pd_gravity, computed_torque) and simulated_plant processes.
+torque_controller (pd_gravity, computed_torque, cartesian_impedance; planar_2r) and
+simulated_plant processes, on every input topic they have.
 
 Generated: JointState on ``joint_states`` and ``setpoint`` (names drawn from the joints plus
 unknown and duplicate ones, arrays of length 0 … n+3, values among NaN, ±Inf, ±1e308, −0.0, the
@@ -9,10 +10,16 @@ second), WrenchStamped on ``wrench`` (any frame_id), JointTrajectory on ``~/join
 ``time_from_start`` increasing, equal, decreasing, negative or with nanoseconds beyond a second,
 stamps zero, just past, just ahead of the node's clock or anything; also well formed ones with
 those values, and valid ones; each batch is followed by valid states stamped now, so that an
-accepted trajectory is started and sampled), Float64MultiArray on ``effort_commands`` (any
-length, a nonsense ``layout.dim``), and raw bytes on every topic (garbage, a CDR header and
-garbage, a valid message truncated or with a byte changed), published serialized through rclpy's
-publisher.
+accepted trajectory is started and sampled), PoseStamped on ``pose_setpoint`` and TwistStamped
+on ``twist_setpoint`` (frame_id among '', the base frames, the tool's, links and any text;
+positions and twists with the special values; quaternions zero, unit, near unit, far off, huge,
+NaN; zeros that clear the twist; cartesian_impedance computes with them in the states that follow
+each batch, pd_gravity keeps and counts the pose), Float64MultiArray on ``effort_commands`` (any
+length, a nonsense ``layout.dim``), WrenchStamped on the plant's ``external_wrench`` (frames and
+values as for the pose, zeros that clear it, huge wrenches in range: each batch is followed by a
+command, so that the plant integrates the wrench in force, and may fault on its velocity bound,
+then ~/reset), and raw bytes on every topic (garbage, a CDR header and garbage, a valid message
+truncated or with a byte changed), published serialized through rclpy's publisher.
 
 Each example is a batch of 1–4 messages; after it (every message handled, as the node's
 ``*.received`` counters in /diagnostics say), the invariants:
@@ -22,13 +29,15 @@ Each example is a batch of 1–4 messages; after it (every message handled, as t
   node's code: for bytes, whether rclpy can deserialize them at all, then the rules);
 * every ``effort_commands`` value is finite and within the effort limits, every
   ``controller_state`` and ``controller_terms`` value finite, one command per accepted state;
-* every ``joint_states`` value of the plant finite, its effort within the limits.
+* every ``joint_states`` value of the plant finite, its effort within the limits while no
+  external wrench is in force (the brakes' torque against one is not bound by them);
+* a near-unit quaternion counted as normalised, the external wrench in force the last valid one.
 
 A process that dies is restarted before the next example, so a failure shrinks to a minimal
 batch (hypothesis prints it): put that into a named test in test_hostile_input.py.
 
-Budget: FUZZ_EXAMPLES examples per test (default 40, ~0.1–0.2 s each: the whole module takes
-~30 s in ``make test``), derandomized so that ``make test`` is repeatable. A longer, random fuzz:
+Budget: FUZZ_EXAMPLES examples per test (default 40, ~0.05–0.2 s each: the whole module takes
+~45 s in ``make test``), derandomized so that ``make test`` is repeatable. A longer, random fuzz:
 ``ROBOT_DYNAMICS_FUZZ_EXAMPLES=2000 pytest test/integration/test_fuzz_topics.py`` (a random seed
 each run; hypothesis prints the seed of a failure).
 """
