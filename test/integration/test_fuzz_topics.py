@@ -30,7 +30,8 @@ Each example is a batch of 1–4 messages; after it (every message handled, as t
 * every ``effort_commands`` value is finite and within the effort limits, every
   ``controller_state`` and ``controller_terms`` value finite, one command per accepted state;
 * every ``joint_states`` value of the plant finite, its effort within the limits while no
-  external wrench is in force (the brakes' torque against one is not bound by them);
+  external wrench is in force; while the brakes hold, its effort g(q) − Jᵀ W with the wrench in
+  force, whenever that arrived (the brakes' torque is not bound by the motors' limits);
 * a near-unit quaternion counted as normalised, the external wrench in force the last valid one.
 
 A process that dies is restarted before the next example, so a failure shrinks to a minimal
@@ -46,6 +47,7 @@ import os
 import struct
 import time
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -425,8 +427,11 @@ def _base(rig, node):
     if not node.alive():
         node.restart()
         rig.last.pop(node.fq, None)
-    if node is rig.plant and node.fq not in rig.last and _faulted(node):
-        _plant_reset(rig)          # left faulted by a failed example: start afresh
+    if node is rig.plant and node.fq not in rig.last:     # after a failed example: start afresh
+        node.publish('external_wrench', wrench_stamped())  # a wrench it left in force cleared
+        rig.settle(node)
+        if _faulted(node):
+            _plant_reset(rig)
     if node.fq not in rig.last:
         rig.last[node.fq] = rig.base(node)
     return rig.last[node.fq]
@@ -638,6 +643,12 @@ def test_fuzz_external_wrench(rig, items):
     if in_force is not None:
         expected = ', '.join(f'{x:.6g}' for x in in_force) if any(in_force) else ''
         assert c['external_wrench'] == expected, what
+    if c['timeout_engaged'] == 'brake' and not _faulted(plant):
+        # braked (the previous example's command timed out): the brakes hold against the wrench
+        # in force, their torque g(q) − Jᵀ W (doc/simulated_plant.md), whenever it arrived
+        seen = len(plant.out['joint_states'])
+        assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) > seen, SETTLE), what
+        _assert_brakes_hold(plant.out['joint_states'][-1], in_force or [0.0] * 6, what)
     seen, start = len(plant.out['joint_states']), len(rig.diag)
     plant.publish('effort_commands', Float64MultiArray(data=[0.0, 0.0]))
     # states published after the command arrived (100 Hz): the wrench has been integrated; or a
@@ -652,7 +663,33 @@ def test_fuzz_external_wrench(rig, items):
         assert in_force is not None and max(abs(x) for x in in_force) > GENTLE, what
         rig.plant_faults = getattr(rig, 'plant_faults', 0) + 1
         c = _plant_reset(rig)
+    elif in_force is not None:
+        # the brakes engage command_timeout after the command and then hold against the wrench in
+        # force, none now: their torque is g(q) (doc/simulated_plant.md), whenever they engaged
+        seen = len(plant.out['joint_states'])
+        braked = lambda: next((m for m in plant.out['joint_states'][seen:] if not any(m.velocity)), None)
+        assert rig.probe.wait_until(lambda: braked() is not None, SETTLE), what
+        _assert_brakes_hold(braked(), [0.0] * 6, what)
     rig.last[plant.fq] = (c, dict(plant.sent))
+
+
+def _assert_brakes_hold(state, wrench, what):
+    model = _planar_2r()
+    q = np.array(state.position)
+    assert not any(state.velocity), (list(state.velocity), what)
+    expected = model.gravity_torque(q) - model.jacobian(q).T @ np.array(wrench, dtype=float)
+    assert np.allclose(state.effort, expected, rtol=1e-9, atol=1e-9), (list(state.effort), expected.tolist(), what)
+
+
+def _planar_2r():
+    import robot_dynamics as rd
+    global _PLANAR_2R
+    if _PLANAR_2R is None:
+        _PLANAR_2R = rd.load_model('planar_2r')
+    return _PLANAR_2R
+
+
+_PLANAR_2R = None
 
 
 def test_everything_published_during_the_fuzz_was_finite(rig):
