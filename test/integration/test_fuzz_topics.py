@@ -646,9 +646,8 @@ def test_fuzz_external_wrench(rig, items):
     if c['timeout_engaged'] == 'brake' and not _faulted(plant):
         # braked (the previous example's command timed out): the brakes hold against the wrench
         # in force, their torque g(q) − Jᵀ W (doc/simulated_plant.md), whenever it arrived
-        seen = len(plant.out['joint_states'])
-        assert rig.probe.wait_until(lambda: len(plant.out['joint_states']) > seen, SETTLE), what
-        _assert_brakes_hold(plant.out['joint_states'][-1], in_force or [0.0] * 6, what)
+        assert rig.probe.wait_until(lambda: _states_after(plant, c), SETTLE), what
+        _assert_brakes_hold(_states_after(plant, c)[0], in_force or [0.0] * 6, what)
     seen, start = len(plant.out['joint_states']), len(rig.diag)
     plant.publish('effort_commands', Float64MultiArray(data=[0.0, 0.0]))
     # states published after the command arrived (100 Hz): the wrench has been integrated; or a
@@ -666,11 +665,19 @@ def test_fuzz_external_wrench(rig, items):
     elif in_force is not None:
         # the brakes engage command_timeout after the command and then hold against the wrench in
         # force, none now: their torque is g(q) (doc/simulated_plant.md), whenever they engaged
-        seen = len(plant.out['joint_states'])
-        braked = lambda: next((m for m in plant.out['joint_states'][seen:] if not any(m.velocity)), None)
+        braked = lambda: next((m for m in _states_after(plant, c) if not any(m.velocity)), None)
         assert rig.probe.wait_until(lambda: braked() is not None, SETTLE), what
         _assert_brakes_hold(braked(), [0.0] * 6, what)
     rig.last[plant.fq] = (c, dict(plant.sent))
+
+
+def _states_after(plant, counters):
+    """The plant's joint_states published after the /diagnostics report ``counters`` (stamped
+    later than its sim_time, which it quotes to 6 digits): a state published before the report
+    may arrive after it (two topics, no order between them)."""
+    t = counters['sim_time']
+    after = t + 2e-3 + abs(t) * 1e-5
+    return [m for m in plant.out['joint_states'][-50:] if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > after]
 
 
 def _assert_brakes_hold(state, wrench, what):
