@@ -441,8 +441,9 @@ def _describe(items):
     return '\n'.join(f'  {"bytes " + item.hex() if isinstance(item, bytes) else item}' for item in items)
 
 
-def run_controller_batch(rig, key, topic, items, msg_type, valid):
-    ctl = rig.ctl[key]
+def publish_batch(rig, ctl, topic, items, msg_type, valid):
+    """Publish ``items`` on ``topic`` of ``ctl``: (its counters before, outputs seen before, how
+    many of the items are invalid by the oracle ``valid``)."""
     base = _base(rig, ctl)
     seen = {t: len(v) for t, v in ctl.out.items()}
     bad = 0
@@ -451,6 +452,12 @@ def run_controller_batch(rig, key, topic, items, msg_type, valid):
         bad += msg is None or not valid(msg)
         ctl.publish(topic, item)
     rig.last.pop(ctl.fq)           # back only when this example passes: a failure starts afresh
+    return base, seen, bad
+
+
+def run_controller_batch(rig, key, topic, items, msg_type, valid):
+    ctl = rig.ctl[key]
+    base, seen, bad = publish_batch(rig, ctl, topic, items, msg_type, valid)
     c = rig.settle(ctl, timeout=SETTLE)
     b = base[0]
     what = f'{ctl.fq} {topic}, batch:\n{_describe(items)}'
@@ -494,14 +501,7 @@ def run_batch_then_states(rig, key, topic, items, msg_type, valid, states):
     planar_2r at rest), so that what was accepted is used by the law: each state is answered,
     with finite outputs within the limits. Returns (counters before, counters after, what)."""
     ctl = rig.ctl[key]
-    base = _base(rig, ctl)
-    seen = {t: len(v) for t, v in ctl.out.items()}
-    bad = 0
-    for item in items:
-        msg = decoded(item, msg_type)
-        bad += msg is None or not valid(msg)
-        ctl.publish(topic, item)
-    rig.last.pop(ctl.fq)
+    base, seen, bad = publish_batch(rig, ctl, topic, items, msg_type, valid)
     rig.settle(ctl, timeout=SETTLE)          # every input handled before the states
     for _ in range(states):
         sec, nsec = divmod(time.time_ns(), 1_000_000_000)
