@@ -135,7 +135,6 @@ class McapRecorder(Node):
         self._queue = queue.SimpleQueue()
         self._error = None
         self._closed = False
-        self._started = time.monotonic()
         self._thread = threading.Thread(target=self._drain, name='mcap_writer', daemon=True)
         self._thread.start()
         self._discover()
