@@ -506,24 +506,11 @@ class TorqueControllerCore:
         """A wrench [fx, fy, fz, mx, my, mz] (N, N m) the tool should exert on its environment,
         in the axes of ``frame_id`` (``''`` or a frame fixed to the base), moment about the tool
         frame origin. All zeros clears it. Raises InputRejected (counted)."""
-        c = self.counters
-        c['wrench.received'] += 1
-        bad = verdict(wrench, EFFORT_BOUND)
-        if bad is not None:
-            c['wrench.rejected.' + bad] += 1
-            what = 'non-finite wrench value(s): ' if bad == NON_FINITE else 'wrench value(s) out of range: '
-            raise InputRejected(bad, what + detail(bad, ('fx', 'fy', 'fz', 'mx', 'my', 'mz'), wrench=wrench))
-        R = self._base_frames.get(frame_id)
-        if R is None:
-            c['wrench.rejected.unknown_frame'] += 1
-            known = quote_names(sorted(k for k in self._base_frames if k))
-            raise InputRejected('unknown_frame', f'wrench frame_id {quote_names([frame_id])[1:-1]} is not a frame '
-                                f'fixed to the base; use "" (base axes) or one of {known}')
-        c['wrench.accepted'] += 1
-        w = np.asarray(wrench, dtype=float).reshape(6)
-        if R is not True:
-            w = np.concatenate([R @ w[:3], R @ w[3:]])
-        self._wrench = w if np.any(w) else None
+        self.counters['wrench.received'] += 1
+        self._wrench = self._six_in_base_axes(
+            'wrench', 'wrench', wrench, ('fx', 'fy', 'fz', 'mx', 'my', 'mz'), 'wrench', EFFORT_BOUND, frame_id,
+            lambda known: (f'wrench frame_id {quote_names([frame_id])[1:-1]} is not a frame fixed to the base; '
+                           f'use "" (base axes) or one of {known}'))
         self._wrench_ns = now_ns
 
     def on_pose(self, frame_id: str, position, orientation, now_ns: int) -> Optional[str]:
@@ -581,20 +568,29 @@ class TorqueControllerCore:
         if len(v) != 6:
             c['twist_setpoint.rejected.malformed'] += 1
             raise InputRejected('malformed', f'twist: expected 6 values, got {len(v)}')
-        bad = verdict(v, VELOCITY_BOUND)
+        self._twist = self._six_in_base_axes(
+            'twist_setpoint', 'twist', v, ('vx', 'vy', 'vz', 'wx', 'wy', 'wz'), 'velocity', VELOCITY_BOUND, frame_id,
+            lambda _known: self._frame_text('twist_setpoint', frame_id))
+
+    def _six_in_base_axes(self, topic, noun, values, labels, field, bound, frame_id, frame_text):
+        """The wrench or twist ``values`` [linear; angular] (6) in ``frame_id``'s axes, checked
+        against ``bound`` and rotated into base axes (None for all zeros); counted as
+        ``<topic>.accepted`` or ``<topic>.rejected.<cause>``. Raises InputRejected."""
+        c = self.counters
+        bad = verdict(values, bound)
         if bad is not None:
-            c['twist_setpoint.rejected.' + bad] += 1
-            what = 'non-finite twist value(s): ' if bad == NON_FINITE else 'twist value(s) out of range: '
-            raise InputRejected(bad, what + detail(bad, ('vx', 'vy', 'vz', 'wx', 'wy', 'wz'), velocity=v))
+            c[f'{topic}.rejected.{bad}'] += 1
+            what = f'non-finite {noun} value(s): ' if bad == NON_FINITE else f'{noun} value(s) out of range: '
+            raise InputRejected(bad, what + detail(bad, labels, **{field: values}))
         R = self._base_frames.get(frame_id)
         if R is None:
-            c['twist_setpoint.rejected.unknown_frame'] += 1
-            raise InputRejected('unknown_frame', self._frame_text('twist_setpoint', frame_id))
-        c['twist_setpoint.accepted'] += 1
-        w = np.asarray(v, dtype=float)
+            c[f'{topic}.rejected.unknown_frame'] += 1
+            raise InputRejected('unknown_frame', frame_text(quote_names(sorted(k for k in self._base_frames if k))))
+        c[f'{topic}.accepted'] += 1
+        w = np.asarray(values, dtype=float).reshape(6)
         if R is not True:
             w = np.concatenate([R @ w[:3], R @ w[3:]])
-        self._twist = w if np.any(w) else None
+        return w if np.any(w) else None
 
     def _frame_text(self, topic, frame_id):
         known = quote_names(sorted(k for k in self._base_frames if k))
