@@ -376,8 +376,17 @@ def sane_joint_trajectory(draw, values=PLAIN):
     return jt(names, points, *_stamp(draw))
 
 
+def _whole_words(b: bytes) -> bytes:
+    """``b`` cut to a multiple of 4 bytes. Between processes the middleware pads a sample to 4
+    bytes (RTPS alignment, with the CDR header's padding count left at 0), so the node would get
+    up to 3 zero bytes the sender did not write: a 93-byte truncated JointTrajectory that rclpy
+    cannot read arrives as 96 bytes it can. Sent whole, what the oracle reads is what arrives."""
+    return b[:len(b) // 4 * 4]
+
+
 def raw_bytes(valid):
-    """Garbage, a CDR header and garbage, or a message's bytes truncated or with a byte changed."""
+    """Garbage, a CDR header and garbage, or a message's bytes truncated or with a byte changed;
+    each a whole number of 4-byte words (:func:`_whole_words`)."""
     from rclpy.serialization import serialize_message
 
     @st.composite
@@ -390,8 +399,9 @@ def raw_bytes(valid):
         return bytes(buf)
     # not b'': a zero-length sample never reaches a subscription in another process (Fast DDS
     # drops it), so the node cannot count it
-    return st.one_of(st.binary(min_size=1, max_size=64),
-                     st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b), mangled())
+    return st.one_of(st.binary(min_size=4, max_size=64),
+                     st.binary(max_size=64).map(lambda b: b'\x00\x01\x00\x00' + b),
+                     mangled()).map(_whole_words).filter(len)
 
 
 def batch(typed, sane=None, sane_first=False):
