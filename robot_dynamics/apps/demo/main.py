@@ -228,10 +228,12 @@ def build_parser():
     p.add_argument('--stall-timeout', type=float, default=20.0,
                    help='wall s without simulated time moving before the demo gives up (default: 20)')
     p.add_argument('--stop-timeout', type=float, default=10.0, help='wall s from SIGINT to SIGKILL (default: 10)')
+    p.add_argument('--parallel', dest='parallel', action='store_true', default=False,
+                   help='run the laws at the same time, each on its own private ROS_DOMAIN_ID (faster; '
+                        'the default runs them one after the other: two loops at once have made the two '
+                        "recorders in this process lose up to 10 %% of a topic on a loaded machine)")
     p.add_argument('--sequential', dest='parallel', action='store_false',
-                   help='run the laws one after the other (default: at the same time, each on its own '
-                        'private ROS_DOMAIN_ID; the lock-step loops are paced by message latency, so '
-                        'two share the CPU well)')
+                   help='run the laws one after the other (the default)')
     p.add_argument('--quiet', action='store_true', help='print only the headline table')
     p.add_argument('--identify', action='store_true',
                    help='the identification loop instead: excite, record, identify, control better '
@@ -280,7 +282,7 @@ def main(argv=None) -> int:
     if o.joint_trajectory:
         # two such loops at once (two hops a step, not three: ~30 % more messages a second) made
         # the two recorders in this process fall behind and lose up to 1 % of a topic (gaps of
-        # 20-90 sequence numbers, DDS delivering up to 0.6 s late); one after the other, none
+        # 20-90 sequence numbers, DDS delivering up to 0.6 s late) even at low load
         o.parallel = False
     try:
         return Demo(o).run()
