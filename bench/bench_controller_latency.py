@@ -14,7 +14,15 @@ Four processes run at the same time, each in its own namespace:
   package is (:func:`robot_dynamics.ros.spin.spin`: ``spin_once`` in a loop);
 * ``/lean``: the floor (this file with ``--lean-echo``): the same echo with no executor at all
   (one wait set, the message taken and answered directly): the least any rclpy process can add,
-  i.e. what the machine and DDS cost by themselves.
+  i.e. what the machine and DDS cost by themselves;
+* ``/pyct``: the **Python floor** of a controller (this file with ``--python-floor``): the least
+  computed torque a Python node can answer with, on the same executor as the controller: raw
+  bytes read at their known offsets (:class:`~robot_dynamics.ros.raw.LayoutDecoder`), the same
+  Panda model's RNEA for ``K_p (q_d − q) − K_d q̇``, saturation, the bytes of the answer patched
+  (:class:`~robot_dynamics.ros.raw.SerializedTemplate`); no checks, no names, no side topics.
+  It tells what the bars leave for any controller written in Python on this machine: the
+  controller cannot be below this target, and a Python floor above 1.1 × the EventsExecutor echo
+  means that bar is out of reach for Python code here, whatever the controller does.
 
 The pinger (this process) publishes a 7-joint JointState (names, positions, velocities; stamped
 with the wall clock) and waits for the Float64MultiArray that answers it, timing the round trip
@@ -66,7 +74,7 @@ PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3
 P99_BAR_MS = 2.0
 DEPTH = {'best_effort': 1, 'reliable': 10}
-TARGETS = ('controller', 'echo', 'events_echo', 'floor')
+TARGETS = ('controller', 'echo', 'events_echo', 'floor', 'python_floor')
 MEDIAN_BAR_EVENTS = 1.1     # controller median / bare EventsExecutor echo median (issue 12)
 MEDIAN_BAR_SPIN = 1.0       # controller median / bare rclpy.spin echo median (issue 12)
 P99_BAR_FLOOR = 1.2         # controller p99 / floor p99 (issue 12)
@@ -158,6 +166,54 @@ def run_lean_echo(reliability: str, depth: int) -> int:
     return 0
 
 
+def run_python_floor(reliability: str, depth: int) -> int:
+    """The Python floor of a controller (see the module docstring): computed torque on the Panda
+    from the raw bytes, on the executor every node of the package runs on."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.model import load_model
+    from robot_dynamics.ros.raw import LayoutDecoder, SerializedTemplate
+    from robot_dynamics.ros.spin import spin
+    from robot_dynamics.ros.topics import qos_profile
+
+    model = load_model(str(panda_urdf()), joints=PANDA_JOINTS)
+    rnea = model.inverse_dynamics
+    q_d = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    kp, kd = 400.0, 40.0              # the controller's defaults for computed_torque
+    hi = np.asarray(model.limits.effort, dtype=float)
+    lo = -hi
+    decoder = LayoutDecoder('sensor_msgs/msg/JointState', ('position', 'velocity'))
+    template = SerializedTemplate(Float64MultiArray(), {'data': len(PANDA_JOINTS)}, stamp=False)
+    out = template.arrays['data']
+
+    rclpy.init()
+    node = rclpy.create_node('python_floor')
+    qos = qos_profile(reliability, depth)
+    pub = node.create_publisher(Float64MultiArray, 'effort_commands', qos)
+
+    def answer(buf):
+        f = decoder.decode(buf)
+        q, qd = f['position'], f['velocity']
+        tau = rnea(q, qd, kp * (q_d - q) - kd * qd)
+        np.clip(tau, lo, hi, out=out)
+        template.publish(pub)
+
+    node.create_subscription(JointState, 'joint_states', answer, qos, raw=True)
+    gc.collect()
+    gc.freeze()
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 # --- the pinger --------------------------------------------------------------------------------
 
 class Target:
@@ -234,7 +290,8 @@ def run_pair(reliability, args, log_dir):
         'command_qos_reliability': reliability, 'command_qos_depth': depth})
     import subprocess
     helpers, logs = [], []
-    for role, ns in (('--echo', '/echo'), ('--events-echo', '/events'), ('--lean-echo', '/lean')):
+    for role, ns in (('--echo', '/echo'), ('--events-echo', '/events'), ('--lean-echo', '/lean'),
+                     ('--python-floor', '/pyct')):
         logs.append(open(Path(log_dir) / f'{role[2:]}_{reliability}.log', 'wb'))
         helpers.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), role, '--reliability',
                                          reliability, '--depth', str(depth), '--ros-args', '-r', f'__ns:={ns}'],
@@ -245,7 +302,8 @@ def run_pair(reliability, args, log_dir):
     diag = []
     diag_sub = node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
     targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos),
-               'events_echo': Target(node, '/events', qos), 'floor': Target(node, '/lean', qos)}
+               'events_echo': Target(node, '/events', qos), 'floor': Target(node, '/lean', qos),
+               'python_floor': Target(node, '/pyct', qos)}
     rx = Receiver(node, targets.values(), diag_sub, diag)
     try:
         deadline = time.monotonic() + 60
@@ -323,6 +381,10 @@ def run_pair(reliability, args, log_dir):
     res['bar_median_events_ok'] = res['ratio_median_events'] <= MEDIAN_BAR_EVENTS
     res['bar_median_spin_ok'] = res['ratio_median'] <= MEDIAN_BAR_SPIN
     res['bar_p99_floor_ok'] = res['ratio_p99_floor'] <= P99_BAR_FLOOR
+    py = res['python_floor']
+    res['python_floor_ratio_median_events'] = py['median_ms'] / ev['median_ms']
+    res['python_floor_ratio_p99_floor'] = py['p99_ms'] / fl['p99_ms']
+    res['controller_over_python_floor_median'] = c['median_ms'] / py['median_ms']
     res['controller_self_report'] = own   # medians over its 1 s reports
     res['qos'] = {'reliability': reliability, 'depth': depth}
     return res
@@ -408,6 +470,7 @@ def main(argv=None) -> int:
     ap.add_argument('--echo', action='store_true', help='run as the bare echo node (internal)')
     ap.add_argument('--lean-echo', action='store_true', help='run as the floor echo (internal)')
     ap.add_argument('--events-echo', action='store_true', help='run as the EventsExecutor echo (internal)')
+    ap.add_argument('--python-floor', action='store_true', help='run as the Python floor of a controller (internal)')
     ap.add_argument('--reliability', default='best_effort')
     ap.add_argument('--depth', type=int, default=1)
     ap.add_argument('--pings', type=int, default=4000, help='measured round trips per target and QoS')
@@ -423,6 +486,8 @@ def main(argv=None) -> int:
         return run_echo(args.reliability, args.depth)
     if args.events_echo:
         return run_echo(args.reliability, args.depth, events=True)
+    if args.python_floor:
+        return run_python_floor(args.reliability, args.depth)
     if args.lean_echo:
         return run_lean_echo(args.reliability, args.depth)
 
@@ -461,7 +526,7 @@ def main(argv=None) -> int:
     print(f'{"qos":<12} {"target":<11} {"min":>7} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} '
           f'{"lost":>5}  (ms)')
     for rel, r in results['runs'].items():
-        for name in ('floor', 'echo', 'events_echo', 'controller'):
+        for name in ('floor', 'echo', 'events_echo', 'python_floor', 'controller'):
             s = r[name]
             print(f'{rel:<12} {name:<11} {s["min_ms"]:7.3f} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
                   f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
@@ -475,6 +540,10 @@ def main(argv=None) -> int:
               f'(<= {MEDIAN_BAR_SPIN}: {"ok" if r["bar_median_spin_ok"] else "MISSED"}), '
               f'controller/floor p99 {r["ratio_p99_floor"]:.3f} '
               f'(<= {P99_BAR_FLOOR}: {"ok" if r["bar_p99_floor_ok"] else "MISSED"})')
+        print(f'{"":<12} Python floor of a controller / events_echo median '
+              f'{r["python_floor_ratio_median_events"]:.3f}, its p99 / floor p99 {r["python_floor_ratio_p99_floor"]:.3f} '
+              f'(a bar below these is out of reach for Python code here); controller / Python floor median '
+              f'{r["controller_over_python_floor_median"]:.3f}')
         sr = r['controller_self_report']
         if sr:
             print(f'{"":<12} controller self-report (its diagnostics): receipt -> publish median '
