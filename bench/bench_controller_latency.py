@@ -7,6 +7,8 @@ Four processes run at the same time, each in its own namespace:
   example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
   (controller_state and controller_terms are published after every command, diagnostics at 1 Hz)
   except ``state_timeout: 0`` (the pinger leaves each target alone while it pings the other);
+  ``/ctl_rclpy``: the same with ``state_decoder: rclpy`` (every joint_states read by rclpy's
+  ``deserialize_message`` instead of by its byte layout): what the layout decoder buys;
 * ``/echo``: a bare rclpy node (this file with ``--echo``): subscribes ``joint_states``
   (sensor_msgs/JointState), publishes its positions as ``effort_commands``
   (std_msgs/Float64MultiArray), spun by ``rclpy.spin``: the issue's reference;
@@ -74,7 +76,7 @@ PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 MEDIAN_BAR = 1.3
 P99_BAR_MS = 2.0
 DEPTH = {'best_effort': 1, 'reliable': 10}
-TARGETS = ('controller', 'echo', 'events_echo', 'floor', 'python_floor')
+TARGETS = ('controller', 'echo', 'events_echo', 'floor', 'python_floor', 'controller_rclpy')
 MEDIAN_BAR_EVENTS = 1.1     # controller median / bare EventsExecutor echo median (issue 12)
 MEDIAN_BAR_SPIN = 1.0       # controller median / bare rclpy.spin echo median (issue 12)
 P99_BAR_FLOOR = 1.2         # controller p99 / floor p99 (issue 12)
@@ -282,12 +284,16 @@ def run_pair(reliability, args, log_dir):
 
     depth = DEPTH[reliability]
     qos = qos_profile(reliability, depth)
-    ctl = NodeProcess('torque_controller', log_dir=log_dir, remaps={'__ns': '/ctl'}, params={
-        'model': str(panda_urdf()), 'joints': PANDA_JOINTS, 'control_law': 'computed_torque',
-        # the pinger leaves a target alone while it pings the other one: no stale-state stops
-        'state_timeout': 0.0,
-        'state_qos_reliability': reliability, 'state_qos_depth': depth,
-        'command_qos_reliability': reliability, 'command_qos_depth': depth})
+    def controller(ns, decoder):
+        return NodeProcess('torque_controller', log_dir=log_dir, remaps={'__ns': ns}, params={
+            'model': str(panda_urdf()), 'joints': PANDA_JOINTS, 'control_law': 'computed_torque',
+            # the pinger leaves a target alone while it pings the other one: no stale-state stops
+            'state_timeout': 0.0, 'state_decoder': decoder,
+            'state_qos_reliability': reliability, 'state_qos_depth': depth,
+            'command_qos_reliability': reliability, 'command_qos_depth': depth})
+
+    ctl = controller('/ctl', 'layout')
+    ctl_rclpy = controller('/ctl_rclpy', 'rclpy')
     import subprocess
     helpers, logs = [], []
     for role, ns in (('--echo', '/echo'), ('--events-echo', '/events'), ('--lean-echo', '/lean'),
@@ -303,13 +309,13 @@ def run_pair(reliability, args, log_dir):
     diag_sub = node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
     targets = {'controller': Target(node, '/ctl', qos), 'echo': Target(node, '/echo', qos),
                'events_echo': Target(node, '/events', qos), 'floor': Target(node, '/lean', qos),
-               'python_floor': Target(node, '/pyct', qos)}
+               'python_floor': Target(node, '/pyct', qos), 'controller_rclpy': Target(node, '/ctl_rclpy', qos)}
     rx = Receiver(node, targets.values(), diag_sub, diag)
     try:
         deadline = time.monotonic() + 60
         while not all(t.pub.get_subscription_count() and t.sub.get_publisher_count() for t in targets.values()):
-            if time.monotonic() > deadline or ctl.returncode is not None or any(h.poll() is not None
-                                                                                for h in helpers):
+            if time.monotonic() > deadline or ctl.returncode is not None or ctl_rclpy.returncode is not None \
+                    or any(h.poll() is not None for h in helpers):
                 raise SystemExit(f'bench: the nodes did not come up:\n{ctl.output()}')
             ex.spin_once(timeout_sec=0.05)
         msg = JointState()
@@ -361,6 +367,7 @@ def run_pair(reliability, args, log_dir):
     finally:
         node.destroy_node()
         ctl.stop()
+        ctl_rclpy.stop()
         for h in helpers:
             try:
                 os.killpg(h.pid, 2)
@@ -385,6 +392,9 @@ def run_pair(reliability, args, log_dir):
     res['python_floor_ratio_median_events'] = py['median_ms'] / ev['median_ms']
     res['python_floor_ratio_p99_floor'] = py['p99_ms'] / fl['p99_ms']
     res['controller_over_python_floor_median'] = c['median_ms'] / py['median_ms']
+    cr = res['controller_rclpy']
+    # what reading joint_states by its layout buys, as a share of the rclpy-read controller's round trip
+    res['layout_decoder_gain_median'] = 1.0 - c['median_ms'] / cr['median_ms']
     res['controller_self_report'] = own   # medians over its 1 s reports
     res['qos'] = {'reliability': reliability, 'depth': depth}
     return res
@@ -526,7 +536,7 @@ def main(argv=None) -> int:
     print(f'{"qos":<12} {"target":<11} {"min":>7} {"median":>8} {"p90":>8} {"p99":>8} {"p99.9":>8} {"max":>8} '
           f'{"lost":>5}  (ms)')
     for rel, r in results['runs'].items():
-        for name in ('floor', 'echo', 'events_echo', 'python_floor', 'controller'):
+        for name in ('floor', 'echo', 'events_echo', 'python_floor', 'controller', 'controller_rclpy'):
             s = r[name]
             print(f'{rel:<12} {name:<11} {s["min_ms"]:7.3f} {s["median_ms"]:8.3f} {s["p90_ms"]:8.3f} {s["p99_ms"]:8.3f} '
                   f'{s["p99_9_ms"]:8.3f} {s["max_ms"]:8.2f} {s["lost"]:5d}')
@@ -544,6 +554,8 @@ def main(argv=None) -> int:
               f'{r["python_floor_ratio_median_events"]:.3f}, its p99 / floor p99 {r["python_floor_ratio_p99_floor"]:.3f} '
               f'(a bar below these is out of reach for Python code here); controller / Python floor median '
               f'{r["controller_over_python_floor_median"]:.3f}')
+        print(f'{"":<12} state_decoder layout vs rclpy: the median round trip {100 * r["layout_decoder_gain_median"]:.1f} % '
+              f'shorter (issue 12 keeps the layout decoder on the live path only above 5 %)')
         sr = r['controller_self_report']
         if sr:
             print(f'{"":<12} controller self-report (its diagnostics): receipt -> publish median '

@@ -29,6 +29,7 @@ torque_controller:
     nullspace_stiffness: 10.0        # N m/rad, posture PD in the null space
     manipulability_threshold: 0.01   # diagnostics WARN below this sqrt(det(J J^T))
     diagnostics_period: 1.0
+    state_decoder: layout            # layout | rclpy: how joint_states bytes are read
     state_qos_reliability: reliable  # reliable | best_effort
     state_qos_depth: 10
     setpoint_qos_reliability: reliable

@@ -60,12 +60,17 @@ from robot_dynamics.ros.params import (
     one_of,
     seconds,
 )
-from robot_dynamics.ros.raw import SerializedTemplate
+from robot_dynamics.ros.raw import LayoutDecoder, SerializedTemplate, UnreadableMessage
 
 NAME = 'torque_controller'
 JOINT_TRAJECTORY = '~/joint_trajectory'     # the name joint_trajectory_controller uses
 REFERENCE_ACCELERATION = 'reference_acceleration'   # the extra row of controller_terms: qdd_d
 SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runtime-changeable)
+
+
+# how joint_states bytes are read (parameter state_decoder) and the fields the controller uses
+STATE_DECODERS = ('layout', 'rclpy')
+STATE_FIELDS = ('name', 'position', 'velocity', 'effort', 'header.stamp.sec', 'header.stamp.nanosec')
 
 
 def _limits_check(value):
@@ -173,6 +178,11 @@ SPECS = [
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0,
               'Seconds (steady clock) between /diagnostics messages.', read_only=True,
               validate=seconds(0.001, MAX_SECONDS)),
+    ParamSpec('state_decoder', Type.STRING, 'layout',
+              'How joint_states bytes are read: layout (rclpy reads a message and its byte layout is '
+              'kept; the next ones with that same layout are read at its offsets, no Python message built) '
+              'or rclpy (deserialize_message for each). Both accept exactly the same bytes.',
+              read_only=True, validate=one_of(*STATE_DECODERS)),
     ParamSpec('state_qos_reliability', Type.STRING, 'reliable',
               'QoS reliability of the joint_states subscription: reliable or best_effort.', read_only=True,
               validate=_RELIABILITY),
@@ -222,6 +232,7 @@ joint_states callback: one effort_commands message per accepted joint_states mes
 the first setpoint the controller holds the first measured position. Bad input is dropped with
 a throttled warning and counted in /diagnostics; nothing non-finite is ever published.
 """
+
 
 
 def make_help() -> str:
@@ -310,6 +321,9 @@ class TorqueController(Node):
         self._pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE, qos_out)
         self._pub_terms = self.create_publisher(JointState, topics.CONTROLLER_TERMS, qos_out)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DEFAULT_QOS)
+        # joint_states, the hot path: by its byte layout once rclpy has read one (state_decoder)
+        self._state_reader = (LayoutDecoder('sensor_msgs/msg/JointState', STATE_FIELDS)
+                              if values['state_decoder'] == 'layout' else None)
         # the inputs arrive serialized and are read by rclpy's deserialize_message in a try, so
         # that bytes that are no message of the type are counted and logged (rclpy's own
         # deserializing take would drop them silently); events are served in arrival order
@@ -389,6 +403,16 @@ class TorqueController(Node):
             return None
 
     def _on_state_raw(self, buf):
+        reader = self._state_reader
+        if reader is not None:
+            try:
+                f = reader.take(buf)
+            except UnreadableMessage as exc:
+                self._malformed('joint_states', 'JointState', exc)
+                return
+            self._state(f['name'], f['position'], f['velocity'], f['effort'], f['header.stamp.sec'],
+                        f['header.stamp.nanosec'])
+            return
         msg = self._read(buf, JointState, 'joint_states')
         if msg is not None:
             self._on_state(msg)

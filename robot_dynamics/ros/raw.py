@@ -1,13 +1,18 @@
 """Serialized messages: :class:`SerializedTemplate` writes the nodes' 1 kHz outputs by patching a
 template; :class:`LayoutDecoder` reads serialized messages by their byte layout.
 
-The nodes no longer read their inputs with :class:`LayoutDecoder`: they use rclpy's
-``deserialize_message`` on raw subscriptions (issue 12: the decoder saved ~7 µs a message, under
-1 % of a 0.7–1.7 ms round trip, see doc/torque_controller.md). It stays here, with its tests, for
-offline use; it walks the first message with the type's schema (:mod:`robot_dynamics.bag.cdr`),
-keeps where every field sits and which bytes define that layout, and reads the next messages
-that share it with ``np.frombuffer`` at the known offsets. A message with another layout is
-walked again; one the walker cannot read falls back to rclpy's deserializer.
+The decoder walks a message with the type's schema (:mod:`robot_dynamics.bag.cdr`), keeps where
+every field sits and which bytes define that layout (CDR header, length prefixes, string bytes),
+and reads the next messages that share it with ``np.frombuffer`` at the known offsets.
+
+* :meth:`LayoutDecoder.take` is the one live use: the controller's ``joint_states`` (parameter
+  ``state_decoder``, doc/torque_controller.md). rclpy's ``deserialize_message`` stays the judge of
+  what is a message: a layout is learned only from bytes rclpy has read, and only bytes with
+  that same layout and length skip rclpy (every bit pattern of a number is a value rclpy would
+  read as well). It shortens the controller's round trip by more than 5 %, measured by
+  ``bench/bench_controller_latency.py`` in the same run as the rclpy-read controller.
+* :meth:`LayoutDecoder.decode` / :meth:`LayoutDecoder.read` walk first and fall back to rclpy:
+  offline use and tests.
 
 rclpy's serializer through :mod:`robot_dynamics.ros.serialization`.
 """
@@ -59,7 +64,9 @@ class LayoutDecoder:
         self.fields = tuple(fields)
         self._layout = None
         self._plan = None
+        self._taken = None      # the layout of the last message rclpy read in take(): bytes like it skip rclpy
         self.walks = 0          # layouts walked (1 while the input keeps its shape)
+        self.rclpy_reads = 0    # messages take() handed to rclpy's deserializer
 
     def _learn(self, buf):
         lay = layout_of(self.types, self.root, buf)
@@ -86,6 +93,9 @@ class LayoutDecoder:
         if lay is None or lay.length != len(buf) or \
                 np.frombuffer(buf, np.uint8)[lay.struct_pos].tobytes() != lay.struct_bytes:
             self._learn(buf)
+        return self._fields(buf)
+
+    def _fields(self, buf) -> dict:
         out = {}
         for path, kind, where, count in self._plan:
             if kind is None:
@@ -94,6 +104,35 @@ class LayoutDecoder:
                 out[path] = kind.unpack_from(buf, where)[0]
             else:
                 out[path] = np.frombuffer(buf, kind, count, where)
+        return out
+
+    def take(self, buf) -> dict:
+        """The wanted fields of one serialized message, rclpy the judge of what is a message.
+
+        Bytes of the length and layout (CDR header, every length prefix and string byte) of the
+        last message this method handed to rclpy's ``deserialize_message`` are read at its
+        offsets; any other bytes go to rclpy, and when it reads them their layout is learned.
+        So exactly the bytes rclpy reads are read, with the same values (arrays as float arrays,
+        string sequences as one list per layout, as :meth:`decode`). Raises
+        :class:`UnreadableMessage` (with rclpy's reason) for bytes rclpy cannot read."""
+        lay = self._taken
+        if lay is not None and lay is self._layout and lay.length == len(buf) and \
+                np.frombuffer(buf, np.uint8)[lay.struct_pos].tobytes() == lay.struct_bytes:
+            return self._fields(buf)
+        from rclpy.serialization import deserialize_message
+        self.rclpy_reads += 1
+        try:
+            msg = deserialize_message(buf, message_class(self.root))
+        except Exception as exc:
+            raise UnreadableMessage(str(exc) or type(exc).__name__) from exc
+        out = {path: _plain(_field(msg, path)) for path in self.fields}
+        try:
+            lay = self._learn(buf)
+        except NotColumnar:       # rclpy reads what the walker cannot: no fast path for it
+            lay = None
+        # the fast path only where the walker reads these very bytes as rclpy did (rclpy also
+        # reads strings the walker may read otherwise: no NUL at the end, invalid UTF-8)
+        self._taken = lay if lay is not None and _same_fields(self._fields(buf), out) else None
         return out
 
     def read(self, buf) -> dict:
@@ -109,6 +148,17 @@ class LayoutDecoder:
             except Exception as exc:
                 raise UnreadableMessage(str(exc) or type(exc).__name__) from exc
         return {path: _plain(_field(msg, path)) for path in self.fields}
+
+
+def _same_fields(a: dict, b: dict) -> bool:
+    for path, x in a.items():
+        y = b[path]
+        if isinstance(x, np.ndarray):
+            if not (isinstance(y, np.ndarray) and x.shape == y.shape and x.tobytes() == y.tobytes()):
+                return False
+        elif x != y or type(x) is not type(y):
+            return False
+    return True
 
 
 def _field(msg, path):

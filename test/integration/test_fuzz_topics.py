@@ -736,7 +736,7 @@ DECLARED = ['model', 'robot_description', 'joints', 'tool_frame', 'control_law',
             'damping_ratio', 'effort_limits', 'gravity', 'reference_acceleration', 'state_timeout',
             'setpoint_timeout', 'setpoint_hold_ahead', 'wrench_timeout', 'cartesian_stiffness',
             'cartesian_damping_ratio', 'nullspace_stiffness', 'manipulability_threshold', 'rate_hz',
-            'publish_terms', 'singularity_threshold', 'diagnostics_period', 'state_qos_reliability',
+            'publish_terms', 'singularity_threshold', 'diagnostics_period', 'state_decoder', 'state_qos_reliability',
             'state_qos_depth', 'setpoint_qos_reliability', 'setpoint_qos_depth', 'command_qos_reliability',
             'command_qos_depth', 'output_qos_depth']
 PARAM_NAMES = st.sampled_from(DECLARED + ['no_such_parameter', 'kp ', ''])

@@ -118,3 +118,93 @@ def test_read_falls_back_to_rclpy_with_the_same_fields_and_refuses_garbage():
     assert got['name'] == [] and got['position'].dtype == float and got['position'].size == 0
     with pytest.raises(UnreadableMessage):
         d.read(b'\x00\x01\x00\x00\x07\x00\x00\x00')
+
+
+def rclpy_fields(buf):
+    """The controller's joint_states fields as rclpy reads them, or None when it cannot."""
+    try:
+        m = deserialize_message(buf, JointState)
+    except Exception:
+        return None
+    return m
+
+
+def test_take_reads_exactly_the_bytes_rclpy_reads_with_rclpys_values():
+    # the controller's live path (state_decoder: layout): rclpy is the judge. Mutated bytes of
+    # every kind (numbers, padding, length prefixes, name bytes, the CDR header, truncated and
+    # extended), interleaved with good messages of the same layout: take() refuses exactly what
+    # rclpy refuses and reads the rest with rclpy's values
+    rng = np.random.default_rng(12)
+    d = LayoutDecoder('sensor_msgs/msg/JointState', FIELDS)
+    panda = [f'panda_joint{i}' for i in range(1, 8)]
+    good = [serialize_message(joint_state(rng, panda, with_effort=True)) for k in range(4)]
+    refused = read = 0
+    for k in range(3000):
+        buf = bytearray(good[k % len(good)])
+        kind = k % 4
+        if kind == 1:                                   # flip 1-3 bytes anywhere
+            for i in rng.integers(0, len(buf), size=rng.integers(1, 4)):
+                buf[i] = int(rng.integers(0, 256))
+        elif kind == 2:                                 # cut or extend
+            buf = buf[:int(rng.integers(0, len(buf)))] if rng.random() < 0.5 else \
+                buf + bytes(rng.integers(0, 256, size=int(rng.integers(1, 12)), dtype=np.uint8))
+        elif kind == 3:                                 # a length prefix or the header changed
+            i = int(rng.choice([0, 1, 12, 16, 20, 24]))
+            buf[i] ^= 1 << int(rng.integers(0, 8))
+        buf = bytes(buf)
+        ref = rclpy_fields(buf)
+        if ref is None:
+            with pytest.raises(UnreadableMessage):
+                d.take(buf)
+            refused += 1
+            continue
+        f = d.take(buf)
+        read += 1
+        assert_decoded(f, ref)
+    # both verdicts were exercised, and many reads took the fast path (no rclpy)
+    assert refused > 300 and read > 1500
+    assert 3000 - d.rclpy_reads > 300
+
+
+def test_take_hands_rclpy_every_layout_it_has_not_read():
+    rng = np.random.default_rng(3)
+    d = LayoutDecoder('sensor_msgs/msg/JointState', FIELDS)
+    panda = [f'panda_joint{i}' for i in range(1, 8)]
+    first = joint_state(rng, panda)
+    assert_decoded(d.take(serialize_message(first)), first)
+    assert d.rclpy_reads == 1
+    for _ in range(20):                                 # new numbers, the same layout: no rclpy
+        m = joint_state(rng, panda)
+        assert_decoded(d.take(serialize_message(m)), m)
+    assert d.rclpy_reads == 1
+    other = joint_state(rng, ['a', 'b', 'c', 'd', 'e', 'f', 'gg'])   # same lengths but one name byte
+    assert_decoded(d.take(serialize_message(other)), other)
+    assert d.rclpy_reads == 2
+    # a name's length prefix made too long: rclpy refuses the bytes (counted as a read), nothing
+    # is learned from them, and the good layout is still read without rclpy
+    bad = bytearray(serialize_message(other))
+    at = bad.index(b'gg\x00') - 4
+    bad[at] = 200
+    with pytest.raises(UnreadableMessage):
+        d.take(bytes(bad))
+    assert d.rclpy_reads == 3
+    assert_decoded(d.take(serialize_message(other)), other)
+    assert d.rclpy_reads == 3
+
+
+@pytest.mark.parametrize('change', ['no_nul', 'not_utf8'])
+def test_take_keeps_no_fast_path_for_strings_rclpy_reads_its_own_way(change):
+    # rclpy reads a name without its terminating NUL ('ggx') and invalid UTF-8 (a replacement
+    # character); whatever the walker makes of such bytes, take() gives rclpy's reading, now and
+    # for the next message with those bytes
+    d = LayoutDecoder('sensor_msgs/msg/JointState', FIELDS)
+    buf = bytearray(serialize_message(JointState(name=['a', 'gg'], position=[1.0, 2.0], velocity=[0.0, 0.0])))
+    i = buf.index(b'gg\x00')
+    if change == 'no_nul':
+        buf[i + 2] = ord('x')
+    else:
+        buf[i] = 0xff
+    buf = bytes(buf)
+    ref = deserialize_message(buf, JointState)
+    for _ in range(3):
+        assert_decoded(d.take(buf), ref)
