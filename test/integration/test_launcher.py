@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -501,15 +502,23 @@ def test_the_shipped_ur5e_loop_runs_and_records(tmp_path):
     with open_bag(bag) as b:
         counts = {t.name: t.message_count for t in b.topics.values()}
         assert b.closed
-        states = {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                  for _, m in decoded(b, ['/joint_states'])}
+        published = Counter(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                            for _, m in decoded(b, ['/joint_states']))
         answered = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
                     for _, m in decoded(b, ['/controller_state'])]
+    states = set(published)
     for topic in ('/joint_states', '/setpoint', '/effort_commands', '/controller_state'):
         assert counts.get(topic, 0) > 100, counts
     assert counts['/trajectory'] == 1
-    # one answer per state, each naming a state the plant published at its 1 ms step (the recorder
-    # may join a few states late and, under load, lose a few: its summary counts them)
-    assert answered == sorted(set(answered))
+    # one answer per state published, in order, each naming a state the plant published at its
+    # 1 ms step. The lock-step plant publishes a state again when no answer comes in time: that
+    # state is answered as often as it was published. The recorder may join a few states late
+    # (it may then hold one copy of the first state, published again while the loop closed, and
+    # both answers) and, under load, lose a few: its summary counts them
+    assert answered == sorted(answered)
+    first = answered[0]
+    extra = [(s, n, published[s]) for s, n in Counter(answered).items()
+             if n > max(published[s], 1) and s != first]
+    assert not extra, extra
     assert all(s % 1_000_000 == 0 for s in answered)
     assert len(set(answered) & states) >= 0.9 * len(answered)
