@@ -1,19 +1,22 @@
 """``robot-dynamics identify BAG --model MODEL -o DIR`` and ``robot-dynamics excite MODEL``."""
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 from robot_dynamics.identification.parameters import FRICTION_KINDS, IdentificationError
+
+IDENTIFY = 'robot-dynamics identify'
+EXCITE = 'robot-dynamics excite'
 
 
 def identify_parser():
-    p = argparse.ArgumentParser(
-        prog='robot-dynamics identify',
+    p = ArgumentParser(
+        prog=IDENTIFY,
         description='Identify the dynamic parameters of a model from a bag (joint_states with positions, '
                     'velocities and efforts): base parameters by least squares, a physically consistent full '
                     'set near the nominal model, written in the model\'s own format (DH YAML or URDF), with '
@@ -121,23 +124,42 @@ def format_summary(ident, summary, val=None) -> str:
     return '\n'.join(lines)
 
 
+def identify_usage_mistake(args) -> str | None:
+    """What is wrong with the options themselves (exit status 2), before any file is read."""
+    if args.every < 1:
+        return f'--every must be >= 1, got {args.every}'
+    if args.window is not None and args.window < 3:
+        return f'--window must be >= 3 samples, got {args.window}'
+    for name in ('qr_tolerance', 'max_condition'):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            return f'--{name.replace("_", "-")} must be > 0, got {value}'
+    return None
+
+
 def identify_main(argv=None) -> int:
+    """Usage mistakes: one line, status 2; a bag, model or output that cannot be used: one line,
+    status 1 (the contract of :mod:`robot_dynamics.cli.errors`)."""
     args = identify_parser().parse_args(argv)
+    mistake = identify_usage_mistake(args)
+    if mistake:
+        return usage_error(IDENTIFY, mistake)
     from robot_dynamics.exceptions import RobotDynamicsError
     try:
         run_identify(args.bag, args.model, args.output, options_from(args), validate=args.validate,
                      plots=not args.no_plots)
     except (IdentificationError, RobotDynamicsError) as exc:
-        print(f'robot-dynamics identify: {exc}', file=sys.stderr)
-        return 2
+        return runtime_error(IDENTIFY, exc)
+    except OSError as exc:
+        return runtime_error(IDENTIFY, f'{exc.strerror or exc} ({exc.filename or args.output})')
     return 0
 
 
 # --- excite ----------------------------------------------------------------------------------
 
 def excite_parser():
-    p = argparse.ArgumentParser(
-        prog='robot-dynamics excite',
+    p = ArgumentParser(
+        prog=EXCITE,
         description='Design a Fourier-series excitation trajectory for identification: the coefficients that '
                     'minimise the condition number of the stacked base regressor over one period, within the '
                     'position, velocity and acceleration limits. Writes a trajectory file the setpoint '
@@ -161,8 +183,31 @@ def excite_parser():
     return p
 
 
+def excite_usage_mistake(args) -> str | None:
+    """What is wrong with the options themselves (exit status 2), before the model is loaded."""
+    if args.harmonics < 2:
+        return f'--harmonics must be >= 2 (the last one is fixed by starting at rest), got {args.harmonics}'
+    for name in ('base_frequency', 'max_seconds', 'max_acceleration', 'max_velocity', 'range'):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            return f'--{name.replace("_", "-")} must be > 0, got {value}'
+    if args.periods < 1:
+        return f'--periods must be >= 1, got {args.periods}'
+    if args.center:
+        try:
+            [float(x) for x in args.center.split(',')]
+        except ValueError:
+            return f'--center: expected comma-separated numbers in rad, got {args.center!r}'
+    return None
+
+
 def excite_main(argv=None) -> int:
+    """Usage mistakes: one line, status 2; a model that cannot be used, limits that leave no room, an
+    output that cannot be written: one line, status 1."""
     args = excite_parser().parse_args(argv)
+    mistake = excite_usage_mistake(args)
+    if mistake:
+        return usage_error(EXCITE, mistake)
     from robot_dynamics import load_model
     from robot_dynamics.exceptions import RobotDynamicsError
     from robot_dynamics.identification.excitation import ExcitationError, design_excitation, tour_condition
@@ -178,8 +223,9 @@ def excite_main(argv=None) -> int:
         res.write(out, periods=args.periods)
         tour = tour_condition(model, res.friction)
     except (ExcitationError, IdentificationError, RobotDynamicsError, ValueError) as exc:
-        print(f'robot-dynamics excite: {exc}', file=sys.stderr)
-        return 2
+        return runtime_error(EXCITE, exc)
+    except OSError as exc:
+        return runtime_error(EXCITE, f'{exc.strerror or exc} ({exc.filename or args.output})')
     print(f'{model.name}: {res.harmonics} harmonics at {res.base_frequency:g} Hz (period '
           f'{1 / res.base_frequency:g} s), '
           f'{res.base_count} base parameters, {res.seconds:.1f} s of optimisation')

@@ -332,13 +332,14 @@ def overrides_of(args) -> dict:
     return out
 
 
-def main(argv=None) -> int:
-    """``bag_player`` / ``robot-dynamics play``: options, then ``--ros-args ...``."""
+def main(argv=None, prog=NAME) -> int:
+    """``bag_player`` / ``robot-dynamics play``: options, then ``--ros-args ...``. ``prog`` starts
+    the one-line errors (the node's name, or the subcommand's under ``robot-dynamics``)."""
     own, ros = split_arguments([NAME] + list(sys.argv[1:] if argv is None else argv))
     overrides = overrides_of(_argparser().parse_args(own))
     error = ros_args_error(ros)
     if error:
-        print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
+        print(f'{prog}: error: {error}', file=sys.stderr, flush=True)
         return USAGE_ERROR
     rclpy.init(args=ros)
     report_unused_overrides(ros)
@@ -350,7 +351,7 @@ def main(argv=None) -> int:
         if node is not None:
             node._progress(final=True)
     except RobotDynamicsError as exc:
-        print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
+        print(f'{prog}: error: {one_line(exc)}', file=sys.stderr, flush=True)
         return 1
     finally:
         if node is not None:
@@ -358,6 +359,11 @@ def main(argv=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def play_main(argv=None) -> int:
+    """``robot-dynamics play``: :func:`main` with the subcommand's name on its error lines."""
+    return main(argv, prog='robot-dynamics play')
 
 
 if __name__ == '__main__':

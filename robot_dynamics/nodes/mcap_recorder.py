@@ -117,6 +117,7 @@ class McapRecorder(Node):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          namespace=namespace)
         self.params = declare(self, _specs())
+        self.prog = NAME                # starts the error line at exit (main sets the subcommand's)
         p = self.params
         out = p['output'] or time.strftime('rd_%Y%m%d_%H%M%S')
         try:
@@ -273,7 +274,7 @@ class McapRecorder(Node):
         """The one line said at exit after a write error: what happened, what the bag holds."""
         w, path = self.written, self.writer.path
         counts = ', '.join(f'{k} {v}' for k, v in w.topics.items()) or 'no topics'
-        line = f'{NAME}: error: {self._error}: recording stopped'
+        line = f'{self.prog}: error: {self._error}: recording stopped'
         if self.writer.failed is None:           # not a write of the file: it was closed normally
             return f'{line}; {path} closed with {w.message_count} messages ({counts})'
         kept = f'{path} keeps {w.message_count} messages in complete chunks ({counts})'
@@ -401,8 +402,9 @@ def _param_help() -> str:
     return help_text(f'The {NAME} node', __doc__.split('\n\n')[0], _specs(), TOPICS_HELP)
 
 
-def main(argv=None) -> int:
-    """``mcap_recorder`` / ``robot-dynamics record``: options, then ``--ros-args ...``."""
+def main(argv=None, prog=NAME) -> int:
+    """``mcap_recorder`` / ``robot-dynamics record``: options, then ``--ros-args ...``. ``prog``
+    starts the one-line errors (the node's name, or the subcommand's under ``robot-dynamics``)."""
     from robot_dynamics.ros.node_main import USAGE_ERROR, ros_args_error, split_arguments
     own, ros = split_arguments([NAME] + list(sys.argv[1:] if argv is None else argv))
     args = _argparser().parse_args(own)
@@ -430,18 +432,19 @@ def main(argv=None) -> int:
     from robot_dynamics.ros.params import report_unused_overrides
     error = ros_args_error(ros)
     if error:
-        print(f'{NAME}: error: {error}', file=sys.stderr, flush=True)
+        print(f'{prog}: error: {error}', file=sys.stderr, flush=True)
         return USAGE_ERROR
     rclpy.init(args=ros)
     report_unused_overrides(ros)
     node = None
     try:
         node = make_recorder_node(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        node.prog = prog
         node.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RobotDynamicsError as exc:
-        print(f'{NAME}: error: {one_line(exc)}', file=sys.stderr, flush=True)
+        print(f'{prog}: error: {one_line(exc)}', file=sys.stderr, flush=True)
         return 1
     finally:
         if node is not None:
@@ -449,6 +452,11 @@ def main(argv=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if node is not None and node.failed else 0
+
+
+def record_main(argv=None) -> int:
+    """``robot-dynamics record``: :func:`main` with the subcommand's name on its error lines."""
+    return main(argv, prog='robot-dynamics record')
 
 
 if __name__ == '__main__':

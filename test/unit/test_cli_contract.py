@@ -24,7 +24,13 @@ USAGE_MISTAKES = [
     ['analyze', 'a', '--qdd-window', 'many'], ['bag'], ['bag', 'check'], ['bag', 'frobnicate', 'x'],
     ['launch', 'x.yaml', '--duration', 'long'], ['launch', 'x.yaml', '--domain-id', '999'],
     ['demo', '--laws', 'telepathy'], ['demo', '--duration', '-1'], ['demo', '--bogus'],
-    ['play', '--bogus'], ['record', '--bogus'], ['no-such-command'],
+    ['play', '--bogus'], ['play', '/no/such/bag', '--ros-args', '--bogus'], ['record', '--bogus'],
+    ['record', '-o', 'x', '--ros-args', '--bogus'],
+    ['identify'], ['identify', 'b', '--model', 'ur5e'], ['identify', 'b', '--model', 'ur5e', '-o', 'd', '--bogus'],
+    ['identify', 'b', '--model', 'ur5e', '-o', 'd', '--every', '0'],
+    ['excite'], ['excite', 'ur5e', '--harmonics', 'many'], ['excite', 'ur5e', '--harmonics', '1'],
+    ['excite', 'ur5e', '--center', '0,x'], ['excite', 'ur5e', '--max-seconds', '0'],
+    ['no-such-command'],
 ]
 
 
@@ -45,6 +51,12 @@ RUNTIME_FAILURES = [
     (['bag', 'info', '/no/such/bag'], 'does not exist'),
     (['bag', 'repair', '/no/such/bag'], 'does not exist'),
     (['launch', '/no/such/launch.yaml'], 'cannot read the launch file'),
+    (['demo', '--model', '/no/such/model.yaml'], 'no such file'),
+    (['play', '/no/such/bag'], 'does not exist'),
+    (['record', '-o', '/no/such/bag.mcap'], 'give the bag folder name'),
+    (['identify', '/no/such/bag', '--model', 'planar_2r', '-o', '/no/such/out'], 'does not exist'),
+    (['identify', '/no/such/bag', '--model', '/no/such/model.yaml', '-o', '/no/such/out'], 'no such file'),
+    (['excite', '/no/such/model.yaml', '-o', '/no/such/exc.yaml'], 'no such file'),
 ]
 
 
@@ -56,6 +68,25 @@ def test_a_runtime_failure_is_one_line_and_exit_1(capsys, argv, reason):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f'robot-dynamics {argv[0]}') and reason in lines[0], err
     assert 'Traceback' not in err
+
+
+def test_every_subcommand_has_its_usage_and_runtime_cases():
+    """Both parametrizations above cover every subcommand of the dispatcher that takes arguments
+    (the model tools terms/inspect/export-urdf/models have theirs in test_model_cli.py)."""
+    from robot_dynamics.cli.main import SUBCOMMANDS
+    covered_elsewhere = {'terms', 'inspect', 'export-urdf', 'models', 'dds-profile'}
+    wanted = set(SUBCOMMANDS) - covered_elsewhere
+    assert wanted <= {argv[0] for argv in USAGE_MISTAKES}
+    assert wanted <= {argv[0] for argv, _ in RUNTIME_FAILURES}
+
+
+def test_the_node_scripts_keep_their_own_name_on_error_lines(capsys):
+    """`bag_player BAG` (the console script, as launch files start it) still says bag_player."""
+    from robot_dynamics.nodes import bag_player, mcap_recorder
+    assert bag_player.main(['/no/such/bag']) == 1
+    assert capsys.readouterr().err.strip().startswith('bag_player: error: /no/such/bag does not exist')
+    assert mcap_recorder.main(['-o', '/no/such/bag.mcap']) == 1
+    assert capsys.readouterr().err.strip().startswith('mcap_recorder: error: output ')
 
 
 def test_a_multi_line_reason_is_folded_into_one_line(capsys, monkeypatch):

@@ -190,10 +190,11 @@ def test_identify_command_bad_bags_get_clear_messages(tmp_path, capsys):
     _t, q, qd, qdd = excitation(nominal, seed=1, rate=50.0, f=1.0)
     no_effort = _bag(tmp_path / 'noeff', nominal, q, qd, None)
     assert main(['identify', str(no_effort), '--model', 'ur5e', '-o', str(tmp_path / 'o1'),
-                 '--no-plots']) == 2
-    assert 'carries no efforts' in capsys.readouterr().err
+                 '--no-plots']) == 1                      # a runtime failure (robot_dynamics.cli.errors)
+    err = capsys.readouterr().err
+    assert err.startswith('robot-dynamics identify: error: ') and 'carries no efforts' in err
     other = _bag(tmp_path / 'other', nominal, q, qd, q, joints=[f'j{i}' for i in range(6)])
-    assert main(['identify', str(other), '--model', 'ur5e', '-o', str(tmp_path / 'o2'), '--no-plots']) == 2
+    assert main(['identify', str(other), '--model', 'ur5e', '-o', str(tmp_path / 'o2'), '--no-plots']) == 1
     err = capsys.readouterr().err
     assert 'joint_states has no joint(s) shoulder_pan_joint' in err and 'j0' in err
 

@@ -89,8 +89,9 @@ class Progress:
 class Demo:
     """Runs the demo (see the module docstring); ``run()`` returns the exit status."""
 
-    def __init__(self, options, stream=sys.stdout):
+    def __init__(self, options, stream=None):
         self.o = options
+        stream = sys.stdout if stream is None else stream     # the one of the call, not of the import
         self.stream = stream
         self.progress = Progress(stream, options.quiet)
         self.out = Path(options.output)
