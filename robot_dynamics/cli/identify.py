@@ -61,8 +61,14 @@ def options_from(args):
     return Options(**kw)
 
 
-def run_identify(bag, model_source, out_dir, options, validate=None, plots=True, stream=sys.stdout):
-    """The whole command; returns (Identification, summary dict)."""
+STDOUT = 'stdout'        # run_identify's default stream: sys.stdout as it is at the call
+
+
+def run_identify(bag, model_source, out_dir, options, validate=None, plots=True, stream=STDOUT):
+    """The whole command; returns (Identification, summary dict). The summary goes to ``stream``
+    (default: the sys.stdout of the call; None: nothing)."""
+    if isinstance(stream, str) and stream == STDOUT:
+        stream = sys.stdout
     from robot_dynamics import load_model
     from robot_dynamics.identification.bagdata import read_joint_states
     from robot_dynamics.identification.identify import identify_run
