@@ -129,6 +129,36 @@ def test_too_little_excitation_says_how_many_are_identifiable():
         identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0))
 
 
+def test_an_ill_conditioned_regressor_is_refused_above_max_condition(tmp_path, capsys):
+    """Every base parameter is excited, but less well than `--max-condition` asks: refused with the
+    condition number reached, the limit, how many parameters the data do identify and the fix."""
+    from robot_dynamics.cli.main import main
+    nominal = rd.load_model(THREE_JOINT)
+    _t, q, qd, qdd = excitation(nominal, seed=1, rate=200.0)
+    tau = torques(nominal, q, qd, qdd)
+    cond = identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0)).estimate.scaled_condition
+    assert 1.0 < cond < 1e7
+    identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0, max_condition=2 * cond))   # accepted
+    with pytest.raises(IdentificationError) as refused:
+        identify_samples(nominal, q, qd, qdd, tau, Options(effort_lag=0, max_condition=cond / 2))
+    text = str(refused.value)
+    assert f'column-scaled condition number of the base regressor {cond:.3g} > {cond / 2:.3g}' in text
+    assert 'too little excitation: the data identify only' in text and 'of the 22 base parameters' in text
+    assert 'robot-dynamics excite MODEL' in text
+
+    model_file = tmp_path / 'spatial_3r.yaml'
+    import yaml
+    model_file.write_text(yaml.safe_dump(THREE_JOINT))
+    bag = _bag(tmp_path / 'run', nominal, q, qd, tau)
+    out = tmp_path / 'out'
+    assert main(['identify', str(bag), '--model', str(model_file), '-o', str(out), '--no-plots',
+                 '--effort-lag', '0', '--max-condition', f'{cond / 2:g}']) == 1
+    err = capsys.readouterr().err
+    assert err.startswith('robot-dynamics identify: error: too little excitation') and \
+        f'> {cond / 2:.3g}' in err and len(err.strip().splitlines()) == 1, err
+    assert not (out / 'identified.yaml').exists()
+
+
 def test_no_efforts_is_refused():
     nominal = rd.load_model(THREE_JOINT)
     t, q, qd, qdd = excitation(nominal, seed=2, rate=100.0)
