@@ -32,4 +32,5 @@ simulated_plant:
     velocity_bound: []               # rad/s per joint (one value: all); [] = max(10 x limit, 100)
     qos_reliability: reliable        # reliable | best_effort (lockstep needs reliable)
     qos_depth: 10
+    command_decoder: layout          # layout | rclpy: how effort_commands bytes are read
     diagnostics_period: 1.0          # s

@@ -69,7 +69,7 @@ from robot_dynamics.ros.params import (
     one_of,
     seconds,
 )
-from robot_dynamics.ros.raw import SerializedTemplate
+from robot_dynamics.ros.raw import LayoutDecoder, SerializedTemplate
 from robot_dynamics.sim import DEFAULT_STOP_FREQUENCY, DEFAULT_STOP_TOLERANCE, INTEGRATORS, Simulator
 from robot_dynamics.sim.command import ON_TIMEOUT, ON_TIMEOUT_TEXT, TIMED_OUT, CommandInput
 from robot_dynamics.sim.lockstep import HALTED, REPUBLISH, WAITING_FOR_PEERS, Advance, LockstepSync
@@ -157,6 +157,11 @@ SPECS = [
               'effort_commands/joint_states QoS: reliable | best_effort (lockstep needs reliable)',
               read_only=True, validate=one_of('reliable', 'best_effort')),
     ParamSpec('qos_depth', Type.INTEGER, 10, 'QoS history depth', read_only=True, validate=depth()),
+    ParamSpec('command_decoder', Type.STRING, 'layout',
+              'How effort_commands bytes are read: layout (rclpy reads a message and its byte layout is '
+              'kept; the next ones with that same layout are read at its offsets) or rclpy '
+              '(deserialize_message for each). Both accept exactly the same bytes.',
+              read_only=True, validate=one_of('layout', 'rclpy')),
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0, '/diagnostics period, wall s', read_only=True,
               validate=seconds(0.001, MAX_SECONDS)),
 ]
@@ -268,7 +273,10 @@ class SimulatedPlant(Node):
         self._clock_listeners = self.clock_pub is not None
         # effort_commands arrive serialized and are read by rclpy's deserialize_message in a try,
         # so that bytes that are no Float64MultiArray are counted as malformed (rclpy's own
-        # deserializing take would drop them silently)
+        # deserializing take would drop them silently); with command_decoder: layout, bytes of the
+        # layout of the last message rclpy read are read at its offsets (LayoutDecoder.take)
+        self._command_reader = (LayoutDecoder('std_msgs/msg/Float64MultiArray', ('data',))
+                                if v['command_decoder'] == 'layout' else None)
         self.command_sub = self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS,
                                                     self._on_command_raw, qos, raw=True)
         self._base_frames = base_frames(self.model)[0]
@@ -382,8 +390,10 @@ class SimulatedPlant(Node):
     # --- inputs ----------------------------------------------------------------------------------
 
     def _on_command_raw(self, buf):
+        reader = self._command_reader
         try:
-            data = deserialize_message(buf, Float64MultiArray).data
+            data = reader.take(buf)['data'] if reader is not None else \
+                deserialize_message(buf, Float64MultiArray).data
         except Exception as exc:       # not CDR of this type at all
             self._command(None, self.commands.malformed(str(exc) or type(exc).__name__))
             return

@@ -189,9 +189,11 @@ def test_realtime_holds_still_until_the_first_command_then_runs(launch, probe):
     assert 'first command: the plant is running' in plant.output()
 
 
-def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launch, probe):
+@pytest.mark.parametrize('decoder', ['layout', 'rclpy'])
+def test_bad_commands_are_rejected_counted_and_the_last_good_one_times_out(launch, probe, decoder):
     plant = launch(PLANT, params={'model': 'planar_2r', 'publish_rate': 100.0, 'command_timeout': 0.3,
-                                  'initial_positions': [0.3, -0.4], 'on_command_timeout': 'zero_torque'})
+                                  'initial_positions': [0.3, -0.4], 'on_command_timeout': 'zero_torque',
+                                  'command_decoder': decoder})
     states = probe.collect(JointState, 'joint_states')
     diags = probe.collect(DiagnosticArray, '/diagnostics')
     pub = probe.publisher(Float64MultiArray, 'effort_commands')

@@ -208,3 +208,32 @@ def test_take_keeps_no_fast_path_for_strings_rclpy_reads_its_own_way(change):
     ref = deserialize_message(buf, JointState)
     for _ in range(3):
         assert_decoded(d.take(buf), ref)
+
+
+def test_take_of_effort_commands_reads_exactly_what_rclpy_reads():
+    # the plant's live path (command_decoder: layout): mutated Float64MultiArray bytes, with and
+    # without a dimension label, against rclpy's verdict and values
+    rng = np.random.default_rng(5)
+    d = LayoutDecoder('std_msgs/msg/Float64MultiArray', ['data'])
+    good = [serialize_message(Float64MultiArray(data=rng.normal(size=7).tolist())),
+            serialize_message(Float64MultiArray(
+                layout=MultiArrayLayout(dim=[MultiArrayDimension(label='joints', size=7, stride=7)]),
+                data=rng.normal(size=7).tolist()))]
+    refused = 0
+    for k in range(2000):
+        buf = bytearray(good[(k // 50) % 2])
+        if k % 3 == 1:
+            for i in rng.integers(0, len(buf), size=rng.integers(1, 3)):
+                buf[i] = int(rng.integers(0, 256))
+        elif k % 3 == 2:
+            buf = buf[:int(rng.integers(0, len(buf)))]
+        buf = bytes(buf)
+        try:
+            ref = np.asarray(deserialize_message(buf, Float64MultiArray).data, dtype=float)
+        except Exception:
+            with pytest.raises(UnreadableMessage):
+                d.take(buf)
+            refused += 1
+            continue
+        np.testing.assert_array_equal(d.take(buf)['data'], ref)
+    assert refused > 300 and 2000 - d.rclpy_reads > 300
