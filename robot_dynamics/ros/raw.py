@@ -5,12 +5,15 @@ The decoder walks a message with the type's schema (:mod:`robot_dynamics.bag.cdr
 every field sits and which bytes define that layout (CDR header, length prefixes, string bytes),
 and reads the next messages that share it with ``np.frombuffer`` at the known offsets.
 
-* :meth:`LayoutDecoder.take` is the one live use: the controller's ``joint_states`` (parameter
-  ``state_decoder``, doc/torque_controller.md). rclpy's ``deserialize_message`` stays the judge of
-  what is a message: a layout is learned only from bytes rclpy has read, and only bytes with
-  that same layout and length skip rclpy (every bit pattern of a number is a value rclpy would
-  read as well). It shortens the controller's round trip by more than 5 %, measured by
-  ``bench/bench_controller_latency.py`` in the same run as the rclpy-read controller.
+* :meth:`LayoutDecoder.take` is the live use, on the two 1 kHz hot paths: the controller's
+  ``joint_states`` (parameter ``state_decoder``, doc/torque_controller.md) and the plant's
+  ``effort_commands`` (``command_decoder``, doc/simulated_plant.md). rclpy's
+  ``deserialize_message`` stays the judge of what is a message: a layout is learned only from
+  bytes rclpy has read (and read by the walker as rclpy read them), and only bytes with that same
+  layout and length skip rclpy (every bit pattern of a number is a value rclpy would read as
+  well). It shortens the controller's round trip by 10–13 %, measured by
+  ``bench/bench_controller_latency.py`` in the same run as the rclpy-read controller, above the
+  5 % that justifies a second reader on the live path (issue 12).
 * :meth:`LayoutDecoder.decode` / :meth:`LayoutDecoder.read` walk first and fall back to rclpy:
   offline use and tests.
 
