@@ -95,7 +95,6 @@ def run_echo(reliability: str, depth: int, events: bool = False) -> int:
     """The bare echo, on ``rclpy.spin`` or (``events``) on rclpy's EventsExecutor driven as the
     nodes drive it (:func:`robot_dynamics.ros.spin.spin`)."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -112,12 +111,18 @@ def run_echo(reliability: str, depth: int, events: bool = False) -> int:
         pub.publish(out)
 
     node.create_subscription(JointState, 'joint_states', echo, qos)
+    if events:
+        from robot_dynamics.ros.spin import spin
+        return serve(node, spin)
+    return serve(node, rclpy.spin)
+
+
+def serve(node, spin) -> int:
+    """Spin ``node`` until Ctrl-C or shutdown, in the Jazzy form of ros2/examples' main()."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     try:
-        if events:
-            from robot_dynamics.ros.spin import spin
-            spin(node)
-        else:
-            rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -172,7 +177,6 @@ def run_python_floor(reliability: str, depth: int) -> int:
     """The Python floor of a controller (see the module docstring): computed torque on the Panda
     from the raw bytes, on the executor every node of the package runs on."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -206,14 +210,7 @@ def run_python_floor(reliability: str, depth: int) -> int:
     node.create_subscription(JointState, 'joint_states', answer, qos, raw=True)
     gc.collect()
     gc.freeze()
-    try:
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return serve(node, spin)
 
 
 # --- the pinger --------------------------------------------------------------------------------
