@@ -155,3 +155,19 @@ def test_joint_trajectory_mode_sends_the_plan_once_and_the_controller_follows_it
     assert 'joint_trajectory started at t =' in log, log[-2000:]
     ct = _figures(out, 'computed_torque')['tracking']['overall_rms']
     assert ct < 1e-3, f'computed torque RMS tracking error {ct} rad following the JointTrajectory'
+
+
+def test_the_identify_demo_tracks_5x_better_and_within_2x_of_the_true_model(tmp_path):
+    """`robot-dynamics demo --identify` as the README runs it (ur5e, a payload and friction the
+    controller's model lacks): issue 15's bars on its own summary, and the identified model
+    written in the input's format."""
+    proc = subprocess.run([executable('robot-dynamics'), 'demo', '--identify', '--output', str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = json.loads((tmp_path / 'identify' / 'summary.json').read_text())
+    rms = summary['tracking_rms']
+    assert rms['nominal model'] >= 5 * rms['identified model'], rms
+    assert rms['identified model'] <= 2 * rms['true plant model'], rms
+    assert summary['ratio_nominal_to_identified'] >= 5 and summary['identified_over_true'] <= 2
+    assert (tmp_path / 'identify' / 'identification' / 'identified.yaml').is_file()
+    assert (tmp_path / 'identify' / 'report.md').is_file()
