@@ -6,6 +6,7 @@ user can read, log a short line, and never publish a non-finite number.
 The pure checks behind them are unit-tested in test/unit/test_input_bounds.py; the generated
 (hypothesis) messages are in test_fuzz_topics.py."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -290,14 +291,21 @@ def test_issue16_the_setpoint_relay_survives_garbage_and_stamps_at_the_end_of_ti
 
     def state(sec, nanosec=0):
         return js(['a', 'b'], [0.1, 0.2], [0.0, 0.0], sec=sec, nanosec=nanosec)
-    pub.publish(state(5))
-    assert probe.wait_until(lambda: len(relayed) == 1 or node.returncode is not None, 30), node.output()
+    # the first good state, sent again until the relay is heard: matched on the probe's side does
+    # not mean the generator's writer has matched the probe's reader yet (seen once in CI)
+    deadline = time.monotonic() + 30
+    while not relayed and node.returncode is None and time.monotonic() < deadline:
+        pub.publish(state(5))
+        probe.wait_until(lambda: relayed, 0.5)
+    assert relayed, node.output()
     for bad in (state(2**31 - 1, 999_999_999), state(-5), b'\x07\x07', b'\x00\x01\x00\x00\xff\xff'):
         pub.publish(bad)
     pub.publish(state(6))
-    assert probe.wait_until(lambda: len(relayed) == 2 or node.returncode is not None, 30), node.output()
+    assert probe.wait_until(lambda: relayed[-1].header.stamp.sec == 6 or node.returncode is not None, 30), \
+        node.output()
     assert node.returncode is None, node.output()
-    assert [m.header.stamp.sec for m in relayed] == [5, 6]
+    secs = [m.header.stamp.sec for m in relayed]
+    assert set(secs[:-1]) == {5} and secs[-1] == 6, secs       # the bad ones between: none relayed
     assert probe.wait_until(lambda: len(setpoints) >= 3, 10)
     assert all(0 <= m.header.stamp.sec < 2**31 - 1 for m in setpoints)
     out = node.output()
