@@ -2,7 +2,7 @@
 """Round trip joint_states → effort_commands through the torque_controller process, side by side
 with a bare rclpy echo node, same QoS, same machine, same run.
 
-Four processes run at the same time, each in its own namespace:
+Six processes run at the same time, each in its own namespace:
 * ``/ctl``: the ``torque_controller`` console script on the Franka Panda (URDF from
   example-robot-data, the 7 arm joints), ``computed_torque``, default parameters otherwise
   (controller_state and controller_terms are published after every command, diagnostics at 1 Hz)
@@ -23,7 +23,7 @@ Four processes run at the same time, each in its own namespace:
   Panda model's RNEA for ``K_p (q_d − q) − K_d q̇``, saturation, the bytes of the answer patched
   (:class:`~robot_dynamics.ros.raw.SerializedTemplate`); no checks, no names, no side topics.
   It tells what the bars leave for any controller written in Python on this machine: the
-  controller cannot be below this target, and a Python floor above 1.1 × the EventsExecutor echo
+  controller does all this target does and more, and a Python floor above 1.1 × the EventsExecutor echo
   means that bar is out of reach for Python code here, whatever the controller does.
 
 The pinger (this process) publishes a 7-joint JointState (names, positions, velocities; stamped
@@ -40,8 +40,11 @@ Before the round trips, the CPU cost of one callback of each node is measured in
 back (warm) and one call after each idle period (as in the loop: on a VM the second is several
 times the first).
 
-The issue's bar: the controller's median round trip ≤ 1.3 × the echo's, and its p99 ≤ 2 ms
-(bare echo here ≈ 0.35 ms best-effort, see shared/notes/performance-anchors.md). Runs each QoS
+The bars: issue 4's, the controller's median round trip ≤ 1.3 × the echo's and its p99 ≤ 2 ms
+(bare echo here ≈ 0.35 ms best-effort, see shared/notes/performance-anchors.md); issue 12's, the
+controller's median ≤ 1.1 × the EventsExecutor echo's and ≤ 1.0 × the ``rclpy.spin`` echo's, its
+p99 ≤ 1.2 × the floor's; beside them the Python floor's ratios and what ``state_decoder``
+buys (doc/torque_controller.md, Performance). Runs each QoS
 given (default: best_effort depth 1, then reliable depth 10) with fresh processes.
 Writes bench/results/controller_latency.json and prints a table.
 
