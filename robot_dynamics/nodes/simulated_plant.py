@@ -593,7 +593,7 @@ class SimulatedPlant(Node):
 
     def _publish_diagnostics(self):
         d = self.diagnostics()
-        status = DiagnosticStatus(name=f'{self.get_name()}: simulated plant', hardware_id=self.model.name)
+        status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: simulated plant', hardware_id=self.model.name)
         if self.sim.fault is not None:
             status.level, status.message = DiagnosticStatus.ERROR, f'fault: {self.sim.fault}'
         elif self.commands.status == TIMED_OUT:

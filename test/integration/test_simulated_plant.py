@@ -27,7 +27,8 @@ def latest_diagnostics(messages, node=PLANT):
     """The key/values of the last /diagnostics status of ``node``, as a dict of strings."""
     for msg in reversed(messages):
         for status in msg.status:
-            if status.name.startswith(f'{node}:'):
+            who = status.name.split(':', 1)[0]          # the node's fully qualified name
+            if who == node or who.rsplit('/', 1)[-1] == node:
                 return {kv.key: kv.value for kv in status.values} | {'_level': status.level,
                                                                     '_message': status.message}
     return None
@@ -187,6 +188,16 @@ def test_realtime_holds_still_until_the_first_command_then_runs(launch, probe):
     moving = [stamp_ns(s.header.stamp) for s in states if stamp_ns(s.header.stamp) > 0]
     assert all(t % 10_000_000 == 0 for t in moving)
     assert 'first command: the plant is running' in plant.output()
+
+
+def test_the_diagnostics_status_names_the_plant_by_its_fully_qualified_name(launch, probe):
+    # two plants in two namespaces (two arms) must not report under one status name, as the
+    # controller's statuses do not (diagnostic_aggregator keys on the name)
+    diags = probe.collect(DiagnosticArray, '/diagnostics')
+    launch(PLANT, params={'model': 'planar_2r', 'diagnostics_period': 0.1}, remaps={'__ns': '/left_arm'})
+    names = lambda: {st.name for m in diags for st in m.status}
+    assert probe.wait_until(lambda: names(), 30)
+    assert names() == {'/left_arm/simulated_plant: simulated plant'}, names()
 
 
 @pytest.mark.parametrize('decoder', ['layout', 'rclpy'])
