@@ -403,21 +403,39 @@ def model_record(model: str, joints=()) -> dict:
     and the text of the file it names (a path, or a bundled model's file) so the bag stays
     analysable where the file is not."""
     rec = {'model': model, 'model_joints': json.dumps(list(joints or []))}
-    if not model:
-        return rec
-    path = Path(model).expanduser()
-    if not path.is_file():
-        try:
-            from robot_dynamics.paths import robots_dir
-            candidates = [p for p in robots_dir().iterdir() if p.stem == model]
-        except (OSError, FileNotFoundError):
-            candidates = []
-        path = candidates[0] if candidates else None
-    if path is not None and path.is_file():
+    path = _model_file(model) if model else None
+    if path is not None:
         rec['model_file'] = str(path.resolve())
         rec['model_format'] = 'dh_yaml' if path.suffix in ('.yaml', '.yml') else 'urdf'
         rec['model_text'] = path.read_text(encoding='utf-8', errors='replace')
     return rec
+
+
+def _model_file(model: str):
+    """The file a model source names (a path, or a bundled model's file), or None."""
+    path = Path(model).expanduser()
+    if path.is_file():
+        return path
+    try:
+        from robot_dynamics.paths import robots_dir
+        candidates = [p for p in robots_dir().iterdir() if p.stem == model]
+    except (OSError, FileNotFoundError):
+        candidates = []
+    return candidates[0] if candidates and candidates[0].is_file() else None
+
+
+def model_source_problem(model: str):
+    """None when ``model`` is a source the analysis can load later (empty, a file, a bundled
+    name, ``example-robot-data:NAME`` or URDF XML); else why not, with the fix. A recorder checks
+    its ``model`` with it at start, so that a mistyped path is not found only in ``analyze``."""
+    if not model or model.lstrip().startswith('<') or model.startswith('example-robot-data:'):
+        return None
+    if _model_file(model) is not None:
+        return None
+    if Path(model).expanduser().exists():
+        return f'{model!r} is not a file'
+    return (f'{model!r}: no such file, and not a bundled model name (`robot-dynamics models` lists them), '
+            f'example-robot-data:NAME or URDF XML')
 
 
 def now_ns() -> int:

@@ -37,7 +37,7 @@ from rclpy.node import Node
 from robot_dynamics.bag import msgdefs
 from robot_dynamics.bag import qos as qosmod
 from robot_dynamics.bag.errors import BagError, UnknownMessageType
-from robot_dynamics.bag.writer import BagWriter, model_record
+from robot_dynamics.bag.writer import BagWriter, model_record, model_source_problem
 from robot_dynamics.cli.errors import ArgumentParser, one_line
 from robot_dynamics.exceptions import RobotDynamicsError
 from robot_dynamics.ros import topics as topics_mod
@@ -80,7 +80,7 @@ def _specs():
                   read_only=True, validate=seconds(0.001, MAX_SECONDS)),
         ParamSpec('model', Type.STRING, '',
                   'robot model of the run (bundled name, DH YAML or URDF path), stored in the bag for '
-                  '`robot-dynamics analyze`', read_only=True),
+                  '`robot-dynamics analyze`', read_only=True, validate=model_source_problem),
         ParamSpec('model_joints', Type.STRING_ARRAY, [],
                   'URDF models: the joints of the model (the others locked), stored with `model`',
                   read_only=True),

@@ -209,6 +209,26 @@ def test_bad_output_is_one_line_error(launch, tmp_path):
     assert 'already exists and is not empty' in rec.output()
 
 
+@pytest.mark.parametrize('model', ['/no/such/model.yaml', 'ur5x'])
+def test_a_model_the_analysis_could_not_load_is_refused_at_start(launch, tmp_path, model):
+    # a mistyped model used to be stored in the bag and found only by `analyze`
+    rec = start_recorder(launch, tmp_path / 'bag', '--model', model)
+    assert rec.proc.wait(30) == 1
+    lines = rec.output().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mcap_recorder: error: parameter 'model'"), lines
+    assert 'no such file, and not a bundled model name' in lines[0] and not (tmp_path / 'bag').exists()
+
+
+def test_model_sources_the_analysis_can_load_are_accepted(tmp_path):
+    from robot_dynamics.bag.writer import model_source_problem
+    dh = tmp_path / 'arm.yaml'
+    dh.write_text('name: arm\n')
+    for ok in ('', 'ur5e', 'planar_2r', str(dh), 'example-robot-data:panda', '<robot name="r"/>'):
+        assert model_source_problem(ok) is None, ok
+    assert 'is not a file' in model_source_problem(str(tmp_path))
+    assert 'no such file' in model_source_problem(str(tmp_path / 'missing.urdf'))
+
+
 @pytest.fixture
 def small_disk(tmp_path):
     """A 2 MiB tmpfs (root only); unmounted afterwards."""
