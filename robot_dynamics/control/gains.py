@@ -151,6 +151,8 @@ def bandwidth_gains(model, law: str, q0, bandwidth: float, damping_ratio: float,
     else:
         D = model.mass_matrix(np.asarray(q0, dtype=float))
         d, lam = np.diag(D).copy(), coupling_factor(D)
-    w = min(float(bandwidth), MAX_RATE_STEP / (period * 2.0 * damping_ratio * lam),
-            MAX_RATE_STEP / (period * math.sqrt(lam)))
+    # the two rates per unit ω; one that underflows to 0 (a damping ratio of 5e-324) caps nothing
+    damping_step, stiffness_step = period * 2.0 * damping_ratio * lam, period * math.sqrt(lam)
+    w = min(float(bandwidth), MAX_RATE_STEP / damping_step if damping_step > 0 else math.inf,
+            MAX_RATE_STEP / stiffness_step if stiffness_step > 0 else math.inf)
     return w * w * d, 2.0 * damping_ratio * w * d, w

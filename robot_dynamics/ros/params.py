@@ -326,7 +326,12 @@ class ParameterTable:
                     return SetParametersResult(successful=False, reason=f'{p.name} {reason}')
             candidate[p.name] = p.value
         if self.cross_check is not None:
-            reason = self.cross_check(candidate)
+            try:
+                reason = self.cross_check(candidate)
+            except Exception as exc:     # a bug must refuse the request, never end the node
+                self.node.get_logger().error(f'set_parameters: checking {[p.name for p in params]} failed: '
+                                             f'{type(exc).__name__}: {exc}')
+                reason = f'the values could not be checked ({type(exc).__name__}: {exc}): nothing applied'
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
         self._pending = candidate

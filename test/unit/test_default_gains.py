@@ -160,3 +160,13 @@ def test_the_pd_gravity_example_of_the_plant_doc_holds_in_both_modes():
         sim, worst, _ = closed_loop('ur5e', 'pd_gravity', delay, q0=q0, **gains)
         assert sim.fault is None, f'{mode}: {sim.fault}'
         assert worst < 5e-3, (mode, worst)
+
+
+def test_a_damping_ratio_that_underflows_gives_finite_gains_not_a_division_by_zero():
+    # found by the parameter fuzz: damping_ratio 5e-324 (> 0, accepted) made 2 * zeta * lambda *
+    # period underflow to 0 and the cap divide by it: the controller died on the parameter set
+    from robot_dynamics.control.gains import bandwidth_gains
+    model = rd.load_model('planar_2r')
+    for law in ('pd', 'pd_gravity', 'computed_torque'):
+        kp, kd, w = bandwidth_gains(model, law, [0.3, -0.2], 20.0, 5e-324)
+        assert w == 20.0 and np.all(np.isfinite(kp)) and np.all(np.isfinite(kd)), law
