@@ -280,7 +280,7 @@ def plant_diagnostics(messages, node='simulated_plant'):
     plant node ``node``."""
     for msg in reversed(messages):
         for status in msg.status:
-            if status.name.startswith(f'{node}:'):
+            if status.name.split(':', 1)[0].rsplit('/', 1)[-1] == node:     # '/ns/simulated_plant: ...'
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 return t, {kv.key: kv.value for kv in status.values}
     return None

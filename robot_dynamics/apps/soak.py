@@ -174,7 +174,7 @@ def read_bag(path) -> dict:
         if bag.topic('/diagnostics') is not None:
             for m, msg in decoded(bag, ['/diagnostics']):
                 for st in msg.status:
-                    if st.name.startswith(f'{PLANT}:'):
+                    if st.name.split(':', 1)[0].rsplit('/', 1)[-1] == PLANT:    # '/simulated_plant: ...'
                         diags[PLANT].append((m.log_time, _diag_values(st)))
                     elif st.name == f'/{CONTROLLER}: control loop':
                         diags[CONTROLLER].append((m.log_time, _diag_values(st)))

@@ -25,7 +25,8 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   axes of a frame fixed to the base (``''`` = base axes), rotated into base axes; all zeros clears it.
 * **Pose and twist** (:meth:`~TorqueControllerCore.on_pose`, :meth:`~TorqueControllerCore.on_twist`,
   for ``control_law: cartesian_impedance``): the tool pose (position, unit quaternion) in the base
-  frame or a frame fixed to it, and the tool twist, each held until replaced. Without a pose the
+  frame or a frame fixed to it, and the tool twist, each held until replaced (or until
+  ``setpoint_timeout``: a stale pose leaves the tool held where it is, a stale twist is zero). Without a pose the
   task-space law tracks the tool pose at the joint reference (the held position, or the joint
   setpoint's q), which is also its null-space posture; its :class:`Output` carries the measured
   q, q̇ as ``q_d``, ``qd_d``.
@@ -148,8 +149,8 @@ def counter_names() -> list:
     keys += [f'twist_setpoint.rejected.{c}' for c in TWIST_CAUSES]
     keys += ['joint_trajectory.received', 'joint_trajectory.accepted', 'joint_trajectory.started']
     keys += [f'joint_trajectory.rejected.{c}' for c in TRAJECTORY_CAUSES + ('malformed',)]
-    keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.state_stale', 'events.wrench_stale',
-             'events.resumed']
+    keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.pose_setpoint_stale',
+             'events.twist_setpoint_stale', 'events.state_stale', 'events.wrench_stale', 'events.resumed']
     return keys
 
 
@@ -208,6 +209,7 @@ class TorqueControllerCore:
         self._wrench_ns = None
         self._pose = None               # the pose setpoint in force (4 × 4, base frame), or None
         self._twist = None              # the twist setpoint (6,), base axes, or None
+        self._pose_ns = self._twist_ns = 0      # when they were received (setpoint_timeout)
         self.pose_source = 'joint_reference'   # or 'pose_setpoint': what cartesian_impedance tracks
         self.manipulability = math.nan  # cartesian_impedance: of the latest command
         self.manipulability_min = math.inf   # ... and the smallest since take_manipulability_min()
@@ -388,6 +390,8 @@ class TorqueControllerCore:
             self._wrench = None
             event = (event + '; ' if event else '') + \
                 f'wrench older than wrench_timeout={self.settings["wrench_timeout"]} s: dropped'
+        if self.setpoint_timeout_ns and (self._pose is not None or self._twist is not None):
+            event = self._drop_stale_task_setpoints(q, now_ns, event)
         try:
             out = self._command(event)
         except InputRejected:
@@ -554,6 +558,7 @@ class TorqueControllerCore:
             T = T_frame @ T
         c['pose_setpoint.accepted'] += 1
         self._pose = T
+        self._pose_ns = now_ns
         self.pose_source = 'pose_setpoint'
         return note
 
@@ -571,6 +576,7 @@ class TorqueControllerCore:
         self._twist = self._six_in_base_axes(
             'twist_setpoint', 'twist', v, ('vx', 'vy', 'vz', 'wx', 'wy', 'wz'), 'velocity', VELOCITY_BOUND, frame_id,
             lambda _known: self._frame_text('twist_setpoint', frame_id))
+        self._twist_ns = now_ns
 
     def _six_in_base_axes(self, topic, noun, values, labels, field, bound, frame_id, frame_text):
         """The wrench or twist ``values`` [linear; angular] (6) in ``frame_id``'s axes, checked
@@ -638,6 +644,31 @@ class TorqueControllerCore:
             return None
 
     # --- internals -------------------------------------------------------------------------
+
+    def _drop_stale_task_setpoints(self, q, now_ns, event):
+        """The pose and twist setpoints older than ``setpoint_timeout`` dropped (counted, said in the
+        returned event): a stale pose leaves the tool held where it is (the position measured
+        now), a stale twist is zero."""
+        timeout = self.setpoint_timeout_ns
+        said = []
+        if self._pose is not None and now_ns - self._pose_ns > timeout:
+            self.counters['events.pose_setpoint_stale'] += 1
+            self._pose = None
+            self.pose_source = 'joint_reference'
+            if self.law.name == CARTESIAN:        # another law only kept it: nothing to hold
+                self._start_hold(q)
+            said.append(f'pose_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: '
+                        f'dropped; the tool is held where it is (measured position {_fmt(q)})'
+                        if self.law.name == CARTESIAN else
+                        f'pose_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: dropped')
+        if self._twist is not None and now_ns - self._twist_ns > timeout:
+            self.counters['events.twist_setpoint_stale'] += 1
+            self._twist = None
+            said.append(f'twist_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: '
+                        'dropped (zero twist)')
+        if not said:
+            return event
+        return '; '.join(([event] if event else []) + said)
 
     def _setpoint_stale(self, now_ns):
         return bool(self.setpoint_timeout_ns) and now_ns - self._setpoint_ns > self.setpoint_timeout_ns

@@ -143,8 +143,9 @@ SPECS = [
               'Seconds (node clock) without an accepted joint_states after which the controller publishes '
               'zero effort once and stops commanding until fresh data; 0 = off.', validate=_TIMEOUT),
     ParamSpec('setpoint_timeout', Type.DOUBLE, DEFAULTS['setpoint_timeout'],
-              'Seconds (node clock) after which the last setpoint is stale: the controller then holds the '
-              'position measured at that moment; 0 = a setpoint holds until replaced.', validate=_TIMEOUT),
+              'Seconds (node clock) after which the last setpoint (also pose_setpoint, twist_setpoint) is '
+              'stale: the controller then holds the position measured at that moment (a stale twist is '
+              'zero); 0 = a setpoint holds until replaced.', validate=_TIMEOUT),
     ParamSpec('setpoint_hold_ahead', Type.DOUBLE, DEFAULTS['setpoint_hold_ahead'],
               'Seconds: a setpoint stamped ahead of the latest joint_states stamp by at most this much is '
               'held and comes in force at the first state whose stamp reaches it (a plan streamed ahead, '

@@ -170,13 +170,11 @@ class Rig:
                                   'twist_setpoint': TwistStamped},
                                  {'effort_commands': Float64MultiArray, 'controller_state': JointState,
                                   'controller_terms': JointState}, received=CONTROLLER_RECEIVED)
-        # the plant names its /diagnostics status without its namespace
         self.plant = Node(self, PLANT_NS, 'simulated_plant',
                           dict(model='planar_2r', mode='realtime', publish_rate=100.0, command_timeout=0.05,
                                publish_clock=False),
                           {'effort_commands': Float64MultiArray, 'external_wrench': WrenchStamped},
-                          {'joint_states': JointState},
-                          diag_name='simulated_plant', received=PLANT_RECEIVED)
+                          {'joint_states': JointState}, received=PLANT_RECEIVED)
         self.nodes = [*self.ctl.values(), self.plant]
 
     def ready(self):

@@ -219,6 +219,36 @@ def test_core_twist_setpoint_in_base_axes_and_refusals(ur5e):
         assert core.counters[f'twist_setpoint.rejected.{cause}'] == 1
 
 
+def test_core_drops_a_stale_pose_and_twist_and_holds_the_tool_where_it_is(ur5e):
+    # setpoint_timeout covers the pose and the twist setpoints as it covers joint setpoints: a
+    # pose publisher that stopped is not tracked forever; the arm holds where it is then
+    S = 1_000_000_000
+    core = TorqueControllerCore(ur5e, control_law='cartesian_impedance', effort_limits=[math.inf],
+                                setpoint_timeout=0.1)
+    core.on_state(names(ur5e), UR_Q, Z6, [], 0)
+    T = ur5e.link_pose(UR_Q)
+    from scipy.spatial.transform import Rotation
+    core.on_pose('', T[:3, 3] + [0.05, 0.0, 0.0], Rotation.from_matrix(T[:3, :3]).as_quat(), S // 100)
+    core.on_twist('', [0.01, 0, 0, 0, 0, 0], S // 100)
+    q1 = UR_Q + 0.02
+    out = core.on_state(names(ur5e), q1, Z6, [], S // 10)            # 0.09 s old: both in force
+    assert out.event is None and core.twist_target is not None
+    np.testing.assert_allclose(core.pose_target[:3, 3], T[:3, 3] + [0.05, 0.0, 0.0])
+    out = core.on_state(names(ur5e), q1, Z6, [], S // 10 + S // 50)    # 0.11 s old: stale
+    assert 'pose_setpoint older than setpoint_timeout' in out.event
+    assert 'twist_setpoint older than setpoint_timeout' in out.event
+    assert core.twist_target is None
+    np.testing.assert_allclose(core.pose_target, ur5e.link_pose(q1), atol=1e-12)   # where the tool is
+    np.testing.assert_allclose(out.effort, ur5e.gravity_torque(q1), atol=1e-9)    # at rest there: g(q)
+    assert core.counters['events.pose_setpoint_stale'] == 1
+    assert core.counters['events.twist_setpoint_stale'] == 1
+    out = core.on_state(names(ur5e), q1, Z6, [], S)
+    assert out.event is None and core.counters['events.pose_setpoint_stale'] == 1     # said once
+    core.on_pose('', T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat(), 2 * S)      # a fresh one
+    core.on_state(names(ur5e), q1, Z6, [], 2 * S)
+    np.testing.assert_allclose(core.pose_target[:3, 3], T[:3, 3])
+
+
 def test_core_refuses_bad_cartesian_settings_all_or_nothing(ur5e):
     core = TorqueControllerCore(ur5e, control_law='pd_gravity')
     reason = core.check(cartesian_stiffness=[100.0, -1.0, 1, 1, 1, 1])
