@@ -37,7 +37,7 @@ does (``'0.001'`` is a double, ``'[400.0]'`` a double array, ``ur5e`` a string).
 decimal point: ROS refuses an integer for a double parameter.
 
 What the ROS format has no key for is a command-line option: ``--duration`` (wall s, then stop
-everything), ``--stop-timeout`` (SIGINT to SIGKILL), ``--log-dir``. Each node runs in its own
+everything), ``--stop-timeout`` (SIGINT, SIGTERM at half of it, SIGKILL at its end), ``--log-dir``. Each node runs in its own
 session (signalled as a group, children included) with its parameters in a ROS parameters file
 in the log folder; every line it prints is echoed with a ``[name]`` prefix. Ctrl-C / SIGTERM,
 ``--duration``, a node dying or an ``on_exit: shutdown`` node ending stops them all. The exit
@@ -709,14 +709,23 @@ class Launch:
             pass
 
     def stop(self):
-        """SIGINT to every running group, SIGKILL to what is left after ``stop_timeout``;
-        wait for everything, return {name: returncode}."""
+        """SIGINT to every running group, SIGTERM to what still runs after half of
+        ``stop_timeout`` and SIGKILL after all of it (the order of launch_ros: SIGINT, then
+        SIGTERM, then SIGKILL); wait for everything, return {name: returncode}."""
         alive = [p for p in self.processes if p.proc.poll() is None]
         for p in alive:
             p.stopped_by_us = True
             self._signal(p, signal.SIGINT)
-        deadline = time.monotonic() + self.stop_timeout
+        start = time.monotonic()
+        term_at, deadline = start + self.stop_timeout / 2, start + self.stop_timeout
         for p in alive:
+            try:
+                p.proc.wait(max(0.0, term_at - time.monotonic()))
+                continue
+            except subprocess.TimeoutExpired:
+                # e.g. a SIGINT that came while Python was still importing, before rclpy's handler
+                self.say(f'{p.name} did not stop within {self.stop_timeout / 2:g} s of SIGINT: SIGTERM')
+                self._signal(p, signal.SIGTERM)
             try:
                 p.proc.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -827,7 +836,7 @@ def build_parser():
     parser.add_argument('--log-dir', help="where <node>.log files and parameter files go (default: a new folder "
                                           "in ROS's log directory, $ROS_LOG_DIR or ~/.ros/log)")
     parser.add_argument('--stop-timeout', type=float, default=10.0,
-                        help='seconds from SIGINT to SIGKILL (default: 10)')
+                        help='seconds from SIGINT to SIGKILL; SIGTERM at half of it (default: 10)')
     parser.add_argument('--print', dest='print_only', action='store_true',
                         help='print the command lines, parameters and environment; start nothing, write nothing')
     return parser

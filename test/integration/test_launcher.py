@@ -49,7 +49,8 @@ while True:
 STUBBORN = '''
 import signal, time
 signal.signal(signal.SIGINT, signal.SIG_IGN)
-print('ignoring SIGINT', flush=True)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+print('ignoring SIGINT and SIGTERM', flush=True)
 while True:
     time.sleep(0.05)
 '''
@@ -205,6 +206,7 @@ def test_duration_ends_the_launch_and_a_node_that_ignores_sigint_is_killed_and_r
     assert run.wait(90) == 1, run.output()
     out = run.output()
     assert 'duration 3 s reached' in out
+    assert 'stubborn did not stop within 0.5 s of SIGINT: SIGTERM' in out
     assert 'stubborn did not stop within 1 s of SIGINT: SIGKILL' in out
     assert not alive(run.pids()['stubborn'])
 
@@ -468,6 +470,24 @@ def test_a_run_leaves_its_logs_in_the_ros_log_dir_and_no_temporary_folder(tmp_pa
     assert len(logs) == 1 and (logs[0] / 'once.log').read_text().strip() == '42', out.stdout
     assert yaml.safe_load((logs[0] / 'gen.params.yaml').read_text())['/**']['ros__parameters']['model'] == 'planar_2r'
     assert f'logs in {logs[0]}' in out.stdout
+
+
+def test_a_process_deaf_to_sigint_is_stopped_by_sigterm_before_sigkill(tmp_path):
+    """The stop order of launch_ros: SIGINT, SIGTERM after half of --stop-timeout, SIGKILL at its
+    end. A node that lost its SIGINT (one that came while Python was still importing, before
+    rclpy's handler: seen in CI) stops cleanly on the SIGTERM."""
+    deaf = ('import signal, sys, time; signal.signal(signal.SIGINT, signal.SIG_IGN); '
+            'signal.signal(signal.SIGTERM, lambda *a: sys.exit(0)); print("ready", flush=True); time.sleep(60)')
+    path = tmp_path / 'l.launch.yaml'
+    path.write_text(yaml.safe_dump(launch_file(
+        {'executable': {'cmd': f"python -c '{deaf}'", 'name': 'deaf'}},
+        {'executable': {'cmd': 'python -c "import time; time.sleep(1)"', 'name': 'once', 'on_exit': 'shutdown'}})))
+    t0 = time.monotonic()
+    out = subprocess.run([executable('robot-dynamics'), 'launch', str(path), '--duration', '60', '--stop-timeout', '4',
+                          '--log-dir', str(tmp_path / 'logs')], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'deaf did not stop within 2 s of SIGINT: SIGTERM' in out.stdout, out.stdout
+    assert 'SIGKILL' not in out.stdout and time.monotonic() - t0 < 30, out.stdout
 
 
 def test_shipped_launch_files_parse():
