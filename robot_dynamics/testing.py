@@ -162,6 +162,19 @@ class RosProbe:
             self.executor.spin_once(timeout_sec=0.02)
         return bool(predicate())
 
+    def send_until(self, send, predicate, timeout=10.0, every=0.5) -> bool:
+        """Call ``send()`` now and again every ``every`` seconds until ``predicate()`` is true or
+        ``timeout`` passes. For a first message on a new pair of endpoints: that the probe's writer
+        has matched the node's reader does not mean the node's reader (or the writer of the answer)
+        has matched the probe yet, and a sample sent before that is dropped without a trace."""
+        deadline = time.monotonic() + timeout
+        while True:
+            send()
+            if self.wait_until(predicate, min(every, max(0.0, deadline - time.monotonic()))):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+
     def wait_for_subscribers(self, publisher, count=1, timeout=10.0) -> bool:
         return self.wait_until(lambda: publisher.get_subscription_count() >= count, timeout)
 

@@ -171,14 +171,19 @@ def test_refused_trajectories_get_a_reason_and_leave_the_motion_alone(launch, pr
     t = [1000 * S]
 
     def answer():
-        t[0] += S // 100
-        state_pub.publish(_state(t[0], [0.0, 0.0]))
-        wait(probe, ctl, lambda: answers and stamp_ns(answers[-1].header.stamp) == t[0], 10)
+        def send():                      # a fresh stamp each time: a state is answered once
+            t[0] += S // 100
+            state_pub.publish(_state(t[0], [0.0, 0.0]))
+        heard = probe.send_until(send, lambda: (answers and stamp_ns(answers[-1].header.stamp) == t[0])
+                                 or ctl.returncode is not None, 10, every=1.0)
+        assert heard and ctl.returncode is None, ctl.output()
         return t[0], np.array(answers[-1].position)
 
-    answer()
+    answer()                             # sent again until heard (the first answer was lost once in CI)
     good = _traj(['joint2', 'joint1'], [([2.0, 1.0], 100 * S)])     # linear over 100 s
-    traj_pub.publish(good)
+    # sent again only while not even received (a copy before the reader matched is dropped)
+    received = lambda: (controller_counter(diags, 'joint_trajectory.received') or 0) >= 1
+    assert probe.send_until(lambda: None if received() else traj_pub.publish(good), received, 10, every=2.0)
     wait(probe, ctl, lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1, 10)
     t_begin, q = answer()
     np.testing.assert_allclose(q, [0.0, 0.0], atol=1e-12)            # the first segment starts here

@@ -6,7 +6,6 @@ user can read, log a short line, and never publish a non-finite number.
 The pure checks behind them are unit-tested in test/unit/test_input_bounds.py; the generated
 (hypothesis) messages are in test_fuzz_topics.py."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -293,10 +292,8 @@ def test_issue16_the_setpoint_relay_survives_garbage_and_stamps_at_the_end_of_ti
         return js(['a', 'b'], [0.1, 0.2], [0.0, 0.0], sec=sec, nanosec=nanosec)
     # the first good state, sent again until the relay is heard: matched on the probe's side does
     # not mean the generator's writer has matched the probe's reader yet (seen once in CI)
-    deadline = time.monotonic() + 30
-    while not relayed and node.returncode is None and time.monotonic() < deadline:
-        pub.publish(state(5))
-        probe.wait_until(lambda: relayed, 0.5)
+    assert probe.send_until(lambda: pub.publish(state(5)), lambda: relayed or node.returncode is not None, 30), \
+        node.output()
     assert relayed, node.output()
     for bad in (state(2**31 - 1, 999_999_999), state(-5), b'\x07\x07', b'\x00\x01\x00\x00\xff\xff'):
         pub.publish(bad)
