@@ -481,7 +481,12 @@ class TorqueControllerCore:
         self._pending = traj
         self._held.clear()            # setpoints streamed ahead arrived before it: superseded
         ahead = (traj.start_ns - now_ns) * 1e-9 if traj.start_ns else 0.0
-        when = f'in {ahead:.6g} s' if ahead > 0 else 'now'
+        if ahead > 0:
+            when = f'in {ahead:.6g} s'
+        elif ahead < 0:                # arrived after its stamp: it joins its plan where that is now
+            when = f'now, {-ahead:.6g} s after its stamp (late: the points before are skipped)'
+        else:
+            when = 'now'
         return (f'trajectory of {len(traj.t_ns)} point(s) over {traj.t_ns[-1] * 1e-9:g} s accepted, '
                 f'starting {when}')
 

@@ -83,7 +83,9 @@ def _lockstep_run(launch, probe, how, steps):
             'model': 'ur5e', 'use_sim_time': True, 'trajectory_type': 'quintic', 'start': UR5E_START,
             'waypoints': goal, 'times': [T_MOVE], 'duration': 1.0,
             'rate_hz': 100.0 if how == 'timer' else 1000.0,      # 100 Hz: the generator's default
-            'start_delay': 0.5 if planner else 0.0,       # sim time for the plan to arrive before its start
+            # sim time for the plan to arrive before its start: in lock-step the sim clock runs as fast
+            # as the loop (0.5 s was too little once under CI load)
+            'start_delay': 2.0 if planner else 0.0,
             'trajectory_to': f'/{CONTROLLER}/joint_trajectory' if planner else '',
             'relay_states_from': 'plant_states' if how == 'streamed' else ''})
         if planner:    # up, and publishing on the controller's topic (the plan waits for its subscriber)
@@ -91,8 +93,9 @@ def _lockstep_run(launch, probe, how, steps):
     else:
         pub = probe.publisher(JointTrajectory, f'/{CONTROLLER}/joint_trajectory')
         wait(probe, ctl, lambda: pub.get_subscription_count() >= 1, 60)
-        pub.publish(quintic_trajectory())
-        wait(probe, ctl, lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1, 30)
+        accepted = lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1
+        # stamped in sim time before the clock runs: a second copy would be the same motion
+        assert probe.send_until(lambda: pub.publish(quintic_trajectory()), accepted, 30, every=2.0), ctl.output()
         origin.append(T0)
     subs.append(probe.node.create_subscription(
         JointState, 'joint_states', lambda m: states.append((stamp_ns(m.header.stamp), np.array(m.position))),
@@ -133,7 +136,8 @@ def test_quintic_trajectory_starts_on_time_and_tracks_as_well_as_the_best_stream
     assert np.abs(np.array([q for _, q in after]) - UR5E_START).max() > 1e-3     # it was moving
     assert 'joint_trajectory started at t = 0.1 s' in ctl.output()      # on its stamp, in sim time
     streamed_rms, *_ = _lockstep_run(launch, probe, 'streamed', steps)
-    planner_rms, *_ = _lockstep_run(launch, probe, 'planner', steps)
+    planner_rms, _, planner_ctl = _lockstep_run(launch, probe, 'planner', steps)
+    assert 'accepted, starting in ' in planner_ctl.output(), planner_ctl.output()   # before its stamp
     timer_rms, *_ = _lockstep_run(launch, probe, 'timer', steps)
     print(f'tracking RMS: joint_trajectory {rms:.3g} rad, streamed setpoints {streamed_rms:.3g} rad, '
           f'setpoint_generator trajectory_to {planner_rms:.3g} rad, streamed at its default 100 Hz '

@@ -192,3 +192,14 @@ def test_core_replacement_refusal_and_the_last_input_in_force():
     out = core.on_state(names, [0.1, 0.1], zero, [], 5 * S, 5 * S)
     assert core.reference_source == 'hold'
     np.testing.assert_allclose(out.q_d, zero)          # the position measured at the stop
+
+
+def test_the_accept_line_says_when_a_trajectory_starts_and_how_late_it_came():
+    core = _core()
+    names = list(core.joints)
+    core.on_state(names, [0.0, 0.0], [0.0, 0.0], [], 1 * S, 1 * S)
+    point = [([1.0, 1.0], [0, 0], [0, 0], S)]
+    assert core.on_trajectory(names, point, 0, 1 * S).endswith('accepted, starting now')
+    assert core.on_trajectory(names, point, 3 * S, S + S // 2).endswith('accepted, starting in 1.5 s')
+    late = core.on_trajectory(names, point, S, S + S // 4)      # received 0.25 s after its stamp
+    assert late.endswith('accepted, starting now, 0.25 s after its stamp (late: the points before are skipped)')
