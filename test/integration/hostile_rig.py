@@ -144,6 +144,7 @@ class Node:
         ok = self.rig.probe.wait_until(lambda: not self.alive() or (
             self.matched() and self.counters(newer_than=start) is not None), DEADLINE)
         assert ok and self.alive(), f'{self.fq} did not restart:\n{self.proc.output()[-3000:]}'
+        self.rig.prime(self)
 
 
 class Rig:
@@ -184,13 +185,34 @@ class Rig:
         for n in self.nodes:
             assert n.alive(), f'{n.fq} exited:\n{n.proc.output()}'
         assert ok, 'the nodes did not come up: ' + ', '.join(n.fq for n in self.nodes if not n.matched())
-        # matched as the probe sees it is not yet matched as the node sees it (discovery is not
-        # symmetric): a message sent before is delivered seconds later, at the writer's next
-        # heartbeat. One malformed message (one byte) per input, waited for, ends that window.
         for n in self.nodes:
-            for topic in n.pubs:
-                n.publish(topic, b'\x00')
-            self.settle(n)
+            self.prime(n)
+
+    def prime(self, node):
+        """Make sure both directions of every path between the probe and ``node`` are matched.
+
+        Matched as the probe sees it is not yet matched as the node sees it (discovery is not
+        symmetric). Towards the node, a message sent before is delivered seconds later (the
+        reliable writer repairs it once the node's reader has matched): one malformed message
+        (one byte) per input, waited for, ends that window. From the node, a one-shot answer sent
+        before its writer has matched the probe's reader is lost for good: a controller is sent
+        valid joint_states (a fresh stamp each, harmless) again until every one of its outputs
+        has answered; the plant's joint_states are periodic and need nothing."""
+        for topic in node.pubs:
+            node.publish(topic, b'\x00')
+        self.settle(node)
+        if node is self.plant:
+            return
+        step, seen = [0], {t: len(v) for t, v in node.out.items()}     # a restarted node keeps its lists
+
+        def send():
+            step[0] += 1
+            node.publish('joint_states', js(PLANAR, [0.1, 0.2], [0.0, 0.0], sec=1, nanosec=step[0]))
+        answered = lambda: all(len(v) > seen[t] for t, v in node.out.items())
+        heard = self.probe.send_until(send, lambda: answered() or not node.alive(), DEADLINE)
+        assert node.alive(), f'{node.fq} exited:\n{node.proc.output()[-5000:]}'
+        assert heard, f'{node.fq} did not answer joint_states on all of {list(node.out)}'
+        self.settle(node)
 
     def settle(self, node, timeout=DEADLINE):
         """Wait until ``node`` reports, in a /diagnostics message received after this call, that
