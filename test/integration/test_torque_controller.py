@@ -75,6 +75,9 @@ class Controller:
                      node.create_subscription(JointState, f'{ns}/controller_state', self.states.append, 10),
                      node.create_subscription(JointState, f'{ns}/controller_terms', self.terms.append, 10)]
         self._next_stamp = 1000.0
+        # answered once: the node's controller_state/terms writers have matched the probe's readers
+        self._answered = False
+        self._setpoint_heard = False    # a setpoint in force once: the node's setpoint reader has matched
 
     def ready(self, timeout=DEADLINE):
         ok = self.probe.wait_until(lambda: self.proc.returncode is not None or (
@@ -88,15 +91,25 @@ class Controller:
 
     def exchange(self, names, q, qd, effort=(), timeout=DEADLINE, retry=False):
         """Publish one joint_states (a fresh stamp) and return the controller_state and
-        controller_terms that answer it (matched by stamp)."""
-        deadline_tries = 5 if retry else 1
-        for _ in range(deadline_tries):
-            t = self.stamp()
-            self.state_pub.publish(js(names, q, qd, effort, stamp=t))
-            got = self.probe.wait_until(lambda: self._answer(t) is not None, timeout / deadline_tries)
-            if got:
-                return self._answer(t)
-        raise AssertionError(f'{self.name}: no answer to joint_states stamped {t}:\n{self.proc.output()[-3000:]}')
+        controller_terms that answer it (matched by stamp). Until this controller has answered
+        once (or with ``retry``), the state is sent again, with a fresh stamp, every 0.5 s: an
+        answer sent before the node's writers matched the probe's readers is lost."""
+        t = [None]
+
+        def send():
+            t[0] = self.stamp()
+            self.state_pub.publish(js(names, q, qd, effort, stamp=t[0]))
+        answered = lambda: self._answer(t[0]) is not None or self.proc.returncode is not None
+        if retry or not self._answered:
+            self.probe.send_until(send, answered, timeout, every=0.5)
+        else:
+            send()
+            self.probe.wait_until(answered, timeout)
+        if self._answer(t[0]) is None:
+            raise AssertionError(f'{self.name}: no answer to joint_states stamped {t[0]}:\n'
+                                 f'{self.proc.output()[-3000:]}')
+        self._answered = True
+        return self._answer(t[0])
 
     def _answer(self, t):
         st = next((m for m in reversed(self.states) if abs(stamp_of(m) - t) < 1e-6), None)
@@ -105,13 +118,26 @@ class Controller:
 
     def set_setpoint(self, names, q, qd=(), effort=(), expect_q=None, stamp=None,
                      state=(PLANAR, [0.0, 0.0], [0.0, 0.0])):
-        """Publish a setpoint and exchange states until the controller reports it as q_d."""
-        self.sp_pub.publish(js(names, q, qd, effort, stamp=stamp if stamp is not None else self.stamp()))
+        """Publish a setpoint and exchange states until the controller reports it as q_d. Until
+        a setpoint has come in force on this controller, it is sent again (the same message)
+        every half second until it is, under DEADLINE: the node's reader drops what comes before
+        it has matched the probe's writer (repaired later, maybe after 200 exchanges)."""
+        msg = js(names, q, qd, effort, stamp=stamp if stamp is not None else self.stamp())
         expect = list(expect_q)
+        last = [None]
+
+        def in_force():
+            last[0], _ = self.exchange(*state)
+            return np.allclose(last[0].position, expect, rtol=0, atol=1e-12)
+        if not self._setpoint_heard:
+            ok = self.probe.send_until(lambda: self.sp_pub.publish(msg), in_force, DEADLINE, every=0.5)
+            assert ok, f'{self.name}: setpoint {expect} never became q_d'
+            self._setpoint_heard = True
+            return last[0]
+        self.sp_pub.publish(msg)
         for _ in range(200):
-            st, _ = self.exchange(*state)
-            if np.allclose(st.position, expect, rtol=0, atol=1e-12):
-                return st
+            if in_force():
+                return last[0]
         raise AssertionError(f'{self.name}: setpoint {expect} never became q_d')
 
     def diagnostics(self, probe, diag, newer_than=0, timeout=DEADLINE):
