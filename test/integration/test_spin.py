@@ -82,11 +82,17 @@ def test_spin_serves_subscriptions_timers_services_and_parameters(served, probe)
     assert probe.wait_for_subscribers(ask) and (not with_info or probe.wait_for_subscribers(note))
     assert probe.wait_for_publishers('/answer')
 
+    # the answer's writer may not have matched the probe's reader yet (matched on the probe's side
+    # says nothing of it), and an answer sent before is lost: a priming ask, sent again until
+    # answered, proves the path both ways; its answers are told apart by their data
+    prime = [-1.0, 0.0]
+    assert probe.send_until(lambda: ask.publish(Float64MultiArray(data=prime)), lambda: answers, 10)
+    counted = lambda: [list(a.data) for a in answers if list(a.data) != [-2.0, 0.0]]
     # subscription (message only) answered through a publisher
     for k in range(5):
         ask.publish(Float64MultiArray(data=[float(k), 1.0]))
-        assert probe.wait_until(lambda: len(answers) == k + 1, 5), f'no answer to message {k}'
-    assert [list(a.data) for a in answers] == [[2.0 * k, 2.0] for k in range(5)]
+        assert probe.wait_until(lambda: len(counted()) == k + 1, 5), f'no answer to message {k}'
+    assert counted() == [[2.0 * k, 2.0] for k in range(5)]
     # subscription whose callback takes the MessageInfo too
     if with_info:
         note.publish(String(data='hello'))
