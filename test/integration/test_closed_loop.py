@@ -56,9 +56,17 @@ def start_controller(launch, probe, setpoint, **params):
     msg = JointState(name=['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
                            'wrist_2_joint', 'wrist_3_joint'], position=list(setpoint[0]),
                      velocity=list(setpoint[1]))
-    pub.publish(msg)
-    wait(probe, ctl, lambda: (controller_counter(diags, 'setpoint.accepted') or 0) >= 1, 30)
+    sent_until_accepted(probe, ctl, pub, msg, diags)
     return ctl, pub, msg
+
+
+def sent_until_accepted(probe, ctl, pub, msg, diags):
+    """``msg`` on ``pub`` again every second until the controller's diagnostics count a setpoint
+    as accepted (the same setpoint: harmless): the node's reader drops what comes before it has
+    matched the probe's writer, which 'matched' on the probe's side does not say."""
+    accepted = lambda: (controller_counter(diags, 'setpoint.accepted') or 0) >= 1 or ctl.returncode is not None
+    assert probe.send_until(lambda: pub.publish(msg), accepted, 30, every=1.0) and ctl.returncode is None, \
+        ctl.output()
 
 
 # The test process records every state of a lock-step run (~2000 states/s); a reliable writer
@@ -166,8 +174,8 @@ def test_realtime_closed_loop_settles(launch, probe):
     pub = probe.publisher(JointState, 'setpoint')
     wait(probe, ctl, lambda: pub.get_subscription_count() >= 1, 60)
     goal = [0.8, -0.9]
-    pub.publish(JointState(name=['joint1', 'joint2'], position=goal, velocity=[0.0, 0.0]))
-    wait(probe, ctl, lambda: (controller_counter(diags, 'setpoint.accepted') or 0) >= 1, 30)
+    sent_until_accepted(probe, ctl, pub, JointState(name=['joint1', 'joint2'], position=goal, velocity=[0.0, 0.0]),
+                        diags)
     states = record_states(probe)
     plant = launch(PLANT, params={'model': 'planar_2r', 'initial_positions': [0.3, -0.4]})
     wait(probe, plant, lambda: states and states[-1][0] >= 3_000_000_000, 60)
