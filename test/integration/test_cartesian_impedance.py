@@ -46,9 +46,14 @@ def start(launch, probe, q0, T_d, **params):
                                      **params})
     pub = probe.publisher(PoseStamped, 'pose_setpoint')
     wait(probe, ctl, lambda: pub.get_subscription_count() >= 1, 60)
-    pub.publish(pose_msg(T_d, frame='tool'))                # not fixed to the base: refused
-    pub.publish(pose_msg(T_d))
-    wait(probe, ctl, lambda: (controller_counter(diags, 'pose_setpoint.accepted') or 0) >= 1, 30)
+    # the good pose first, sent again until accepted (the same pose: harmless): matched on the
+    # probe's side does not mean the node's reader has matched the probe's writer yet
+    counter = lambda key: controller_counter(diags, f'pose_setpoint.{key}') or 0
+    assert probe.send_until(lambda: pub.publish(pose_msg(T_d)),
+                            lambda: counter('accepted') >= 1 or ctl.returncode is not None, 30, every=1.0), \
+        ctl.output()
+    pub.publish(pose_msg(T_d, frame='tool'))                # not fixed to the base: refused, once
+    wait(probe, ctl, lambda: counter('rejected.unknown_frame') >= 1, 30)
     assert controller_counter(diags, 'pose_setpoint.rejected.unknown_frame') == 1
     states, commands = [], []
     probe.node.create_subscription(JointState, 'joint_states',
