@@ -18,6 +18,9 @@ Behaviour (``doc/torque_controller.md`` has the user's view):
   effort (feed-forward torque) optional (0), no unknown joints. Positions outside the model's
   joint limits are clamped to them (counted), and the velocity and acceleration of a clamped
   joint are set to 0. q̈_d comes from :class:`~robot_dynamics.control.reference.ReferenceAcceleration`.
+* **Trajectory** (:meth:`~TorqueControllerCore.on_trajectory`): a point outside the joint limits
+  refuses the whole trajectory (``outside_limits``); where the spline between points overshoots
+  a limit, the sample is clamped like a setpoint (counted in ``joint_trajectory.clamped``).
 * **Setpoints stamped ahead**: a setpoint stamped ahead of the latest state by at most
   ``setpoint_hold_ahead`` (s) is held and comes in force at the first state whose stamp reaches it
   (``on_state(..., stamp_ns=)``); any other is in force at once.
@@ -147,7 +150,8 @@ def counter_names() -> list:
     keys += [f'pose_setpoint.rejected.{c}' for c in POSE_CAUSES]
     keys += ['twist_setpoint.received', 'twist_setpoint.accepted']
     keys += [f'twist_setpoint.rejected.{c}' for c in TWIST_CAUSES]
-    keys += ['joint_trajectory.received', 'joint_trajectory.accepted', 'joint_trajectory.started']
+    keys += ['joint_trajectory.received', 'joint_trajectory.accepted', 'joint_trajectory.started',
+             'joint_trajectory.clamped']
     keys += [f'joint_trajectory.rejected.{c}' for c in TRAJECTORY_CAUSES + ('malformed',)]
     keys += ['commands', 'commands_not_finite', 'events.setpoint_stale', 'events.pose_setpoint_stale',
              'events.twist_setpoint_stale', 'events.state_stale', 'events.wrench_stale', 'events.resumed']
@@ -466,7 +470,7 @@ class TorqueControllerCore:
         c = self.counters
         c['joint_trajectory.received'] += 1
         try:
-            traj = check_trajectory(self.model.joint_names, names, points, stamp_ns)
+            traj = check_trajectory(self.model.joint_names, names, points, stamp_ns, self.lower, self.upper)
         except TrajectoryRejected as exc:
             c['joint_trajectory.rejected.' + exc.cause] += 1
             raise InputRejected(exc.cause, f'trajectory refused: {exc}') from None
@@ -505,6 +509,11 @@ class TorqueControllerCore:
         traj = self._trajectory
         if traj is not None:
             qs, qds, qdds = traj.sample(t_ns)
+            outside = (qs < self.lower) | (qs > self.upper)
+            if outside.any():         # the spline between points within the limits overshoots them
+                self.counters['joint_trajectory.clamped'] += 1
+                qs = np.minimum(np.maximum(qs, self.lower), self.upper)
+                qds, qdds = np.where(outside, 0.0, qds), np.where(outside, 0.0, qdds)
             self._setpoint = Setpoint(qs, qds, qdds, None)
             self._setpoint_ns = now_ns
             if self.mode == HOLDING:

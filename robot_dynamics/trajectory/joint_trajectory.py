@@ -21,7 +21,8 @@ that is not controlled [``unknown_joint``], a controlled joint missing [``missin
 a point without one position per joint or with velocities / accelerations neither empty nor
 one per joint [``wrong_length``], a non-finite value [``non_finite``], a finite value beyond the
 input bounds of :mod:`robot_dynamics.bounds` (position, velocity, acceleration) [``out_of_range``],
-``time_from_start`` negative or not strictly increasing [``time_not_increasing``]. A trajectory
+``time_from_start`` negative or not strictly increasing [``time_not_increasing``], given joint
+limits a point's position outside them [``outside_limits``]. A trajectory
 without points ("stop") is accepted whatever its ``joint_names``. Points given only as velocities
 (JTC integrates them) are refused too [``wrong_length``]: this controller needs positions.
 
@@ -34,7 +35,7 @@ import numpy as np
 from robot_dynamics.bounds import ACCELERATION_BOUND, OUT_OF_RANGE, POSITION_BOUND, VELOCITY_BOUND, detail
 
 CAUSES = ('unknown_joint', 'missing_joint', 'duplicate_joint', 'wrong_length', 'non_finite',
-          'out_of_range', 'time_not_increasing')
+          'out_of_range', 'time_not_increasing', 'outside_limits')
 LINEAR, CUBIC, QUINTIC = 'linear', 'cubic', 'quintic'
 
 
@@ -46,7 +47,7 @@ class TrajectoryRejected(ValueError):
         self.cause = cause
 
 
-def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
+def check_trajectory(joints, names, points, start_ns: int, lower=None, upper=None) -> 'JointTrajectory':
     """The trajectory of a message, in the order of ``joints``.
 
     Args:
@@ -56,6 +57,8 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
             (sequences of floats, each in ``names`` order; velocities / accelerations may be empty).
         start_ns: the start time on the node's clock (the header stamp); 0 = at the first
             sample (:meth:`JointTrajectory.begin`), as JTC starts an unstamped trajectory.
+        lower, upper: optional joint position limits (rad or m, in ``joints`` order; ±inf = none):
+            a point outside them is refused (the spline between points is not checked here).
 
     Raises:
         TrajectoryRejected: with the cause and a reason naming the joint, point and field.
@@ -102,6 +105,8 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
                 or np.abs(A[k]).max() > ACCELERATION_BOUND):
             raise TrajectoryRejected(OUT_OF_RANGE, f'points[{k}] has ' + detail(
                 OUT_OF_RANGE, joints, position=P[k], velocity=V[k], acceleration=A[k]))
+        if lower is not None:
+            _check_limits(k, joints, P[k], lower, upper)
         tfs_ns = int(tfs_ns)
         if tfs_ns < 0 or (prev is not None and tfs_ns <= prev):
             why = 'is negative' if tfs_ns < 0 else f'is not after points[{k - 1}] ({prev * 1e-9:g} s)'
@@ -110,6 +115,15 @@ def check_trajectory(joints, names, points, start_ns: int) -> 'JointTrajectory':
         prev = tfs_ns
         t[k] = tfs_ns
     return JointTrajectory(joints, t, P, V, A, has_v, has_a, start_ns)
+
+
+def _check_limits(k, joints, q, lower, upper):
+    for i, (v, lo, hi) in enumerate(zip(q, lower, upper)):
+        if not lo <= v <= hi:
+            side, limit = ('below its lower', lo) if v < lo else ('above its upper', hi)
+            raise TrajectoryRejected('outside_limits', f'points[{k}].positions: {joints[i]} = {v:.6g} is {side} '
+                                     f'limit {limit:.6g} (the model\'s joint limits: a trajectory must stay '
+                                     'within them; a setpoint would be clamped)')
 
 
 def segment(kind, T, qa, va, aa, qb, vb, ab, tau):

@@ -198,6 +198,7 @@ def test_refused_trajectories_get_a_reason_and_leave_the_motion_alone(launch, pr
         'non_finite': (_traj(['joint1', 'joint2'], [([0.0, math.nan], S)]), 'non-finite'),
         'time_not_increasing': (_traj(['joint1', 'joint2'], [([0.0, 0.0], S), ([1.0, 1.0], S)]),
                                 'is not after points[0]'),
+        'outside_limits': (_traj(['joint1', 'joint2'], [([0.0, 3.0], S)]), 'joint2 = 3 is above its upper limit 2.8'),
     }
     for cause, (msg, words) in bad.items():
         traj_pub.publish(msg)

@@ -203,3 +203,38 @@ def test_the_accept_line_says_when_a_trajectory_starts_and_how_late_it_came():
     assert core.on_trajectory(names, point, 3 * S, S + S // 2).endswith('accepted, starting in 1.5 s')
     late = core.on_trajectory(names, point, S, S + S // 4)      # received 0.25 s after its stamp
     assert late.endswith('accepted, starting now, 0.25 s after its stamp (late: the points before are skipped)')
+
+
+def test_a_point_outside_the_joint_limits_refuses_the_trajectory_at_either_limit():
+    lower, upper = np.array([-1.0, -2.0]), np.array([1.0, 2.0])
+    ok = [([1.0, -2.0], [], [], S)]                       # on the limits: inside
+    assert not check_trajectory(J, J, ok, 0, lower, upper).empty
+    for pos, words in (([0.0, 2.5], 'b = 2.5 is above its upper limit 2'),
+                       ([-1.25, 0.0], 'a = -1.25 is below its lower limit -1')):
+        with pytest.raises(TrajectoryRejected) as info:
+            check_trajectory(J, ['b', 'a'], [([0.0, 0.0], [], [], S), (pos[::-1], [], [], 2 * S)], 0, lower, upper)
+        assert info.value.cause == 'outside_limits'
+        assert str(info.value).startswith(f'points[1].positions: {words}'), str(info.value)
+    inf = np.array([np.inf, np.inf])                       # continuous joints: no limit
+    assert not check_trajectory(J, J, [([1e5, -1e5], [], [], S)], 0, -inf, inf).empty
+
+
+def test_in_the_core_an_overshooting_spline_is_clamped_and_counted_and_a_point_beyond_refused():
+    from robot_dynamics.control.joint_map import InputRejected
+    core = _core()
+    names = list(core.joints)
+    upper = core.upper[1]                                  # planar_2r joint2: 2.8 rad
+    zero = [0.0, 0.0]
+    core.on_state(names, zero, zero, [], 1 * S, 1 * S)
+    with pytest.raises(InputRejected) as info:
+        core.on_trajectory(names, [([0.0, upper + 0.1], [], [], S)], 0, 1 * S)
+    assert info.value.cause == 'outside_limits' and core.counters['joint_trajectory.rejected.outside_limits'] == 1
+    # cubic: to the limit with a fast velocity there, then back: the spline overshoots the limit
+    core.on_trajectory(names, [([0.0, upper], [0.0, 3.0], [], S), ([0.0, 0.0], [0.0, 0.0], [], 2 * S)], 0, 1 * S)
+    qs = []
+    for k in range(1, 200):
+        t = 1 * S + k * S // 100
+        out = core.on_state(names, zero, zero, [], t, t)
+        qs.append(out.q_d[1])
+        assert out.q_d[1] <= upper and np.isfinite(out.effort).all()
+    assert max(qs) == upper and core.counters['joint_trajectory.clamped'] > 0
