@@ -47,6 +47,7 @@ sys.path.insert(0, str(HERE.parent))   # the source tree, when run from a checko
 import numpy as np  # noqa: E402
 
 from robot_dynamics.paths import example_robot_urdf  # noqa: E402
+from robot_dynamics.status_names import is_status_of  # noqa: E402
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 HOME = {'ur5e': [0.0, -1.57, 1.57, -1.57, -1.57, 0.0], 'panda': [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.7]}
@@ -280,7 +281,7 @@ def plant_diagnostics(messages, node='simulated_plant'):
     plant node ``node``."""
     for msg in reversed(messages):
         for status in msg.status:
-            if status.name.split(':', 1)[0].rsplit('/', 1)[-1] == node:     # '/ns/simulated_plant: ...'
+            if is_status_of(status.name, node):
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 return t, {kv.key: kv.value for kv in status.values}
     return None

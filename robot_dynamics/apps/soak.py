@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_dynamics.status_names import is_status_of
+
 MODEL = 'ur5e'
 DT = 0.001
 DEPTH = 1000
@@ -174,11 +176,11 @@ def read_bag(path) -> dict:
         if bag.topic('/diagnostics') is not None:
             for m, msg in decoded(bag, ['/diagnostics']):
                 for st in msg.status:
-                    if st.name.split(':', 1)[0].rsplit('/', 1)[-1] == PLANT:    # '/simulated_plant: ...'
+                    if is_status_of(st.name, PLANT):
                         diags[PLANT].append((m.log_time, _diag_values(st)))
-                    elif st.name == f'/{CONTROLLER}: control loop':
+                    elif is_status_of(st.name, f'/{CONTROLLER}', 'control loop'):
                         diags[CONTROLLER].append((m.log_time, _diag_values(st)))
-                    elif st.name == f'/{CONTROLLER}: inputs' and diags[CONTROLLER]:
+                    elif is_status_of(st.name, f'/{CONTROLLER}', 'inputs') and diags[CONTROLLER]:
                         diags[CONTROLLER][-1][1].update({f'in.{kv.key}': kv.value for kv in st.values})
         return {'losses': losses, 'nonfinite': nonfinite, 'diagnostics': diags,
                 'counts': {t: i.message_count for t, i in bag.topics.items()}, 'closed': bool(bag.closed)}

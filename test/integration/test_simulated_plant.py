@@ -15,6 +15,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 from std_srvs.srv import Trigger
 
 import robot_dynamics as rd
+from robot_dynamics.status_names import is_status_of
 
 PLANT = 'simulated_plant'
 
@@ -27,8 +28,7 @@ def latest_diagnostics(messages, node=PLANT):
     """The key/values of the last /diagnostics status of ``node``, as a dict of strings."""
     for msg in reversed(messages):
         for status in msg.status:
-            who = status.name.split(':', 1)[0]          # the node's fully qualified name
-            if who == node or who.rsplit('/', 1)[-1] == node:
+            if is_status_of(status.name, node):
                 return {kv.key: kv.value for kv in status.values} | {'_level': status.level,
                                                                     '_message': status.message}
     return None
