@@ -60,6 +60,7 @@ from robot_dynamics.ros.params import (
     Range,
     Type,
     declare,
+    decoder_spec,
     depth,
     finite_list,
     help_text,
@@ -157,11 +158,7 @@ SPECS = [
               'effort_commands/joint_states QoS: reliable | best_effort (lockstep needs reliable)',
               read_only=True, validate=one_of('reliable', 'best_effort')),
     ParamSpec('qos_depth', Type.INTEGER, 10, 'QoS history depth', read_only=True, validate=depth()),
-    ParamSpec('command_decoder', Type.STRING, 'layout',
-              'How effort_commands bytes are read: layout (rclpy reads a message and its byte layout is '
-              'kept; the next ones with that same layout are read at its offsets) or rclpy '
-              '(deserialize_message for each). Both accept exactly the same bytes.',
-              read_only=True, validate=one_of('layout', 'rclpy')),
+    decoder_spec('command_decoder', 'effort_commands'),
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0, '/diagnostics period, wall s', read_only=True,
               validate=seconds(0.001, MAX_SECONDS)),
 ]

@@ -51,6 +51,7 @@ from robot_dynamics.ros.params import (
     Range,
     Type,
     declare,
+    decoder_spec,
     depth,
     finite_list,
     help_text,
@@ -69,7 +70,6 @@ SETTINGS = tuple(DEFAULTS)     # parameters that the controller core takes (runt
 
 
 # how joint_states bytes are read (parameter state_decoder) and the fields the controller uses
-STATE_DECODERS = ('layout', 'rclpy')
 STATE_FIELDS = ('name', 'position', 'velocity', 'effort', 'header.stamp.sec', 'header.stamp.nanosec')
 
 
@@ -179,11 +179,7 @@ SPECS = [
     ParamSpec('diagnostics_period', Type.DOUBLE, 1.0,
               'Seconds (steady clock) between /diagnostics messages.', read_only=True,
               validate=seconds(0.001, MAX_SECONDS)),
-    ParamSpec('state_decoder', Type.STRING, 'layout',
-              'How joint_states bytes are read: layout (rclpy reads a message and its byte layout is '
-              'kept; the next ones with that same layout are read at its offsets, no Python message built) '
-              'or rclpy (deserialize_message for each). Both accept exactly the same bytes.',
-              read_only=True, validate=one_of(*STATE_DECODERS)),
+    decoder_spec('state_decoder', 'joint_states'),
     ParamSpec('state_qos_reliability', Type.STRING, 'reliable',
               'QoS reliability of the joint_states subscription: reliable or best_effort.', read_only=True,
               validate=_RELIABILITY),

@@ -202,6 +202,19 @@ def one_of(*choices):
     return check
 
 
+DECODERS = ('layout', 'rclpy')
+
+
+def decoder_spec(name: str, topic: str) -> 'ParamSpec':
+    """The read-only parameter choosing how a node reads the bytes of ``topic``
+    (:class:`robot_dynamics.ros.raw.LayoutDecoder` or rclpy's deserialize_message)."""
+    return ParamSpec(name, Type.STRING, 'layout',
+                     f'How {topic} bytes are read: layout (rclpy reads a message and its byte layout is '
+                     'kept; the next ones with that same layout are read at its offsets, no Python message '
+                     'built) or rclpy (deserialize_message for each). Both accept exactly the same bytes.',
+                     read_only=True, validate=one_of(*DECODERS))
+
+
 _ARRAYS = (Type.BYTE_ARRAY, Type.BOOL_ARRAY, Type.INTEGER_ARRAY, Type.DOUBLE_ARRAY, Type.STRING_ARRAY)
 _TYPE_WORDS = {Type.BOOL: 'a bool (true/false)', Type.INTEGER: 'an integer', Type.STRING: 'a string',
                Type.DOUBLE: 'a double (with a decimal point: 1.0, not 1)',
