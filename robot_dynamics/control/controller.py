@@ -664,22 +664,21 @@ class TorqueControllerCore:
         returned event): a stale pose leaves the tool held where it is (the position measured
         now), a stale twist is zero."""
         timeout = self.setpoint_timeout_ns
+        older = f'older than setpoint_timeout={self.settings["setpoint_timeout"]} s: dropped'
         said = []
         if self._pose is not None and now_ns - self._pose_ns > timeout:
             self.counters['events.pose_setpoint_stale'] += 1
             self._pose = None
             self.pose_source = 'joint_reference'
+            held = ''
             if self.law.name == CARTESIAN:        # another law only kept it: nothing to hold
                 self._start_hold(q)
-            said.append(f'pose_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: '
-                        f'dropped; the tool is held where it is (measured position {_fmt(q)})'
-                        if self.law.name == CARTESIAN else
-                        f'pose_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: dropped')
+                held = f'; the tool is held where it is (measured position {_fmt(q)})'
+            said.append(f'pose_setpoint {older}{held}')
         if self._twist is not None and now_ns - self._twist_ns > timeout:
             self.counters['events.twist_setpoint_stale'] += 1
             self._twist = None
-            said.append(f'twist_setpoint older than setpoint_timeout={self.settings["setpoint_timeout"]} s: '
-                        'dropped (zero twist)')
+            said.append(f'twist_setpoint {older} (zero twist)')
         if not said:
             return event
         return '; '.join(([event] if event else []) + said)

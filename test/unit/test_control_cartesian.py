@@ -235,8 +235,8 @@ def test_core_drops_a_stale_pose_and_twist_and_holds_the_tool_where_it_is(ur5e):
     assert out.event is None and core.twist_target is not None
     np.testing.assert_allclose(core.pose_target[:3, 3], T[:3, 3] + [0.05, 0.0, 0.0])
     out = core.on_state(names(ur5e), q1, Z6, [], S // 10 + S // 50)    # 0.11 s old: stale
-    assert 'pose_setpoint older than setpoint_timeout' in out.event
-    assert 'twist_setpoint older than setpoint_timeout' in out.event
+    assert 'pose_setpoint older than setpoint_timeout=0.1 s: dropped; the tool is held where it is' in out.event
+    assert 'twist_setpoint older than setpoint_timeout=0.1 s: dropped (zero twist)' in out.event
     assert core.twist_target is None
     np.testing.assert_allclose(core.pose_target, ur5e.link_pose(q1), atol=1e-12)   # where the tool is
     np.testing.assert_allclose(out.effort, ur5e.gravity_torque(q1), atol=1e-9)    # at rest there: g(q)
@@ -247,6 +247,18 @@ def test_core_drops_a_stale_pose_and_twist_and_holds_the_tool_where_it_is(ur5e):
     core.on_pose('', T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat(), 2 * S)      # a fresh one
     core.on_state(names(ur5e), q1, Z6, [], 2 * S)
     np.testing.assert_allclose(core.pose_target[:3, 3], T[:3, 3])
+
+
+def test_under_another_law_a_stale_pose_is_only_dropped(ur5e):
+    S = 1_000_000_000
+    core = TorqueControllerCore(ur5e, control_law='pd_gravity', setpoint_timeout=0.1)
+    core.on_state(names(ur5e), UR_Q, Z6, [], 0)
+    T = ur5e.link_pose(UR_Q)
+    from scipy.spatial.transform import Rotation
+    core.on_pose('', T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat(), S // 100)
+    out = core.on_state(names(ur5e), UR_Q, Z6, [], S // 10 + S // 50)
+    assert out.event.endswith('pose_setpoint older than setpoint_timeout=0.1 s: dropped'), out.event
+    assert core.counters['events.pose_setpoint_stale'] == 1
 
 
 def test_core_refuses_bad_cartesian_settings_all_or_nothing(ur5e):
