@@ -134,7 +134,7 @@ def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_TH
            'reference': series.reference_source}
     derived = {}
     # tracking
-    if series.reference_source:
+    if series.joint_reference:
         tr = metrics.tracking_error(series.q, series.q_d)
         fig['tracking'] = {'rms': _per_joint(J, tr['rms']), 'max': _per_joint(J, tr['max']),
                            'final': _per_joint(J, tr['final']), 'overall_rms': tr['overall_rms'],

@@ -77,7 +77,7 @@ def write_plots(summary, out_dir, stage=None) -> list:
     J = s.joints
     paths = []
     say(f'plots: {out}/*.png ({len(J)} joint(s), {t.size} points per line)')
-    if s.reference_source:
+    if s.joint_reference:
         fig, axes = _grid(plt, len(J), f'positions and reference ({s.reference_source})')
         for i, ax in enumerate(axes):
             ax.plot(t, s.q_d[::k, i], label='q_d (reference)', lw=1.0, color='tab:orange')

@@ -74,6 +74,12 @@ class RunSeries:
     def n(self) -> int:
         return len(self.joints)
 
+    @property
+    def joint_reference(self) -> bool:
+        """Whether there is a joint reference q_d to track at all (not under cartesian_impedance,
+        whose controller_state has no position)."""
+        return bool(self.reference_source) and self.q_d is not None and not np.isnan(self.q_d).all()
+
 
 def _stamps(cols) -> np.ndarray:
     sec = cols.column('header.stamp.sec').astype(np.int64)
@@ -243,6 +249,9 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
                          f'states the recorder did not get, or a different clock)')
         if keep.size < N:
             notes.append(f'{N - keep.size} of {N} states have no controller_state answer')
+        if keep.size and np.isnan(cs.position[keep]).all():
+            notes.append('controller_state carries no joint reference (empty position, as under '
+                         'cartesian_impedance, which tracks a tool pose): no joint tracking figures')
         if CONTROLLER_TERMS in by:
             ct_cols = by[CONTROLLER_TERMS]
             terms = terms_table(ct_cols, js.joints)

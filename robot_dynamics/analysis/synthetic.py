@@ -44,7 +44,7 @@ def _joint_state_rows(joints, stamp_ns, position, velocity, effort, names=None):
 def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, q_d=None, qd_d=None,
                   tau_cmd=None, cs_log_ns=None, terms=None, effort_commands=True, setpoint=None,
                   model=None, model_joints=(), compression='zstd', chunk_size=1 << 20, overwrite=False,
-                  pub_ns=None, cs_pub_ns=None):
+                  pub_ns=None, cs_pub_ns=None, joint_reference=True):
     """Write the run; returns :class:`robot_dynamics.bag.writer.WrittenBag`.
 
     Args:
@@ -54,6 +54,8 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
             q_d are states without an answer, not written); cs_log_ns their receive times.
         pub_ns, cs_pub_ns: send times (publish_time) of joint_states and of the answers (default:
             the receive times, as a recorder without source timestamps writes them).
+        joint_reference: False writes controller_state as under cartesian_impedance: ``effort``
+            only, ``position`` and ``velocity`` empty (q_d then only says which states were answered).
         terms: {term: (N, n)} for controller_terms.
         setpoint: {'stamp_ns', 'q', 'qd', 'log_ns'} arrays of a setpoint topic.
         model, model_joints: stored in the ``robot_dynamics`` metadata record.
@@ -70,8 +72,9 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         cs_log = (log_ns if cs_log_ns is None else np.asarray(cs_log_ns, np.int64))[ans]
         cmd = None if tau_cmd is None else np.asarray(tau_cmd, float)[ans]
         streams.append(('/controller_state', 'sensor_msgs/msg/JointState', cs_log,
-                        _joint_state_rows(joints, stamp_ns[ans], q_d[ans],
-                                          None if qd_d is None else np.asarray(qd_d, float)[ans], cmd),
+                        _joint_state_rows(joints, stamp_ns[ans], q_d[ans] if joint_reference else None,
+                                          None if qd_d is None or not joint_reference
+                                          else np.asarray(qd_d, float)[ans], cmd),
                         None if cs_pub_ns is None else np.asarray(cs_pub_ns, np.int64)[ans]))
         if cmd is not None and effort_commands:
             b = MessageBatch.of('std_msgs/msg/Float64MultiArray', data=[0.0] * len(joints))

@@ -215,7 +215,8 @@ TOPICS = [
     'subscribes robot_description (std_msgs/String, transient local) when neither model nor '
     'robot_description is set: waits for it',
     f'publishes {topics.EFFORT_COMMANDS} (std_msgs/Float64MultiArray): tau, order of `joints`',
-    f'publishes {topics.CONTROLLER_STATE} (sensor_msgs/JointState): q_d, qd_d, tau; stamp of the answered state',
+    f'publishes {topics.CONTROLLER_STATE} (sensor_msgs/JointState): q_d, qd_d, tau; stamp of the answered state '
+    '(cartesian_impedance: tau only, position and velocity empty)',
     f'publishes {topics.CONTROLLER_TERMS} (sensor_msgs/JointState): name "<term>/<joint>", effort = term; '
     'then "reference_acceleration/<joint>" = qdd_d (rad/s^2, not a torque)',
     f'publishes {topics.DIAGNOSTICS} (diagnostic_msgs/DiagnosticArray), every diagnostics_period s',
@@ -291,6 +292,11 @@ class TorqueController(Node):
         st.name = list(self.core.joints)
         self._state_tpl = SerializedTemplate(st, {'position': n, 'velocity': n, 'effort': n})
         self._state_views = [self._state_tpl.arrays[f] for f in ('position', 'velocity', 'effort')]
+        # cartesian_impedance has no joint reference: position and velocity empty, effort = tau
+        st_task = JointState()
+        st_task.name = list(self.core.joints)
+        self._task_state_tpl = SerializedTemplate(st_task, {'position': 0, 'velocity': 0, 'effort': n})
+        self._task_state_view = self._task_state_tpl.arrays['effort']
         tm = JointState()
         tm.name = [f'{t}/{j}' for t in TERMS + (REFERENCE_ACCELERATION,) for j in self.core.joints]
         nt = len(TERMS)
@@ -442,15 +448,23 @@ class TorqueController(Node):
         if out.event is not None:
             self._log.info(out.event)
 
+    def _publish_state(self, sec, nsec, q_d, qd_d, effort):
+        """controller_state: q_d, q̇_d, τ; under cartesian_impedance, τ only (no joint reference)."""
+        if self.core.law.name == CartesianImpedance.name:
+            tpl = self._task_state_tpl
+            self._task_state_view[:] = effort
+        else:
+            tpl = self._state_tpl
+            pv, vv, ev = self._state_views
+            pv[:] = q_d
+            vv[:] = qd_d
+            ev[:] = effort
+        tpl.set_stamp(sec, nsec)
+        tpl.publish(self._pub_state)
+
     def _publish_side(self, out, stamp):
         sec, nsec = stamp
-        tpl = self._state_tpl
-        tpl.set_stamp(sec, nsec)
-        pv, vv, ev = self._state_views
-        pv[:] = out.q_d
-        vv[:] = out.qd_d
-        ev[:] = out.effort
-        tpl.publish(self._pub_state)
+        self._publish_state(sec, nsec, out.q_d, out.qd_d, out.effort)
         if self._publish_terms:
             terms = out.terms
             if not math.isfinite(sum(terms.ravel().tolist())):     # never a non-finite number out
@@ -574,12 +588,7 @@ class TorqueController(Node):
             self._cmd_view[:] = 0.0
             self._cmd_tpl.publish(self._pub_cmd)
             sec, nsec = divmod(self._clock.now().nanoseconds, 1_000_000_000)
-            self._state_tpl.set_stamp(sec, nsec)
-            pv, vv, ev = self._state_views
-            pv[:] = out.q_d
-            vv[:] = 0.0
-            ev[:] = 0.0
-            self._state_tpl.publish(self._pub_state)
+            self._publish_state(sec, nsec, out.q_d, 0.0, 0.0)
 
     def _reject(self, topic, exc):
         self._throttle((topic, exc.cause), self._log.warning,

@@ -74,7 +74,12 @@ def test_a_pose_10_cm_away_is_reached_then_an_external_wrench_displaces_it_by_k_
     T_d = MODEL.link_pose(np.array(Q0))
     T_d[:3, 3] += [0.1, 0.0, 0.0]
     ctl, plant, states, commands, diags = start(launch, probe, Q0, T_d)
+    answers = probe.collect(JointState, 'controller_state', DEEP)
     wait(probe, plant, lambda: states and states[-1][0] >= 1500 * MS, 120)     # 1.5 s of sim time
+    # controller_state: tau only; this law has no joint reference to show as position, velocity
+    assert answers and all(not a.position and not a.velocity and len(a.effort) == 6 for a in answers)
+    assert list(answers[-1].name) == list(MODEL.joint_names)
+    assert tuple(answers[len(answers) // 2].effort) in {tuple(c) for c in commands}      # tau commanded
     e = error(T_d, states[-1][1])
     assert np.linalg.norm(e[:3]) < 1e-3 and np.linalg.norm(e[3:]) < 0.01, e
     assert np.linalg.norm(error(T_d, Q0)[:3]) > 0.099                        # it did move 10 cm

@@ -85,6 +85,26 @@ def test_latency_when_the_stamps_are_simulated_time(tmp_path):
     assert lat['p50_ms'] == pytest.approx(0.45) and lat['max_ms'] == pytest.approx(0.45)
 
 
+def test_a_cartesian_impedance_run_has_no_joint_tracking_figures_but_its_torques_and_latency(tmp_path):
+    """controller_state of cartesian_impedance carries effort only (no joint reference): the
+    analysis said "tracking RMS 0" when that law published the measured q as q_d; now it gives no
+    joint tracking figures and says why, and still the commanded torque and the latency."""
+    N = 400
+    stamp = EPOCH + np.arange(N) * DT_NS
+    q = np.column_stack([np.linspace(0.0, 0.4, N), np.zeros(N)])
+    tau = np.column_stack([np.full(N, 2.0), np.full(N, -1.0)])
+    write_run_bag(tmp_path / 'ci', joints=JOINTS, stamp_ns=stamp, q=q, qd=np.zeros_like(q), tau=tau,
+                  q_d=q, tau_cmd=tau, cs_log_ns=stamp + 250_000, joint_reference=False)
+    s = analyze_bag(tmp_path / 'ci', out_dir=tmp_path / 'report')
+    f = s.figures
+    assert f['reference'] == 'controller_state' and f['tracking'] is None and f['steps'] == []
+    assert any('no joint reference' in n and 'cartesian_impedance' in n for n in f['notes'])
+    assert f['torque']['commanded']['peak'] == {'joint1': 2.0, 'joint2': 1.0}
+    assert f['latency']['p50_ms'] == pytest.approx(0.25) and f['loop']['unanswered_states'] == 0
+    assert not (tmp_path / 'report' / 'errors.png').exists() and (tmp_path / 'report' / 'torques.png').exists()
+    assert 'tracking RMS' not in (tmp_path / 'report' / 'report.md').read_text()
+
+
 def test_latency_from_send_times_is_never_negative_when_the_recorder_gets_a_state_late(tmp_path):
     """Simulated-time stamps, and the recorder receives every 10th state 5 ms late, after the
     controller's answer to it: the receive times differ by -4.5 ms there, the send times (the
