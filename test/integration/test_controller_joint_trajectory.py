@@ -185,10 +185,10 @@ def test_refused_trajectories_get_a_reason_and_leave_the_motion_alone(launch, pr
 
     answer()                             # sent again until heard (the first answer was lost once in CI)
     good = _traj(['joint2', 'joint1'], [([2.0, 1.0], 100 * S)])     # linear over 100 s
-    # sent again only while not even received (a copy before the reader matched is dropped)
-    received = lambda: (controller_counter(diags, 'joint_trajectory.received') or 0) >= 1
-    assert probe.send_until(lambda: None if received() else traj_pub.publish(good), received, 10, every=2.0)
-    wait(probe, ctl, lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1, 10)
+    # sent once: a sample to a reader that has not matched the probe's writer yet is not lost (the
+    # writer has matched it and sends it again when asked), only late; a second copy would restart
+    traj_pub.publish(good)
+    wait(probe, ctl, lambda: (controller_counter(diags, 'joint_trajectory.accepted') or 0) >= 1, 30)
     t_begin, q = answer()
     np.testing.assert_allclose(q, [0.0, 0.0], atol=1e-12)            # the first segment starts here
     bad = {

@@ -281,6 +281,9 @@ class RealtimeLoop:
         velocity)] of the states, [plant diagnostics dicts] in order, {efforts the controller
         sent}: controller_state's, and the receive time of the first), from the bag."""
         commands, states, diags, sent, first_sent = {}, [], [], set(), None
+        # send times (publish_time: the publishers' source timestamps, one machine's clock): of
+        # each state, and of each command (its controller_state, sent right after it, reliable)
+        self.state_sent_at, self.command_sent_at = [], {}
         with open_bag(self.bag) as b:
             topics = ['/effort_commands', '/joint_states', '/controller_state', '/diagnostics']
             for m, msg in decoded(b, topics):
@@ -288,8 +291,10 @@ class RealtimeLoop:
                     commands.setdefault(tuple(msg.data), []).append(m.log_time)
                 elif m.topic == '/joint_states':
                     states.append((m.log_time, tuple(msg.effort), tuple(msg.position), tuple(msg.velocity)))
+                    self.state_sent_at.append(m.publish_time)
                 elif m.topic == '/controller_state':
                     sent.add(tuple(msg.effort))
+                    self.command_sent_at.setdefault(tuple(msg.effort), m.publish_time)
                     first_sent = m.log_time if first_sent is None else first_sent
                 else:
                     diags += [{kv.key: kv.value for kv in st.values} | {'_message': st.message}
@@ -311,6 +316,23 @@ def command_age(t, times):
     its copy a little after the plant did) before the state was received."""
     k = bisect.bisect_right(times, t + 20_000_000)
     return (t - times[max(k - 1, 0)]) / 1e9
+
+
+def applied_ages(loop, commands, rows):
+    """For the states ``rows`` (indices) whose effort is a command: how long the plant had held it,
+    bounded from above twice: by the recorder's receive times (command_age; a stall of the
+    recorder between the command and the state inflates it) and by the send times (the state's
+    minus the command's controller_state's; a stall of the plant or of the link inflates it). A
+    real overrun of command_timeout exceeds both; the smaller is kept."""
+    states, out = loop.states, []
+    for i in rows:
+        t, e = states[i][0], states[i][1]
+        bounds = [command_age(t, commands[e])] if e in commands else []
+        if e in loop.command_sent_at and loop.state_sent_at[i] > 0 and loop.command_sent_at[e] > 0:
+            bounds.append((loop.state_sent_at[i] - loop.command_sent_at[e]) / 1e9)
+        if bounds:
+            out.append(min(bounds))
+    return np.array(out)
 
 
 def loss_rule(hosts, percent):
@@ -363,6 +385,7 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
         loop.kill_all()
     assert lost > 0
     commands, states, diags, sent, first_sent = loop.read()
+    loop.states = states
     assert all(np.isfinite(e).all() for _t, e, _q, _v in states)
     ur5e = rd.load_model('ur5e')
 
@@ -372,10 +395,10 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     # at most command_timeout (0.1 s) + slack old. A machine stall longer than command_timeout
     # engages the brakes here too: those states (at rest, effort the brakes' g(q)) are no command
     assert first_sent is not None and sent
-    lossy = [(t, e) for t, e, _q, v in states if any(e) and any(v) and first_sent + 100_000_000 < t < t_cut]
-    unsent = [e for _t, e in lossy if e not in sent]
+    lossy = [i for i, (t, e, _q, v) in enumerate(states) if any(e) and any(v) and first_sent + 100_000_000 < t < t_cut]
+    unsent = [states[i][1] for i in lossy if states[i][1] not in sent]
     assert len(lossy) > 500 and not unsent, (len(unsent), len(lossy), unsent[:3])
-    ages = np.array([command_age(t, commands[e]) for t, e in lossy if e in commands])
+    ages = applied_ages(loop, commands, lossy)
     assert ages.size >= 200, (ages.size, len(lossy), len(commands))
     assert ages.max() < 0.1 + 0.05, np.sort(ages)[-10:]
     at_cut = next(d for d in reversed(diags) if int(d['commands_timeouts']) <= timeouts_before)
@@ -387,9 +410,9 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     after_cut = next(i for i, s in enumerate(states) if s[0] >= t_cut)
     braked = next(i for i in range(after_cut, len(states)) if not any(states[i][3]))
     resumed = next(i for i in range(braked, len(states)) if any(states[i][3]))
-    held = [command_age(t, commands[e]) for t, e, _q, _v in states[after_cut:braked] if e in commands]
+    held = applied_ages(loop, commands, range(after_cut, braked))
     assert all(e in sent for _t, e, _q, _v in states[after_cut:braked])
-    assert not held or max(held) < 0.1 + 0.05, sorted(held)[-10:]
+    assert not held.size or held.max() < 0.1 + 0.05, np.sort(held)[-10:]
     q_brake = states[braked][2]
     g = ur5e.gravity_torque(np.array(q_brake))
     assert resumed - braked > 10
