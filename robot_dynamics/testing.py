@@ -164,9 +164,11 @@ class RosProbe:
 
     def send_until(self, send, predicate, timeout=10.0, every=0.5) -> bool:
         """Call ``send()`` now and again every ``every`` seconds until ``predicate()`` is true or
-        ``timeout`` passes. For a first message on a new pair of endpoints: that the probe's writer
-        has matched the node's reader does not mean the node's reader (or the writer of the answer)
-        has matched the probe yet, and a sample sent before that is dropped without a trace."""
+        ``timeout`` passes. For the first message to a new node when its effect is an answer: that
+        the probe's writer has matched the node's reader says nothing of the node's writer of the
+        answer, and an answer sent before that writer matched the probe's reader is lost for good
+        (the message itself is not: the node's reader asks for it once it matches, so it may only
+        arrive late, and more than once when sent again)."""
         deadline = time.monotonic() + timeout
         while True:
             send()
