@@ -371,7 +371,7 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     def on_disk(key):
         return max((int(d[key]) for d in plant_diagnostics_on_disk(loop.bag)), default=0)
     try:
-        loop.start().wait_until(lambda: loop.moving_under_command() >= 800, timeout=90, period=0.5)
+        loop.start().wait_until(lambda: loop.moving_under_command() >= 1300, timeout=90, period=0.5)
         lost = dropped(hosts)
         timeouts_before = on_disk('commands_timeouts')
         t_cut = time.time_ns()        # the recorder's receive times are this clock too
@@ -395,7 +395,11 @@ def test_best_effort_loop_through_loss_and_a_link_cut(two_hosts, tmp_path):
     # at most command_timeout (0.1 s) + slack old. A machine stall longer than command_timeout
     # engages the brakes here too: those states (at rest, effort the brakes' g(q)) are no command
     assert first_sent is not None and sent
-    lossy = [i for i, (t, e, _q, v) in enumerate(states) if any(e) and any(v) and first_sent + 100_000_000 < t < t_cut]
+    # up to 0.5 s before the cut: a controller_state lost (5 %) in the last tens of ms before it was
+    # never repaired after it (seen twice under load: seq 5088 and 5115 of a cut at 5153, in a bag
+    # whose every other sample was there), so the recorder cannot vouch for those commands
+    lossy = [i for i, (t, e, _q, v) in enumerate(states)
+             if any(e) and any(v) and first_sent + 100_000_000 < t < t_cut - 500_000_000]
     unsent = [states[i][1] for i in lossy if states[i][1] not in sent]
     assert len(lossy) > 500 and not unsent, (len(unsent), len(lossy), unsent[:3])
     ages = applied_ages(loop, commands, lossy)
