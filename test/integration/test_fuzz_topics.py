@@ -69,6 +69,14 @@ from test.integration.hostile_rig import (
     wrench_stamped,
 )
 
+
+def _planar_limits():
+    import robot_dynamics as rd
+    m = rd.load_model('planar_2r')
+    return {j: (lo, hi) for j, lo, hi in zip(m.joint_names, m.limits.lower, m.limits.upper)}
+
+
+JOINT_LIMITS = _planar_limits()       # position limits per joint name (rad)
 _ENV_EXAMPLES = os.environ.get('ROBOT_DYNAMICS_FUZZ_EXAMPLES')
 FUZZ_EXAMPLES = int(_ENV_EXAMPLES or 40)
 FUZZ = settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=_ENV_EXAMPLES is None, database=None,
@@ -107,7 +115,8 @@ def valid_joint_trajectory(msg):
     """doc/torque_controller.md, "Following a JointTrajectory": no points = stop (whatever the
     names); else every controlled joint once and nothing else, per point one position per joint
     and velocities / accelerations empty or one per joint, every value finite and within the
-    input bounds, time_from_start (sec + nanosec, as it is) >= 0 and strictly increasing."""
+    input bounds, time_from_start (sec + nanosec, as it is) >= 0 and strictly increasing, every
+    position within its joint's limits (planar_2r's)."""
     names, points = list(msg.joint_names), list(msg.points)
     if not points:
         return True
@@ -120,6 +129,8 @@ def valid_joint_trajectory(msg):
             return False
         if not (_ok(p.positions, POSITION_BOUND) and _ok(p.velocities, VELOCITY_BOUND)
                 and _ok(p.accelerations, ACCELERATION_BOUND)):
+            return False
+        if not all(JOINT_LIMITS[j][0] <= x <= JOINT_LIMITS[j][1] for j, x in zip(names, p.positions)):
             return False
         t = p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec
         if t <= prev:
