@@ -12,7 +12,11 @@ Onto that base:
   if there are several); a state without an answer is NaN;
 * without ``controller_state``, the reference comes from ``setpoint`` held from one message to the
   next (by stamp when the setpoint stamps run on the same clock as the states, else by receive time);
-* ``effort_commands`` (Float64MultiArray, no stamp) only for its receive times (command rate).
+* ``effort_commands`` (Float64MultiArray, no stamp) only for its receive times (command rate);
+* ``pose_setpoint`` (PoseStamped, the tool pose ``cartesian_impedance`` tracks) as its messages
+  (:class:`PoseTable`); which one is in force at each state (held from one message to the next,
+  by the rule of ``setpoint``) is :func:`held_index`, after the analysis has dropped the ones the
+  controller would refuse (it needs the model for their frames).
 
 Receive (log) times of every topic are kept for latency and loop-period figures.
 """
@@ -28,8 +32,10 @@ from robot_dynamics.bag.errors import BagError
 # The topic names of robot_dynamics.ros.topics (which imports rclpy, so they are repeated here).
 JOINT_STATES, SETPOINT, EFFORT_COMMANDS = 'joint_states', 'setpoint', 'effort_commands'
 CONTROLLER_STATE, CONTROLLER_TERMS = 'controller_state', 'controller_terms'
+POSE_SETPOINT = 'pose_setpoint'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+POSE_STAMPED_TYPE = 'geometry_msgs/msg/PoseStamped'
 
 
 @dataclass
@@ -45,6 +51,25 @@ class JointTable:
     effort: np.ndarray
     name_sets: list = field(default_factory=list)
     pub_ns: Optional[np.ndarray] = None   # send (source) times, as the recorder wrote publish_time
+
+
+@dataclass
+class PoseTable:
+    """The messages of a PoseStamped topic in message order: stamps and receive times (ns),
+    ``frame_id`` per message, position (M, 3) and orientation quaternion (M, 4: x, y, z, w);
+    ``same_clock``: the stamps run on the states' clock (then a pose is held by stamp, else by
+    receive time)."""
+
+    stamp_ns: np.ndarray
+    log_ns: np.ndarray
+    frame_id: list
+    position: np.ndarray
+    orientation: np.ndarray
+    same_clock: bool
+
+    @property
+    def source(self) -> str:
+        return POSE_SETPOINT + (' (by stamp)' if self.same_clock else ' (by receive time)')
 
 
 @dataclass
@@ -69,6 +94,7 @@ class RunSeries:
     cs_pub_ns: Optional[np.ndarray] = None            # send time of the answer, -1 where none
     counts: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    pose_setpoint: Optional[PoseTable] = None         # the pose_setpoint messages, if recorded
 
     @property
     def n(self) -> int:
@@ -175,20 +201,58 @@ def _hold(base_keys, keys, values):
     return out
 
 
+def _same_clock(stamps, base_stamps) -> bool:
+    """Whether ``stamps`` run on the clock of ``base_stamps`` (sorted): their ranges overlap."""
+    return bool(stamps.size and stamps.min() <= base_stamps[-1] and stamps.max() >= base_stamps[0])
+
+
+def pose_table(cols, base_stamps) -> PoseTable:
+    """A :class:`PoseTable` from the columns of a PoseStamped topic."""
+    stamps = _stamps(cols) if len(cols) else np.zeros(0, np.int64)
+    if len(cols):
+        position = np.column_stack([cols.column(f'pose.position.{a}') for a in 'xyz']).astype(float)
+        orientation = np.column_stack([cols.column(f'pose.orientation.{a}') for a in 'xyzw']).astype(float)
+    else:
+        position, orientation = np.zeros((0, 3)), np.zeros((0, 4))
+    frames = [f or '' for f in cols.strings('header.frame_id')]
+    return PoseTable(stamps, cols.log_time, frames, position, orientation, _same_clock(stamps, base_stamps))
+
+
+def held_index(series: RunSeries, keep=None) -> np.ndarray:
+    """(N,) the pose_setpoint message in force at each state (an index into the PoseTable; -1
+    before the first): held from one message to the next, by stamp or by receive time (the rule
+    of ``setpoint``); ``keep`` (M,) bool: the messages that count (the others are as if never sent,
+    as the controller refuses them and keeps the pose it had)."""
+    p = series.pose_setpoint
+    keys, base = (p.stamp_ns, series.stamp_ns) if p.same_clock else (p.log_ns, series.js_log_ns)
+    idx = np.arange(keys.size)
+    if keep is not None:
+        idx, keys = idx[keep], keys[keep]
+    N = base.size
+    if idx.size == 0:
+        return np.full(N, -1, np.int64)
+    held = _hold(base, keys, idx.astype(float))
+    return np.nan_to_num(held, nan=-1.0).astype(np.int64)
+
+
 def load_run(bag, joints=None, progress=None) -> RunSeries:
     """Read the run's topics from an opened :class:`robot_dynamics.bag.Bag` and align them."""
     bag.require([JOINT_STATES], 'the analysis (the measured states)')
     js_info = bag.topic(JOINT_STATES)
     if js_info.type != JOINT_STATE_TYPE:
         raise BagError(f'{bag.path}: {js_info.name} has type {js_info.type}, expected {JOINT_STATE_TYPE}')
-    wanted = [t for t in (JOINT_STATES, CONTROLLER_STATE, CONTROLLER_TERMS, SETPOINT, EFFORT_COMMANDS)
-              if bag.topic(t) is not None]
+    wanted = [t for t in (JOINT_STATES, CONTROLLER_STATE, CONTROLLER_TERMS, SETPOINT, EFFORT_COMMANDS,
+                          POSE_SETPOINT) if bag.topic(t) is not None]
     notes = []
     for t in (CONTROLLER_STATE, CONTROLLER_TERMS, SETPOINT):
         info = bag.topic(t)
         if info is not None and info.type != JOINT_STATE_TYPE:
             notes.append(f'{info.name} has type {info.type}, not {JOINT_STATE_TYPE}: ignored')
             wanted.remove(t)
+    info = bag.topic(POSE_SETPOINT)
+    if info is not None and info.type != POSE_STAMPED_TYPE:
+        notes.append(f'{info.name} has type {info.type}, not {POSE_STAMPED_TYPE}: ignored')
+        wanted.remove(POSE_SETPOINT)
     cols = bag.read_columns(wanted, progress=progress)
     by = {t: cols[bag.topic(t).name] for t in wanted}
     js = joint_table(by[JOINT_STATES], joints)
@@ -263,7 +327,7 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
                 series.terms[name] = full
     elif SETPOINT in by:
         sp = joint_table(by[SETPOINT], js.joints)
-        same_clock = sp.stamp_ns.size and (sp.stamp_ns.min() <= stamp[-1]) and (sp.stamp_ns.max() >= stamp[0])
+        same_clock = _same_clock(sp.stamp_ns, stamp)
         keys, base = (sp.stamp_ns, stamp) if same_clock else (sp.log_ns, series.js_log_ns)
         series.q_d = _hold(base, keys, sp.position)
         series.qd_d = _hold(base, keys, sp.velocity)
@@ -271,6 +335,8 @@ def load_run(bag, joints=None, progress=None) -> RunSeries:
         notes.append('no controller_state: the reference is the setpoint topic, held between messages')
     else:
         notes.append('neither controller_state nor setpoint: no reference, no tracking figures')
+    if POSE_SETPOINT in by:
+        series.pose_setpoint = pose_table(by[POSE_SETPOINT], stamp)
     for attr in ('q_d', 'qd_d', 'tau_cmd'):
         if getattr(series, attr) is None:
             setattr(series, attr, np.full((N, n), np.nan))

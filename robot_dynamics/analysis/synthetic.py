@@ -8,7 +8,8 @@ record), and :func:`robot_dynamics.analysis.analyze_bag` reads it the same way.
 * ``controller_state`` (if ``q_d`` is given): same stamp as the state it answers, q_d, q̇_d, τ_cmd;
 * ``controller_terms`` (if ``terms``): names ``<term>/<joint>``, effort = the term's value;
 * ``effort_commands`` (if ``tau_cmd``): Float64MultiArray of τ_cmd, received with controller_state;
-* ``setpoint`` (optional): its own stamps, q and q̇.
+* ``setpoint`` (optional): its own stamps, q and q̇;
+* ``pose_setpoint`` (optional): PoseStamped, its own stamps, frame_id, position and quaternion.
 
 Times in ns. ``log_ns`` (receive times) default to the stamps. Pure: the messages are encoded from the
 installed ``.msg`` definitions (:meth:`robot_dynamics.bag.batch.MessageBatch.of`), without rclpy.
@@ -41,10 +42,34 @@ def _joint_state_rows(joints, stamp_ns, position, velocity, effort, names=None):
     return batch.rows(len(stamp_ns), **vals)
 
 
+def _pose_stream(pose):
+    """('/pose_setpoint', type, log times, rows, None) of PoseStamped messages: one batch per frame_id
+    (the strings are a batch template's), the rows in message order."""
+    stamp = np.asarray(pose['stamp_ns'], np.int64)
+    M = stamp.size
+    position = np.asarray(pose['position'], float).reshape(M, 3)
+    orientation = np.asarray(pose['orientation'], float).reshape(M, 4)
+    frames = pose.get('frame_id', '')
+    frames = [frames] * M if isinstance(frames, str) else list(frames)
+    rows = [None] * M
+    for frame in dict.fromkeys(frames):
+        k = np.array([i for i, f in enumerate(frames) if f == frame])
+        batch = MessageBatch.of('geometry_msgs/msg/PoseStamped', header={'frame_id': frame})
+        vals = stamp_fields(stamp[k])
+        for a, col in zip('xyz', position[k].T):
+            vals[f'pose__position__{a}'] = col
+        for a, col in zip('xyzw', orientation[k].T):
+            vals[f'pose__orientation__{a}'] = col
+        for i, r in zip(k.tolist(), batch.rows(k.size, **vals)):
+            rows[i] = r
+    return ('/pose_setpoint', 'geometry_msgs/msg/PoseStamped',
+            np.asarray(pose.get('log_ns', stamp), np.int64), rows, None)
+
+
 def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, q_d=None, qd_d=None,
                   tau_cmd=None, cs_log_ns=None, terms=None, effort_commands=True, setpoint=None,
                   model=None, model_joints=(), compression='zstd', chunk_size=1 << 20, overwrite=False,
-                  pub_ns=None, cs_pub_ns=None, joint_reference=True):
+                  pub_ns=None, cs_pub_ns=None, joint_reference=True, pose_setpoint=None):
     """Write the run; returns :class:`robot_dynamics.bag.writer.WrittenBag`.
 
     Args:
@@ -58,6 +83,8 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
             only, ``position`` and ``velocity`` empty (q_d then only says which states were answered).
         terms: {term: (N, n)} for controller_terms.
         setpoint: {'stamp_ns', 'q', 'qd', 'log_ns'} arrays of a setpoint topic.
+        pose_setpoint: {'stamp_ns', 'position' (M, 3), 'orientation' (M, 4: x, y, z, w),
+            'frame_id' (one string, or M of them; default ''), 'log_ns'} of a pose_setpoint topic.
         model, model_joints: stored in the ``robot_dynamics`` metadata record.
     """
     stamp_ns = np.asarray(stamp_ns, np.int64)
@@ -90,6 +117,8 @@ def write_run_bag(path, *, joints, stamp_ns, q, qd=None, tau=None, log_ns=None, 
         streams.append(('/setpoint', 'sensor_msgs/msg/JointState',
                         np.asarray(setpoint.get('log_ns', sp_stamp), np.int64),
                         _joint_state_rows(joints, sp_stamp, setpoint['q'], setpoint.get('qd'), None), None))
+    if pose_setpoint is not None:
+        streams.append(_pose_stream(pose_setpoint))
     with BagWriter(path, compression=compression, chunk_size=chunk_size, overwrite=overwrite) as w:
         for topic, typ, _lt, _rows, _pt in streams:
             w.add_topic(topic, typ, qos_profiles=[RELIABLE])
