@@ -3,6 +3,10 @@ r"""``analyze_bag(path, model=None, out_dir=None) -> Summary``: the figures of a
 What is computed (per joint and overall; formulas in :mod:`robot_dynamics.analysis.metrics`):
 
 * tracking error e = q_d − q (RMS, max, final), with q_d from ``controller_state`` (else ``setpoint``);
+* task-space tracking (with ``pose_setpoint`` and a model): the tool pose error
+  e_x = [p_d − p; log(R_d Rᵀ)] of the controller (:func:`robot_dynamics.control.cartesian.pose_error`)
+  at every state, T = the model's pose of the tool frame at q, T_d = the pose setpoint in force;
+  RMS, max and final of ‖p_d − p‖ (m) and of the rotation angle ‖log(R_d Rᵀ)‖ (rad);
 * step responses where the reference jumps (rise time 10–90 %, overshoot, 2 % settling time);
 * torque peak and RMS, applied (``joint_states.effort``) and commanded (``controller_state.effort``);
   saturation share (the controller's ``saturation`` term non-zero; without terms: |τ| at the
@@ -35,7 +39,7 @@ import numpy as np
 
 from robot_dynamics.analysis import metrics
 from robot_dynamics.analysis.report import write_report
-from robot_dynamics.analysis.run import RunSeries, load_run
+from robot_dynamics.analysis.run import RunSeries, held_index, load_run
 from robot_dynamics.analysis.summary import Summary, clean
 
 DEFAULT_STEP_THRESHOLD = 0.01     # rad (m) per sample
@@ -122,10 +126,109 @@ def effort_lag(series: RunSeries, max_lag: int = MAX_EFFORT_LAG):
     return best if best else (None, None)
 
 
+def _quoted(names) -> str:
+    return ', '.join(f'"{n}"' for n in names)
+
+
+def pose_targets(series: RunSeries, model):
+    """((M, 4, 4) the pose_setpoint messages as base-frame poses, NaN where refused; (M,) bool
+    kept; notes). A pose is taken as the controller's ``on_pose`` takes it: its frame_id ``''`` or a
+    frame fixed to the base (converted into the base frame with the model), a finite position and a
+    quaternion of norm within QUATERNION_TOLERANCE of 1 (normalised); the others are refused (the
+    controller keeps the pose it had)."""
+    import pinocchio as pin
+
+    from robot_dynamics.control.controller import QUATERNION_TOLERANCE, base_frames
+    p = series.pose_setpoint
+    M = len(p.frame_id)
+    _axes, placements = base_frames(model)
+    T_msg = np.full((M, 4, 4), np.nan)
+    keep = np.zeros(M, bool)
+    unknown, bad, converted = {}, 0, {}
+    for i, frame in enumerate(p.frame_id):
+        T_frame = placements.get(frame)
+        if T_frame is None:
+            unknown[frame] = unknown.get(frame, 0) + 1
+            continue
+        pos, quat = p.position[i], p.orientation[i]
+        norm = float(np.sqrt(quat @ quat))
+        if not (np.isfinite(pos).all() and np.isfinite(quat).all()) or abs(norm - 1.0) > QUATERNION_TOLERANCE:
+            bad += 1
+            continue
+        x, y, z, w = (quat / norm).tolist()
+        T = np.eye(4)
+        T[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        T[:3, 3] = pos
+        if T_frame is not True:
+            T = T_frame @ T
+            converted[frame] = converted.get(frame, 0) + 1
+        T_msg[i] = T
+        keep[i] = True
+    notes = []
+    if unknown:
+        notes.append(f'{sum(unknown.values())} pose_setpoint message(s) in frame(s) {_quoted(sorted(unknown))}, '
+                     f'not the base frame or a frame fixed to it in {model.name}: skipped (the controller '
+                     f'refuses them and keeps the pose it had)')
+    if bad:
+        notes.append(f'{bad} pose_setpoint message(s) with a non-finite value or a quaternion of norm not 1 '
+                     f'(within {QUATERNION_TOLERANCE:g}): skipped (the controller refuses them)')
+    if converted:
+        notes.append(f'{sum(converted.values())} pose_setpoint message(s) in frame(s) '
+                     f'{_quoted(sorted(converted))} (fixed to the base): converted into the base frame')
+    return T_msg, keep, notes
+
+
+def task_tracking(series: RunSeries, model, tool_frame=None):
+    """(figures or None, (N, 6) pose error e_x = [p_d − p; log(R_d Rᵀ)] (NaN where no pose is in
+    force) or None, notes) of the tool frame (``tool_frame``, default the model's) against the
+    pose_setpoint in force at each state."""
+    from robot_dynamics.control.cartesian import pose_error
+    from robot_dynamics.exceptions import UnknownLink
+    p = series.pose_setpoint
+    if model is not None:
+        frame = tool_frame or model.tool_frame
+        try:
+            model.frame_id(frame)
+        except UnknownLink:
+            raise UnknownLink(f'tool frame (--tool-frame) {frame!r} is not a frame of the model {model.name}; '
+                              f'its frames: {", ".join(model.frame_names)}') from None
+    if p is None:
+        return None, None, []
+    if model is None:
+        return None, None, [f'pose_setpoint recorded ({len(p.frame_id)} messages) but no model (pass --model, '
+                            f'or record with --model): no task-space tracking figures']
+    T_msg, keep, notes = pose_targets(series, model)
+    idx = held_index(series, keep)
+    where = {j: i for i, j in enumerate(series.joints)}
+    q = series.q[:, [where[j] for j in model.joint_names]]
+    rows = np.flatnonzero((idx >= 0) & np.isfinite(q).all(axis=1))
+    N = series.t.size
+    err = np.full((N, 6), np.nan)
+    for k in rows.tolist():
+        err[k] = pose_error(T_msg[idx[k]], model.link_pose(q[k], frame))
+    before = int((idx < 0).sum())
+    if before:
+        notes.append(f'{before} of {N} states have no pose_setpoint in force (before the first one): no task '
+                     f'error there')
+    if rows.size == 0:
+        notes.append('no state has a pose_setpoint in force: no task-space tracking figures')
+        return None, None, notes
+    pos = np.linalg.norm(err[rows, :3], axis=1)
+    ang = np.linalg.norm(err[rows, 3:], axis=1)
+    fig = {'reference': p.source, 'tool_frame': frame, 'messages': len(p.frame_id),
+           'messages_used': int(keep.sum()), 'samples': int(rows.size),
+           'position_rms_m': float(np.sqrt(np.mean(pos ** 2))), 'position_max_m': float(pos.max()),
+           'position_final_m': float(pos[-1]),
+           'orientation_rms_rad': float(np.sqrt(np.mean(ang ** 2))), 'orientation_max_rad': float(ang.max()),
+           'orientation_final_rad': float(ang[-1])}
+    return fig, err, notes
+
+
 def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
-                qdd_window=DEFAULT_QDD_WINDOW, effort_lag_samples=None, stage=None):
+                qdd_window=DEFAULT_QDD_WINDOW, effort_lag_samples=None, stage=None, tool_frame=None):
     """(figures, derived arrays) of an aligned run; ``model`` (RobotModel or None) for the
-    residual and the effort limits; ``stage``: an optional callable(message) told of the residual."""
+    residual, the effort limits and the task-space error (of ``tool_frame``, default the model's);
+    ``stage``: an optional callable(message) told of the residual."""
     J = series.joints
     t = series.t
     notes = list(series.notes)
@@ -150,6 +253,10 @@ def analyze_run(series: RunSeries, model=None, *, step_threshold=DEFAULT_STEP_TH
     else:
         fig['tracking'] = None
         fig['steps'] = []
+    fig['task_tracking'], task_err, task_notes = task_tracking(series, model, tool_frame)
+    notes += task_notes
+    if task_err is not None:
+        derived['task_error'] = task_err
     # torques
     applied = metrics.torque_stats(series.tau)
     commanded = metrics.torque_stats(series.tau_cmd)
@@ -339,7 +446,7 @@ def model_residual(series: RunSeries, model, *, qdd_window=DEFAULT_QDD_WINDOW, l
 
 def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_THRESHOLD,
                 qdd_window=DEFAULT_QDD_WINDOW, effort_lag=None, plots=True, csv_rows=20000,
-                progress=None, label=None, stage=None) -> Summary:
+                progress=None, label=None, stage=None, tool_frame=None) -> Summary:
     """Analyse a bag folder or .mcap file; write the report to ``out_dir`` if given.
 
     Args:
@@ -353,6 +460,8 @@ def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_T
         progress: callback(done, total) while reading.
         stage: callable(message), called as each phase starts (read, figures, residual, plots,
             report); the command line prints these on stderr.
+        tool_frame: the frame whose pose the task-space figures compare with ``pose_setpoint``
+            (default: the model's tool frame; the torque_controller's ``tool_frame`` parameter).
     Raises:
         NotABagError, MissingTopicsError, BagError: naming what was found and what is missing.
     """
@@ -372,7 +481,7 @@ def analyze_bag(path, model=None, out_dir=None, *, step_threshold=DEFAULT_STEP_T
     t1 = time.perf_counter()
     say(f'figures: {series.t.size} states of {len(series.joints)} joint(s)')
     fig, derived = analyze_run(series, m, step_threshold=step_threshold, qdd_window=qdd_window,
-                               effort_lag_samples=effort_lag, stage=say)
+                               effort_lag_samples=effort_lag, stage=say, tool_frame=tool_frame)
     timing['metrics_s'] = time.perf_counter() - t1
     if not bag_info['closed']:
         fig['notes'].insert(0, 'the bag was not closed: ' + '; '.join(bag_info['problems']))

@@ -50,6 +50,8 @@ def compare_reports(runs, out_dir, labels=None, plots=True, stage=None) -> Path:
         ('tracking RMS [rad]', lambda f: g(f, 'tracking', 'overall_rms'), 1),
         ('tracking max [rad]', lambda f: g(f, 'tracking', 'overall_max'), 1),
         ('final error [rad]', lambda f: g(f, 'tracking', 'overall_final'), 1),
+        ('task position error RMS [m]', lambda f: g(f, 'task_tracking', 'position_rms_m'), 1),
+        ('task orientation error RMS [rad]', lambda f: g(f, 'task_tracking', 'orientation_rms_rad'), 1),
         ('torque peak [N m]', lambda f: max([v for v in (g(f, 'torque', 'applied', 'peak') or g(f, 'torque', 'commanded', 'peak') or {}).values() if v is not None], default=None), 1),
         ('saturated [% of samples]', lambda f: g(f, 'saturation', 'any'), 100),
         ('latency p50 [ms]', lambda f: g(f, 'latency', 'p50_ms'), 1),

@@ -95,6 +95,21 @@ def write_plots(summary, out_dir, stage=None) -> list:
         ax.legend(fontsize=8, ncol=min(4, len(J)))
         ax.grid(alpha=0.3)
         paths.append(_save(fig, out / 'errors.png'))
+    if d.get('task_error') is not None:
+        e = d['task_error'][::k]
+        fig, axes = _grid(plt, 2, f'task-space error of {summary.figures["task_tracking"]["tool_frame"]} '
+                                  f'against the pose setpoint', height=2.2)
+        for ax, part, label in ((axes[0], e[:, :3], '|p_d - p| [m]'), (axes[1], e[:, 3:], '|log(R_d R^T)| [rad]')):
+            norm = np.linalg.norm(part, axis=1)
+            ax.plot(t, norm, lw=0.9, color='tab:red')
+            floor = log_floor(norm)
+            if floor is not None:
+                ax.set_yscale('log')
+                ax.set_ylim(bottom=floor / 2)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel('t [s]')
+        paths.append(_save(fig, out / 'task_errors.png'))
     # the applied torque, and on its own scale (right) what the plant did not apply of the command:
     # the two torques overlap to the width of a line in a healthy run, their difference does not
     lag = d.get('effort_lag', 0) or 0

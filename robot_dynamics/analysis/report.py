@@ -43,6 +43,10 @@ def write_csv(summary: Summary, path, max_rows=20000) -> int:
         for i, j in enumerate(jn):
             cols.append(arr[::k, i])
             names.append(f'{label}_{j}')
+    if d.get('task_error') is not None:
+        e = d['task_error'][::k]
+        cols += [np.linalg.norm(e[:, :3], axis=1), np.linalg.norm(e[:, 3:], axis=1)]
+        names += ['task_position_error_m', 'task_orientation_error_rad']
     if d.get('latency_s') is not None:
         cols.append(d['latency_s'][::k] * 1e3)
         names.append('latency_ms')
@@ -89,6 +93,17 @@ def write_report(summary: Summary, out_dir, plots=True, csv_rows=20000, stage=No
                             for s in f['steps'][:MAX_STEP_ROWS]])
         if len(f['steps']) > MAX_STEP_ROWS:
             lines += ['', f'({len(f["steps"]) - MAX_STEP_ROWS} more in summary.json)']
+    tt = f.get('task_tracking')
+    if tt:
+        lines += ['', '## Task-space tracking', '',
+                  f'Tool frame `{tt["tool_frame"]}` against the pose setpoint in force ({tt["reference"]}; '
+                  f'{tt["messages_used"]} of {tt["messages"]} messages used), at {tt["samples"]} states: '
+                  f'e_x = [p_d − p; log(R_d Rᵀ)], the error of the cartesian_impedance law.', '']
+        lines += md_table(['', 'RMS', 'max', 'final'],
+                           [['position ‖p_d − p‖ [m]', fmt(tt['position_rms_m']), fmt(tt['position_max_m']),
+                             fmt(tt['position_final_m'])],
+                            ['orientation angle ‖log(R_d Rᵀ)‖ [rad]', fmt(tt['orientation_rms_rad']),
+                             fmt(tt['orientation_max_rad']), fmt(tt['orientation_final_rad'])]])
     lat = f.get('latency')
     if lat:
         lines += ['', '## Controller latency', '', f'{lat["method"]}; {lat["count"]} answers.', '']

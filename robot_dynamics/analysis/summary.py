@@ -91,6 +91,13 @@ def headline_rows(f) -> list:
         rows.append(('tracking RMS [rad]', fmt(tr['overall_rms']), per(tr['rms'])))
         rows.append(('tracking max [rad]', fmt(tr['overall_max']), per(tr['max'])))
         rows.append(('final error [rad]', fmt(tr['overall_final']), per(tr['final'])))
+    tt = f.get('task_tracking')
+    if tt:
+        for key, what, unit in (('position', 'task position error', 'm'),
+                                ('orientation', 'task orientation error', 'rad')):
+            rows.append((f'{what} RMS / max / final [{unit}]',
+                         f"{fmt(tt[f'{key}_rms_{unit}'])} / {fmt(tt[f'{key}_max_{unit}'])} / "
+                         f"{fmt(tt[f'{key}_final_{unit}'])}", [''] * len(J)))
     tq = f.get('torque', {})
     src = 'applied' if tq.get('applied', {}).get('samples') else 'commanded'
     if tq.get(src, {}).get('samples'):

@@ -51,7 +51,7 @@ def _parser():
                     'residual. Prints the headline table; with -o writes report.md, summary.json, series.csv '
                     'and PNG plots.',
         epilog='Topics used: joint_states (needed), controller_state, controller_terms, setpoint, '
-               'effort_commands.\nThe model (for the residual and effort limits): --model, else the one '
+               'effort_commands, pose_setpoint.\nThe model (for the residual and effort limits): --model, else the one '
                'the recorder stored (robot-dynamics record --model).')
     p.add_argument('bags', nargs='+', metavar='BAG', help='bag folder(s) or .mcap file(s)')
     p.add_argument('--model', help='robot model (bundled name, DH YAML, URDF path); default: stored in the bag')
@@ -59,6 +59,9 @@ def _parser():
     p.add_argument('-o', '--output', metavar='DIR', help='report folder (several bags: one sub-folder each)')
     p.add_argument('--compare', action='store_true', help='several bags: also write comparison.md into DIR')
     p.add_argument('--labels', nargs='+', help='names of the runs in the comparison')
+    p.add_argument('--tool-frame', metavar='FRAME',
+                   help="the frame whose pose is compared with pose_setpoint (default: the model's tool frame, "
+                        "as the torque_controller's tool_frame parameter)")
     p.add_argument('--step-threshold', type=float, default=0.01, metavar='RAD',
                    help='a reference jump of at least this in one sample is a step (default 0.01)')
     p.add_argument('--qdd-window', type=int, default=11, metavar='N',
@@ -112,7 +115,7 @@ def main(argv=None) -> int:
         try:
             s = analyze_bag(bag, model=model, out_dir=out, step_threshold=args.step_threshold,
                             qdd_window=args.qdd_window, effort_lag=args.effort_lag, plots=not args.no_plots,
-                            csv_rows=args.csv_rows, label=label, stage=stage,
+                            csv_rows=args.csv_rows, label=label, stage=stage, tool_frame=args.tool_frame,
                             progress=None if args.quiet else ProgressBar(f'reading {Path(bag).name}'))
         except (RobotDynamicsError, ValueError) as exc:
             return runtime_error(prog, exc)
