@@ -47,8 +47,10 @@ from robot_dynamics.ros.spin import spin, with_message_info
 from robot_dynamics.ros.topics import qos_for
 
 NAME = 'mcap_recorder'
+# pose_setpoint: the reference of a cartesian_impedance run (analyze's task-space figures); a
+# joint-space run has no publisher of it (the close line then says "never published: /pose_setpoint")
 DEFAULT_TOPICS = [topics_mod.JOINT_STATES, topics_mod.SETPOINT, topics_mod.EFFORT_COMMANDS,
-                  topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS]
+                  topics_mod.CONTROLLER_STATE, topics_mod.CONTROLLER_TERMS, topics_mod.POSE_SETPOINT]
 HIDDEN = {'/rosout', '/parameter_events'}
 METADATA_RECORD = 'robot_dynamics'
 WRITER_POLL = 0.005   # s the writer thread sleeps when its queue is empty
