@@ -97,8 +97,8 @@ def write_plots(summary, out_dir, stage=None) -> list:
         paths.append(_save(fig, out / 'errors.png'))
     if d.get('task_error') is not None:
         e = d['task_error'][::k]
-        fig, axes = _grid(plt, 2, f'task-space error of {summary.figures["task_tracking"]["tool_frame"]} '
-                                  f'against the pose setpoint', height=2.2)
+        frame = summary.figures['task_tracking']['tool_frame']
+        fig, axes = _grid(plt, 2, f"task-space error of the tool frame '{frame}' against pose_setpoint", height=2.2)
         for ax, part, label in ((axes[0], e[:, :3], '|p_d - p| [m]'), (axes[1], e[:, 3:], '|log(R_d R^T)| [rad]')):
             norm = np.linalg.norm(part, axis=1)
             ax.plot(t, norm, lw=0.9, color='tab:red')

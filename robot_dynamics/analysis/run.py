@@ -57,8 +57,8 @@ class JointTable:
 class PoseTable:
     """The messages of a PoseStamped topic in message order: stamps and receive times (ns),
     ``frame_id`` per message, position (M, 3) and orientation quaternion (M, 4: x, y, z, w);
-    ``same_clock``: the stamps run on the states' clock (then a pose is held by stamp, else by
-    receive time)."""
+    ``same_clock``: the stamps run on the states' clock and none is zero (unstamped) (then a pose
+    is held by stamp, else by receive time)."""
 
     stamp_ns: np.ndarray
     log_ns: np.ndarray
@@ -215,7 +215,10 @@ def pose_table(cols, base_stamps) -> PoseTable:
     else:
         position, orientation = np.zeros((0, 3)), np.zeros((0, 4))
     frames = [f or '' for f in cols.strings('header.frame_id')]
-    return PoseTable(stamps, cols.log_time, frames, position, orientation, _same_clock(stamps, base_stamps))
+    # a zero stamp is an unstamped pose (`ros2 topic pub`, a probe): the controller takes a pose when
+    # it receives it, and a zero would sit at the start of a simulated-time run's clock
+    same = _same_clock(stamps, base_stamps) and bool((stamps != 0).all())
+    return PoseTable(stamps, cols.log_time, frames, position, orientation, same)
 
 
 def held_index(series: RunSeries, keep=None) -> np.ndarray:

@@ -48,10 +48,11 @@ def poses(model, q, rows, **kw):
     return np.array(pos), np.array(quat)
 
 
-def cartesian_bag(path_, model, stamp, q, pose_setpoint, with_model=True):
+def cartesian_bag(path_, model, stamp, q, pose_setpoint, with_model=True, log_ns=None):
     tau = np.ones_like(q)
+    log = stamp if log_ns is None else log_ns
     write_run_bag(path_, joints=list(model.joint_names), stamp_ns=stamp, q=q, qd=np.zeros_like(q), tau=tau,
-                  q_d=q, tau_cmd=tau, cs_log_ns=stamp + 200_000, joint_reference=False,
+                  log_ns=log_ns, q_d=q, tau_cmd=tau, cs_log_ns=log + 200_000, joint_reference=False,
                   pose_setpoint=pose_setpoint, model='ur5e' if with_model else None,
                   model_joints=model.joint_names if with_model else ())
 
@@ -72,14 +73,19 @@ def test_a_pose_offset_by_1_cm_and_0_05_rad_at_every_state_gives_exactly_those_e
         assert tt[f'orientation_{key}_rad'] == pytest.approx(ANGLE, abs=1e-9)
 
 
-@pytest.mark.parametrize('clock', ['stamp', 'receive time'])
+@pytest.mark.parametrize('clock', ['stamp', 'receive time', 'unstamped'])
 def test_a_pose_is_held_between_messages_by_stamp_or_by_receive_time(tmp_path, ur5e, clock):
     """The arm stands still; pose A (1 cm off, no rotation) from state 100, pose B (3 cm off, turned
     0.1 rad) from state 300 of 500. States 0..99 have no pose (note); the figures over 400 states:
     position RMS sqrt((200 (0.01)^2 + 200 (0.03)^2) / 400), orientation RMS 0.1 / sqrt(2).
-    With simulated-time pose stamps (not the states' clock) the receive times place them."""
+    With pose stamps on another clock the receive times place them; also with zero stamps (a pose
+    published unstamped) in a simulated-time run whose states start at stamp 0 (by stamp, both
+    poses would be in force from the first state, B over A)."""
     N = 500
     stamp = EPOCH + np.arange(N) * DT_NS
+    log = None
+    if clock == 'unstamped':
+        stamp, log = np.arange(N) * DT_NS, EPOCH + np.arange(N) * DT_NS + 50_000
     q = np.tile(path(ur5e, 1)[1], (N, 1))
     T = ur5e.link_pose(q[0])
     A = offset_pose(T, offset=np.array([0.01, 0.0, 0.0]), angle=0.0)
@@ -88,10 +94,12 @@ def test_a_pose_is_held_between_messages_by_stamp_or_by_receive_time(tmp_path, u
     sp = {'stamp_ns': stamp[at], 'position': [A[0], B[0]], 'orientation': [A[1], B[1]]}
     if clock == 'receive time':
         sp = {**sp, 'stamp_ns': np.array([5, 7]) * 10**9, 'log_ns': stamp[at] - 10_000}
-    cartesian_bag(tmp_path / 'held', ur5e, stamp, q, sp)
+    elif clock == 'unstamped':
+        sp = {**sp, 'stamp_ns': np.zeros(2, np.int64), 'log_ns': log[at] - 10_000}
+    cartesian_bag(tmp_path / 'held', ur5e, stamp, q, sp, log_ns=log)
     f = analyze_bag(tmp_path / 'held').figures
     tt = f['task_tracking']
-    assert tt['reference'] == f'pose_setpoint (by {clock})'
+    assert tt['reference'] == f'pose_setpoint (by {"stamp" if clock == "stamp" else "receive time"})'
     assert tt['samples'] == 400 and tt['messages_used'] == 2
     assert tt['position_rms_m'] == pytest.approx(math.sqrt((0.01**2 + 0.03**2) / 2), abs=1e-12)
     assert tt['position_max_m'] == pytest.approx(0.03, abs=1e-12)
