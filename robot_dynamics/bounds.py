@@ -42,6 +42,7 @@ POSITION_BOUND = 1e6     # rad or m
 VELOCITY_BOUND = 1e6     # rad/s or m/s
 EFFORT_BOUND = 1e9       # N m or N: joint efforts, feed-forward torques, commands, wrenches
 ACCELERATION_BOUND = 1e9     # rad/s^2 or m/s^2: JointTrajectory point accelerations
+QUATERNION_TOLERANCE = 0.1   # pose quaternions: |‖q‖ − 1| up to this is normalised; beyond (zero included): refused
 
 UNITS = {'position': 'rad or m', 'velocity': 'rad/s or m/s', 'effort': 'N m or N', 'wrench': 'N or N m',
          'data': 'N m or N', 'acceleration': 'rad/s^2 or m/s^2'}

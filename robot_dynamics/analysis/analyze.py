@@ -4,7 +4,7 @@ What is computed (per joint and overall; formulas in :mod:`robot_dynamics.analys
 
 * tracking error e = q_d − q (RMS, max, final), with q_d from ``controller_state`` (else ``setpoint``);
 * task-space tracking (with ``pose_setpoint`` and a model): the tool pose error
-  e_x = [p_d − p; log(R_d Rᵀ)] of the controller (:func:`robot_dynamics.control.cartesian.pose_error`)
+  e_x = [p_d − p; log(R_d Rᵀ)] of the controller (:func:`robot_dynamics.model.poses.pose_error`)
   at every state, T = the model's pose of the tool frame at q, T_d = the pose setpoint in force;
   RMS, max and final of ‖p_d − p‖ (m) and of the rotation angle ‖log(R_d Rᵀ)‖ (rad);
 * step responses where the reference jumps (rise time 10–90 %, overshoot, 2 % settling time);
@@ -138,7 +138,8 @@ def pose_targets(series: RunSeries, model):
     controller keeps the pose it had)."""
     import pinocchio as pin
 
-    from robot_dynamics.control.controller import QUATERNION_TOLERANCE, base_frames
+    from robot_dynamics.bounds import QUATERNION_TOLERANCE
+    from robot_dynamics.model.poses import base_frames
     p = series.pose_setpoint
     M = len(p.frame_id)
     _axes, placements = base_frames(model)
@@ -182,8 +183,8 @@ def task_tracking(series: RunSeries, model, tool_frame=None):
     """(figures or None, (N, 6) pose error e_x = [p_d − p; log(R_d Rᵀ)] (NaN where no pose is in
     force) or None, notes) of the tool frame (``tool_frame``, default the model's) against the
     pose_setpoint in force at each state."""
-    from robot_dynamics.control.cartesian import pose_error
     from robot_dynamics.exceptions import UnknownLink
+    from robot_dynamics.model.poses import pose_error
     p = series.pose_setpoint
     if model is not None:
         frame = tool_frame or model.tool_frame

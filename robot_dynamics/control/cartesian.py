@@ -55,10 +55,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
 from robot_dynamics.control.base import FEEDBACK, GRAVITY, ControlLaw
 from robot_dynamics.control.gains import ControlConfigError, EffortLimits, Gains
+from robot_dynamics.model.poses import orientation_error, pose_error  # noqa: F401 (orientation_error: exported here too)
 
 # N/m ×3, N m/rad ×3. The fastest task-space rate is 2ζω, ω = √(K/Λ): on the UR5e the wrist's
 # Λ ≈ 3e-4 kg m² gives 2ω = 394 1/s at 10 N m/rad (0.39 per 1 ms step, inside the package's 0.5
@@ -67,16 +67,6 @@ DEFAULT_STIFFNESS = (1000.0, 1000.0, 1000.0, 10.0, 10.0, 10.0)
 DEFAULT_DAMPING_RATIO = 1.0
 DEFAULT_NULLSPACE_STIFFNESS = 10.0                               # N m/rad
 SINGULAR_EPSILON = 1e-3      # the damped inverse of the (unit-free) J D⁻¹ Jᵀ damps below this eigenvalue
-
-
-def orientation_error(R_d, R) -> np.ndarray:
-    """The rotation vector (rad, base axes) of R_d Rᵀ: the rotation that takes R to R_d."""
-    return pin.log3(np.asarray(R_d, dtype=float) @ np.asarray(R, dtype=float).T)
-
-
-def pose_error(T_d, T) -> np.ndarray:
-    """e_x = [p_d − p; log(R_d Rᵀ)] (6,) of two 4 × 4 poses in the same frame."""
-    return np.concatenate([T_d[:3, 3] - T[:3, 3], orientation_error(T_d[:3, :3], T[:3, :3])])
 
 
 def damped_task_inertia(Lambda_inv, epsilon: float = SINGULAR_EPSILON) -> np.ndarray:

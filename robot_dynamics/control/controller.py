@@ -61,6 +61,7 @@ from robot_dynamics.bounds import (
     EFFORT_BOUND,
     NON_FINITE,
     POSITION_BOUND,
+    QUATERNION_TOLERANCE,
     VELOCITY_BOUND,
     detail,
     quote_names,
@@ -73,6 +74,7 @@ from robot_dynamics.control.laws import LAWS, TERMS, CartesianImpedance, Setpoin
 from robot_dynamics.control.reference import MODES as REFERENCE_MODES
 from robot_dynamics.control.reference import ReferenceAcceleration
 from robot_dynamics.exceptions import JointMismatch
+from robot_dynamics.model.poses import base_frames
 from robot_dynamics.trajectory.joint_trajectory import CAUSES as TRAJECTORY_CAUSES
 from robot_dynamics.trajectory.joint_trajectory import TrajectoryRejected, check_trajectory
 
@@ -81,7 +83,6 @@ WAITING, HOLDING, TRACKING, STOPPED = 'waiting_for_state', 'holding', 'tracking'
 WRENCH_CAUSES = ('non_finite', 'out_of_range', 'unknown_frame', 'malformed')
 POSE_CAUSES = ('non_finite', 'out_of_range', 'unknown_frame', 'bad_quaternion', 'malformed')
 TWIST_CAUSES = WRENCH_CAUSES
-QUATERNION_TOLERANCE = 0.1    # |‖q‖ − 1| up to this: normalised; beyond (zero included): refused
 CARTESIAN = CartesianImpedance.name
 
 # settings (the node's runtime parameters of the same names) and their defaults
@@ -756,22 +757,6 @@ class TorqueControllerCore:
         """Share of all commands so far with each joint saturated, (n,) in ``joints`` order."""
         total = max(self.counters['commands'], 1)
         return self.saturated_count[self.out_index] / total
-
-
-def base_frames(model):
-    """({frame name -> rotation into base axes (True: identity)}, {frame name -> 4 × 4 placement in
-    the base frame (True: identity)}) for every frame fixed to the base; '' means the base frame."""
-    import pinocchio as pin  # the model layer is Pinocchio; only needed for frame placements
-    frames, placements = {'': True}, {'': True}
-    data = model.model.createData()
-    pin.framesForwardKinematics(model.model, data, np.zeros(model.model.nq))
-    for k, f in enumerate(model.model.frames):
-        if f.parentJoint == 0:
-            T = data.oMf[k].homogeneous.copy()
-            R = T[:3, :3]
-            frames[f.name] = True if np.allclose(R, np.eye(3), atol=1e-15, rtol=0) else R
-            placements[f.name] = True if np.allclose(T, np.eye(4), atol=1e-15, rtol=0) else T
-    return frames, placements
 
 
 def _rotation(quat) -> np.ndarray:

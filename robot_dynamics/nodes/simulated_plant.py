@@ -46,9 +46,9 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robot_dynamics.bounds import EFFORT_BOUND, NON_FINITE, clip, detail, quote_names, verdict
-from robot_dynamics.control.controller import base_frames
 from robot_dynamics.exceptions import JointMismatch
 from robot_dynamics.loop_stats import LoopStats
+from robot_dynamics.model.poses import base_frames
 from robot_dynamics.ros import topics
 from robot_dynamics.ros.description import wait_for_robot_description
 from robot_dynamics.ros.node_main import run_node
