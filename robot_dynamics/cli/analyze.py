@@ -16,7 +16,8 @@ from robot_dynamics.cli.errors import ArgumentParser, runtime_error, usage_error
 class ProgressBar:
     """A progress bar on stderr for long reads (a line every 25 % when stderr is not a terminal)."""
 
-    def __init__(self, label, stream=sys.stderr, min_total=20 << 20):
+    def __init__(self, label, stream=None, min_total=20 << 20):
+        stream = stream if stream is not None else sys.stderr     # the stderr of the call, not of the import
         self.label, self.stream, self.min_total = label, stream, min_total
         self.tty = stream.isatty()
         self.last = -1

@@ -107,10 +107,10 @@ class BagPlayer(Node):
     by :func:`robot_dynamics.ros.spin.spin` in a thread while :meth:`play` publishes from the
     calling thread). ``overrides``: parameter values (the command line's options)."""
 
-    def __init__(self, overrides: dict | None = None, out=sys.stderr):
+    def __init__(self, overrides: dict | None = None, out=None):
         super().__init__(NAME, parameter_overrides=[Parameter(k, value=v) for k, v in (overrides or {}).items()])
         self.values = v = declare(self, SPECS)
-        self.out = out
+        self.out = out if out is not None else sys.stderr      # the stderr of the call, not of the import
         if not v['bag']:
             raise ParameterError('no bag given (robot-dynamics play BAG, or -p bag:=PATH)')
         self.bag = open_bag(v['bag'])

@@ -148,3 +148,13 @@ def test_report_tables_render_with_a_bar_in_a_header(report):
     rule = md.splitlines()[md.splitlines().index(head) + 1]
     assert len(cells) == rule.count('---') == 8, head
     assert r'p99 \|dev\| [ms]' in head
+
+
+def test_the_progress_bar_writes_to_the_stderr_of_the_call_not_of_the_import(capsys):
+    """An in-process caller that swaps sys.stderr (pytest's capsys does) gets the progress there:
+    the default stream was bound when the module was imported, the pattern that broke demo."""
+    from robot_dynamics.cli.analyze import ProgressBar
+    bar = ProgressBar('reading run_0.mcap', min_total=0)
+    bar(1, 4)
+    bar(4, 4)
+    assert 'reading run_0.mcap' in capsys.readouterr().err
