@@ -202,8 +202,12 @@ def _hold(base_keys, keys, values):
 
 
 def _same_clock(stamps, base_stamps) -> bool:
-    """Whether ``stamps`` run on the clock of ``base_stamps`` (sorted): their ranges overlap."""
-    return bool(stamps.size and stamps.min() <= base_stamps[-1] and stamps.max() >= base_stamps[0])
+    """Whether ``stamps`` run on the clock of ``base_stamps`` (sorted): their ranges overlap, and
+    none is zero. A zero stamp is an unstamped message (``ros2 topic pub``, a probe): the controller
+    takes it when it receives it, and a zero would sit at the start of a simulated-time run's
+    clock (every such message in force from the first state, the last one over the first)."""
+    return bool(stamps.size and stamps.min() <= base_stamps[-1] and stamps.max() >= base_stamps[0]
+                and (stamps != 0).all())
 
 
 def pose_table(cols, base_stamps) -> PoseTable:
@@ -215,10 +219,7 @@ def pose_table(cols, base_stamps) -> PoseTable:
     else:
         position, orientation = np.zeros((0, 3)), np.zeros((0, 4))
     frames = [f or '' for f in cols.strings('header.frame_id')]
-    # a zero stamp is an unstamped pose (`ros2 topic pub`, a probe): the controller takes a pose when
-    # it receives it, and a zero would sit at the start of a simulated-time run's clock
-    same = _same_clock(stamps, base_stamps) and bool((stamps != 0).all())
-    return PoseTable(stamps, cols.log_time, frames, position, orientation, same)
+    return PoseTable(stamps, cols.log_time, frames, position, orientation, _same_clock(stamps, base_stamps))
 
 
 def held_index(series: RunSeries, keep=None) -> np.ndarray:

@@ -276,3 +276,25 @@ def test_messages_for_bags_that_cannot_be_analysed(tmp_path, capsys):
     assert 0 < s.figures['samples'] < N
     assert s.figures['notes'][0].startswith('the bag was not closed')
     assert not s.figures['bag']['closed'] and src.exists()
+
+
+@pytest.mark.parametrize('stamped', [True, False])
+def test_the_setpoint_reference_is_held_by_stamp_or_for_unstamped_ones_by_receive_time(tmp_path, stamped):
+    """No controller_state: the setpoint topic is the reference. Simulated-time states from stamp 0;
+    setpoints q_d = 0.1 then 0.3 from t = 0.1 s and 0.3 s, stamped on that clock or unstamped (0)
+    and received then. An unstamped setpoint used to count as "on the states' clock" (a zero lies
+    in its range), putting the last one in force from the first state (RMS 0.3)."""
+    N = 500
+    stamp = np.arange(N) * DT_NS
+    js_log = EPOCH + stamp
+    q = np.zeros((N, 2))
+    t_sp = np.array([100, 300]) * DT_NS
+    write_run_bag(tmp_path / 'sp', joints=JOINTS, stamp_ns=stamp, q=q, qd=q, tau=q, log_ns=js_log,
+                  setpoint={'stamp_ns': t_sp if stamped else np.zeros(2, np.int64), 'log_ns': EPOCH + t_sp,
+                            'q': np.array([[0.1, 0.0], [0.3, 0.0]])})
+    f = analyze_bag(tmp_path / 'sp').figures
+    assert f['reference'] == ('setpoint (by stamp)' if stamped else 'setpoint (by receive time)')
+    tr = f['tracking']
+    assert tr['samples'] == 400
+    assert tr['rms']['joint1'] == pytest.approx(math.sqrt((200 * 0.1 ** 2 + 200 * 0.3 ** 2) / 400), rel=1e-12)
+    assert tr['max']['joint1'] == pytest.approx(0.3) and tr['rms']['joint2'] == 0.0
