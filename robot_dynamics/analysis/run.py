@@ -11,7 +11,8 @@ Onto that base:
   by **equal stamp**: their stamp is the stamp of the state they answer (the first answer counts
   if there are several); a state without an answer is NaN;
 * without ``controller_state``, the reference comes from ``setpoint`` held from one message to the
-  next (by stamp when the setpoint stamps run on the same clock as the states, else by receive time);
+  next (by stamp when the setpoint stamps run on the same clock as the states and none is zero,
+  else by receive time: an unstamped message counts from its receipt);
 * ``effort_commands`` (Float64MultiArray, no stamp) only for its receive times (command rate);
 * ``pose_setpoint`` (PoseStamped, the tool pose ``cartesian_impedance`` tracks) as its messages
   (:class:`PoseTable`); which one is in force at each state (held from one message to the next,
