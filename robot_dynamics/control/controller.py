@@ -427,14 +427,11 @@ class TorqueControllerCore:
             qd = self._zero
         qd_received = qd
         clamped = []
-        outside = (q < self.lower) | (q > self.upper)
-        if outside.any():
+        q, outside = self._clamp_to_limits(q)
+        if outside is not None:
             c['setpoint.clamped'] += 1
             clamped = [self.model.joint_names[i] for i in np.flatnonzero(outside)]
-            q = np.minimum(np.maximum(q, self.lower), self.upper)
             qd = np.where(outside, 0.0, qd)
-        else:
-            outside = None
         last = self._last_state_stamp
         if (self.hold_ahead_ns and stamp_ns and last is not None
                 and 0 < stamp_ns - last <= self.hold_ahead_ns):
@@ -510,10 +507,9 @@ class TorqueControllerCore:
         traj = self._trajectory
         if traj is not None:
             qs, qds, qdds = traj.sample(t_ns)
-            outside = (qs < self.lower) | (qs > self.upper)
-            if outside.any():         # the spline between points within the limits overshoots them
+            qs, outside = self._clamp_to_limits(qs)
+            if outside is not None:   # the spline between points within the limits overshoots them
                 self.counters['joint_trajectory.clamped'] += 1
-                qs = np.minimum(np.maximum(qs, self.lower), self.upper)
                 qds, qdds = np.where(outside, 0.0, qds), np.where(outside, 0.0, qdds)
             self._setpoint = Setpoint(qs, qds, qdds, None)
             self._setpoint_ns = now_ns
@@ -683,6 +679,14 @@ class TorqueControllerCore:
         if not said:
             return event
         return '; '.join(([event] if event else []) + said)
+
+    def _clamp_to_limits(self, q):
+        """(q clamped to the joint limits, the mask of the joints that were outside them, or None
+        when none was): the one rule for setpoints and trajectory samples."""
+        outside = (q < self.lower) | (q > self.upper)
+        if not outside.any():
+            return q, None
+        return np.minimum(np.maximum(q, self.lower), self.upper), outside
 
     def _setpoint_stale(self, now_ns):
         return bool(self.setpoint_timeout_ns) and now_ns - self._setpoint_ns > self.setpoint_timeout_ns
